@@ -1,0 +1,3 @@
+//! Chessboard stereo calibration. (Being written.)
+
+pub mod cli;

@@ -1,0 +1,47 @@
+//! `stereo-calib`: calibrate a stereo rig from chessboard views, or convert calibration files.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "stereo-calib",
+    version,
+    about = "Chessboard stereo calibration and calibration file conversion"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Calibrate from chessboard image pairs or side-by-side frames (the default command).
+    Calibrate(stereo_calib::calibrate::cli::CalibrateArgs),
+    /// Convert a calibration between file formats.
+    Convert(stereo_calib::formats::cli::ConvertArgs),
+}
+
+const SUBCOMMANDS: &[&str] = &["calibrate", "convert", "help", "-h", "--help", "-V", "--version"];
+
+fn main() -> ExitCode {
+    // `calibrate` is the default: insert it when the first argument is not a subcommand.
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let first = args.get(1).and_then(|a| a.to_str()).map(str::to_owned);
+    if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
+        args.insert(1, "calibrate".into());
+    }
+    let cli = Cli::parse_from(args);
+    let result = match cli.command {
+        Command::Calibrate(a) => stereo_calib::calibrate::cli::run(a),
+        Command::Convert(a) => stereo_calib::formats::cli::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("stereo-calib: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

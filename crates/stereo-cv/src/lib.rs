@@ -1,0 +1,21 @@
+//! The OpenCV edge of the toolkit.
+//!
+//! Every `Mat` <-> nalgebra conversion lives in [`mat`]; image, PFM and output-file helpers in
+//! [`io`]; disparity colouring in [`color`]; OpenCV's rectification of a
+//! [`camera_model::StereoRig`] in [`rectify`].
+//!
+//! # Conventions
+//! See `docs/conventions.md`. OpenCV's `Mat::at_2d(row, col)` takes the row first while
+//! `Point { x, y }` takes the column first: pixel access goes through [`mat::pixel`] helpers
+//! that always take `(u, v)` = (column, row).
+
+pub mod color;
+mod error;
+pub mod io;
+pub mod mat;
+pub mod rectify;
+
+pub use error::{CvContext, CvError};
+
+/// Re-exported so that dependants use the same OpenCV binding.
+pub use opencv;
