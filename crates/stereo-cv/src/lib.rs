@@ -14,6 +14,7 @@ mod error;
 pub mod io;
 pub mod mat;
 pub mod rectify;
+pub mod testdata;
 
 pub use error::{CvContext, CvError};
 
