@@ -134,9 +134,11 @@ impl Calibration {
         }
         match header.version {
             Some(v) if v == i64::from(FORMAT_VERSION) => {}
-            Some(v) => return Err(format!(
+            Some(v) => {
+                return Err(format!(
                 "calibration format version {v} is not supported: this build reads version {FORMAT_VERSION}"
-            )),
+            ))
+            }
             None => return Err("missing key 'version' (an integer)".into()),
         }
         let file: CalibrationFile = toml::from_str(text).map_err(|e| e.to_string())?;

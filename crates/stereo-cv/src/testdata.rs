@@ -24,7 +24,10 @@ pub fn require(sub: &str) -> Option<PathBuf> {
     if dir.exists() {
         return Some(dir);
     }
-    let msg = format!("shared stereo data not found at {} (set {ENV_VAR} to its folder)", dir.display());
+    let msg = format!(
+        "shared stereo data not found at {} (set {ENV_VAR} to its folder)",
+        dir.display()
+    );
     if std::env::var_os("CI").is_some() {
         panic!("{msg}");
     }
