@@ -1,23 +1,160 @@
-//! `stereo-calib convert`.
+//! `stereo-calib convert`: read a calibration in one format, write it in another.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use anyhow::{bail, Context as _};
+use camera_model::ImageSize;
+
+use super::{load_calibration_with, ros, save_calibration, Format, KittiPair, LoadOptions};
 
 /// Arguments of `stereo-calib convert`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = "Examples:\n  \
+    stereo-calib convert --from calib.txt --to rig.toml            (KITTI -> native)\n  \
+    stereo-calib convert --from rig.toml --to rig.yml              (native -> OpenCV YAML)\n  \
+    stereo-calib convert --from intrinsics.yml --from extrinsics.yml --image-size 640x480 --to rig.toml\n  \
+    stereo-calib convert --from rig.toml --to ros/ --to-format ros  (left.yaml, right.yaml)\n\
+    Formats: native|toml, opencv|opencv-yaml, ros, kitti, middlebury, euroc (see docs/calibration-formats.md).")]
 pub struct ConvertArgs {
-    /// Input file (twice for two-file formats).
-    #[arg(long = "from", required = true)]
+    /// Input file, twice for two-file formats (OpenCV intrinsics + extrinsics, ROS left +
+    /// right, EuRoC cam0 + cam1), or a folder (ROS left.yaml/right.yaml, EuRoC cam0/cam1).
+    #[arg(long = "from", required = true, num_args = 1)]
     pub from: Vec<PathBuf>,
-    /// Output file.
-    #[arg(long = "to", required = true)]
-    pub to: PathBuf,
+    /// Output file, twice for OpenCV intrinsics + extrinsics or ROS left + right, or a
+    /// folder for ROS (gets left.yaml and right.yaml).
+    #[arg(long = "to", required = true, num_args = 1)]
+    pub to: Vec<PathBuf>,
+    /// Input format (default: detected from the file names and contents).
+    #[arg(long, value_parser = parse_format)]
+    pub format: Option<Format>,
+    /// Output format (default: from the output name: .toml native, .yml/.yaml OpenCV, a
+    /// folder ROS, two names with left/right ROS).
+    #[arg(long = "to-format", value_parser = parse_format)]
+    pub to_format: Option<Format>,
+    /// Image size WxH for inputs that have none (OpenCV's sample files, KITTI).
+    #[arg(long = "image-size", value_parser = parse_size)]
+    pub image_size: Option<ImageSize>,
+    /// KITTI pair to import: grey (P0/P1) or colour (P2/P3).
+    #[arg(long = "kitti-pair", default_value = "grey", value_parser = parse_pair)]
+    pub kitti_pair: KittiPair,
 }
 
+fn parse_format(s: &str) -> Result<Format, String> {
+    s.parse::<Format>().map_err(|e| e.to_string())
+}
+
+fn parse_pair(s: &str) -> Result<KittiPair, String> {
+    s.parse()
+}
+
+/// Parse `WxH` (e.g. `640x480`).
+pub fn parse_size(s: &str) -> Result<ImageSize, String> {
+    let bad = || format!("'{s}': expected WIDTHxHEIGHT, e.g. 640x480");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    ImageSize::new(w, h).map_err(|e| e.to_string())
+}
+
+fn ext_of(p: &Path) -> String {
+    p.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+fn has_word(p: &Path, word: &str) -> bool {
+    p.file_name()
+        .is_some_and(|n| n.to_string_lossy().to_lowercase().contains(word))
+}
+
+/// The output format named by the output paths.
+fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
+    let yaml = |p: &PathBuf| matches!(ext_of(p).as_str(), "yml" | "yaml");
+    match to {
+        [p] if ext_of(p) == "toml" => Ok(Format::Native),
+        [p] if yaml(p) => Ok(Format::OpencvYaml),
+        [p] if p.is_dir() || p.extension().is_none() => Ok(Format::Ros),
+        [a, b] if yaml(a) && yaml(b) && (has_word(a, "left") || has_word(a, "right")) => Ok(Format::Ros),
+        [a, b] if yaml(a) && yaml(b) => Ok(Format::OpencvYaml),
+        _ => bail!(
+            "cannot tell the output format of {}: give --to-format (native, opencv-yaml or ros)",
+            to.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+fn list(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Run `convert`: load, write, print a one-paragraph summary.
 pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!(
-        "convert is not implemented yet ({:?} -> {:?})",
-        args.from,
-        args.to
-    )
+    if args.from.len() > 2 || args.to.len() > 2 {
+        bail!("--from and --to take at most two files each");
+    }
+    let in_format = match args.format {
+        Some(f) => f,
+        None => Format::detect(&args.from)?,
+    };
+    let out_format = match args.to_format {
+        Some(f) => f,
+        None => output_format(&args.to)?,
+    };
+    if !out_format.can_write() {
+        bail!(
+            "{} is import only: write native, opencv-yaml or ros",
+            out_format.title()
+        );
+    }
+    let options = LoadOptions {
+        image_size: args.image_size,
+        kitti_pair: args.kitti_pair,
+    };
+    let calib = load_calibration_with(&args.from, Some(in_format), &options)
+        .with_context(|| format!("reading {} calibration", in_format.title()))?;
+    if calib.rectification.is_none() && matches!(out_format, Format::OpencvYaml | Format::Ros) {
+        eprintln!(
+            "stereo-calib: note: the input has no rectification; computing it with OpenCV stereoRectify (alpha 0) for the {} output",
+            out_format.title()
+        );
+    }
+    save_calibration(&args.to, out_format, &calib)
+        .with_context(|| format!("writing {} calibration", out_format.title()))?;
+    let written = match (out_format, args.to.as_slice()) {
+        (Format::Ros, [dir]) => vec![dir.join(ros::LEFT_FILE), dir.join(ros::RIGHT_FILE)],
+        _ => args.to.clone(),
+    };
+    let rig = &calib.rig;
+    let pair = if in_format == Format::Kitti {
+        match args.kitti_pair {
+            KittiPair::Grey => " (grey pair P0/P1)",
+            KittiPair::Colour => " (colour pair P2/P3)",
+        }
+    } else {
+        ""
+    };
+    println!(
+        "Read {} calibration{pair} from {}: image {}, left fx {:.3} px, right fx {:.3} px, baseline {:.3} mm, rotation {:.3} deg, {}. Wrote {} to {}.",
+        in_format.title(),
+        list(&args.from),
+        rig.left.size,
+        rig.left.intrinsics.fx,
+        rig.right.intrinsics.fx,
+        rig.baseline_mm(),
+        rig.rotation_angle_deg(),
+        if calib.rectification.is_some() { "with rectification" } else { "no rectification" },
+        out_format.title(),
+        list(&written),
+    );
+    Ok(ExitCode::SUCCESS)
 }

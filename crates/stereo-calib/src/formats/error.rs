@@ -10,10 +10,7 @@ use thiserror::Error;
 pub enum FormatError {
     /// The file could not be read at all.
     #[error("{}: cannot read: {source}", path.display())]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Read { path: PathBuf, source: std::io::Error },
     /// The file was read but its content is wrong; `message` says where (line or key) and
     /// what was expected.
     #[error("{}: {message}", path.display())]
@@ -47,16 +44,10 @@ pub enum FormatError {
     Undetected { path: PathBuf, reason: String },
     /// The wrong number of files for a format.
     #[error("{format}: {message}")]
-    FileCount {
-        format: &'static str,
-        message: String,
-    },
+    FileCount { format: &'static str, message: String },
     /// The format cannot hold this calibration, or this direction is not supported.
     #[error("{format}: {message}")]
-    Unsupported {
-        format: &'static str,
-        message: String,
-    },
+    Unsupported { format: &'static str, message: String },
 }
 
 impl FormatError {

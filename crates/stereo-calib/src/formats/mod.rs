@@ -1,12 +1,245 @@
 //! Calibration file formats: the native TOML format (from `camera-model`), OpenCV
 //! FileStorage YAML, ROS `camera_info`, KITTI, Middlebury 2014 and EuRoC/Kalibr files, and
-//! `stereo-calib convert`. See `docs/calibration-formats.md`.
+//! `stereo-calib convert`. Every format, its keys, units and conversion rules are described
+//! in `docs/calibration-formats.md`.
+//!
+//! Tools read their `--calib FILE` through [`load_calibration`]; exports go through
+//! [`save_calibration`], [`opencv_yaml::write`] and [`ros::write_dir`].
 
 pub mod cli;
+mod detect;
 mod error;
+pub mod euroc;
+pub mod kitti;
+pub mod middlebury;
 pub mod opencv_yaml;
 pub mod rectified;
 pub mod ros;
 mod yaml;
 
+use std::path::{Path, PathBuf};
+
+use camera_model::{Calibration, ImageSize};
+
 pub use error::FormatError;
+pub use kitti::KittiPair;
+
+/// A calibration file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// The toolkit's own TOML (`camera_model::Calibration`).
+    Native,
+    /// OpenCV FileStorage YAML with the `stereo_calib` sample's keys (one or two files).
+    OpencvYaml,
+    /// ROS `camera_info` YAML, one file per camera (or a folder with left.yaml, right.yaml).
+    Ros,
+    /// KITTI `calib.txt` (import only).
+    Kitti,
+    /// Middlebury 2014 `calib.txt` (import only).
+    Middlebury,
+    /// EuRoC MAV / Kalibr `sensor.yaml` pair (import only).
+    Euroc,
+}
+
+impl Format {
+    /// Every format, in the order of the docs.
+    pub const ALL: [Format; 6] = [
+        Format::Native,
+        Format::OpencvYaml,
+        Format::Ros,
+        Format::Kitti,
+        Format::Middlebury,
+        Format::Euroc,
+    ];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Native => "native",
+            Format::OpencvYaml => "opencv-yaml",
+            Format::Ros => "ros",
+            Format::Kitti => "kitti",
+            Format::Middlebury => "middlebury",
+            Format::Euroc => "euroc",
+        }
+    }
+
+    /// A human name for messages.
+    pub fn title(self) -> &'static str {
+        match self {
+            Format::Native => "native TOML",
+            Format::OpencvYaml => "OpenCV YAML",
+            Format::Ros => "ROS camera_info",
+            Format::Kitti => "KITTI",
+            Format::Middlebury => "Middlebury 2014",
+            Format::Euroc => "EuRoC/Kalibr",
+        }
+    }
+
+    /// True when this crate can write the format.
+    pub fn can_write(self) -> bool {
+        matches!(self, Format::Native | Format::OpencvYaml | Format::Ros)
+    }
+
+    /// Tell the format of existing input files (or folders) by name and content: a folder
+    /// with `left.yaml`/`right.yaml` is ROS, one with `cam0/sensor.yaml` EuRoC; a file with
+    /// `format = "stereo-toolkit-calibration"` or a `.toml` name is native; `cam0=` lines are
+    /// Middlebury; `P0:` or 12-number lines KITTI; YAML with `T_BS`/`intrinsics` is EuRoC,
+    /// with `camera_matrix`/`projection_matrix` ROS, with `M1`..`Q` OpenCV. All files must
+    /// agree.
+    pub fn detect(paths: &[PathBuf]) -> Result<Format, FormatError> {
+        detect::detect(paths)
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = FormatError;
+    fn from_str(s: &str) -> Result<Self, FormatError> {
+        match s.to_ascii_lowercase().as_str() {
+            "native" | "toml" => Ok(Format::Native),
+            "opencv" | "opencv-yaml" => Ok(Format::OpencvYaml),
+            "ros" => Ok(Format::Ros),
+            "kitti" => Ok(Format::Kitti),
+            "middlebury" => Ok(Format::Middlebury),
+            "euroc" => Ok(Format::Euroc),
+            _ => Err(FormatError::UnknownFormat { name: s.to_owned() }),
+        }
+    }
+}
+
+/// What a caller can add to what the files say.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoadOptions {
+    /// Image size for files that have none (OpenCV's sample files, KITTI). When the file has
+    /// one, the two must agree.
+    pub image_size: Option<ImageSize>,
+    /// Which KITTI pair to import (default grey, `P0`/`P1`).
+    pub kitti_pair: KittiPair,
+}
+
+/// Load a calibration in any supported format: one path for one-file formats, two for the
+/// two-file ones (EuRoC pair, ROS pair, OpenCV intrinsics + extrinsics, in either order), or
+/// a folder for ROS (`left.yaml`, `right.yaml`) and EuRoC (`cam0/`, `cam1/`). `format`
+/// `None` detects it ([`Format::detect`]).
+pub fn load_calibration(paths: &[PathBuf], format: Option<Format>) -> Result<Calibration, FormatError> {
+    load_calibration_with(paths, format, &LoadOptions::default())
+}
+
+/// [`load_calibration`] with an image size and KITTI pair choice.
+pub fn load_calibration_with(
+    paths: &[PathBuf],
+    format: Option<Format>,
+    options: &LoadOptions,
+) -> Result<Calibration, FormatError> {
+    let format = match format {
+        Some(f) => f,
+        None => Format::detect(paths)?,
+    };
+    let paths = detect::expand_folders(paths, format)?;
+    let count = |allowed: &[usize]| -> Result<(), FormatError> {
+        if allowed.contains(&paths.len()) {
+            return Ok(());
+        }
+        let want = allowed
+            .iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(" or ");
+        Err(FormatError::FileCount {
+            format: format.title(),
+            message: format!("expected {want} file(s), got {}", paths.len()),
+        })
+    };
+    let calib = match format {
+        Format::Native => {
+            count(&[1])?;
+            Calibration::load(&paths[0])?
+        }
+        Format::OpencvYaml => {
+            count(&[1, 2])?;
+            if paths.len() == 1 {
+                opencv_yaml::read(&paths[0], options.image_size)?
+            } else {
+                opencv_yaml::read_pair(&paths[0], &paths[1], options.image_size)?
+            }
+        }
+        Format::Ros => {
+            count(&[2])?;
+            ros::read_pair(&paths[0], &paths[1])?
+        }
+        Format::Kitti => {
+            count(&[1])?;
+            kitti::read(&paths[0], options.kitti_pair, options.image_size)?
+        }
+        Format::Middlebury => {
+            count(&[1])?;
+            middlebury::read(&paths[0])?
+        }
+        Format::Euroc => {
+            count(&[2])?;
+            euroc::read_pair(&paths[0], &paths[1])?
+        }
+    };
+    if let Some(given) = options.image_size {
+        if given != calib.rig.left.size {
+            return Err(FormatError::invalid(
+                &paths[0],
+                format!(
+                    "the file says the image size is {} but {given} was given",
+                    calib.rig.left.size
+                ),
+            ));
+        }
+    }
+    Ok(calib)
+}
+
+/// Write a calibration (every file atomically). Native and OpenCV YAML take one file, OpenCV
+/// also two (intrinsics, extrinsics); ROS takes a folder or two files (left, right). OpenCV
+/// and ROS exports compute the rectification with `stereoRectify(alpha = 0)` when the
+/// calibration has none.
+pub fn save_calibration(paths: &[PathBuf], format: Format, calib: &Calibration) -> Result<(), FormatError> {
+    let bad_count = |want: &str| FormatError::FileCount {
+        format: format.title(),
+        message: format!("expected {want} output path(s), got {}", paths.len()),
+    };
+    match (format, paths) {
+        (Format::Native, [p]) => stereo_cv::io::write_atomic(p, calib.to_toml_string().as_bytes())
+            .map_err(|e| FormatError::write(p, e)),
+        (Format::Native, _) => Err(bad_count("1")),
+        (Format::OpencvYaml, [p]) => opencv_yaml::write(p, calib),
+        (Format::OpencvYaml, [a, b]) => {
+            if name_has(a, "extr") || name_has(b, "intr") {
+                opencv_yaml::write_pair(b, a, calib)
+            } else {
+                opencv_yaml::write_pair(a, b, calib)
+            }
+        }
+        (Format::OpencvYaml, _) => Err(bad_count("1 or 2")),
+        (Format::Ros, [dir]) => ros::write_dir(dir, calib),
+        (Format::Ros, [a, b]) => {
+            if name_has(a, "right") || name_has(b, "left") {
+                ros::write_files(b, a, calib)
+            } else {
+                ros::write_files(a, b, calib)
+            }
+        }
+        (Format::Ros, _) => Err(bad_count("1 (a folder) or 2")),
+        (Format::Kitti | Format::Middlebury | Format::Euroc, _) => Err(FormatError::Unsupported {
+            format: format.title(),
+            message: "this format is import only: write native, opencv-yaml or ros".into(),
+        }),
+    }
+}
+
+fn name_has(path: &Path, word: &str) -> bool {
+    path.file_name()
+        .map(|n| n.to_string_lossy().to_lowercase().contains(word))
+        .unwrap_or(false)
+}

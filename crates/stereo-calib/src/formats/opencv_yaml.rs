@@ -16,7 +16,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig};
+use camera_model::{
+    Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig,
+};
 use nalgebra::Vector3;
 
 use super::rectified::{full_rect, rectification_or_compute};
@@ -55,7 +57,10 @@ pub fn read_pair(a: &Path, b: &Path, image_size: Option<ImageSize>) -> Result<Ca
 
 /// True when the parsed file looks like OpenCV's stereo keys (for format detection).
 pub(crate) fn looks_like(doc: &YamlDoc) -> bool {
-    INTRINSICS_KEYS.iter().chain(EXTRINSICS_KEYS.iter()).any(|k| doc.has(k))
+    INTRINSICS_KEYS
+        .iter()
+        .chain(EXTRINSICS_KEYS.iter())
+        .any(|k| doc.has(k))
 }
 
 fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibration, FormatError> {
@@ -77,7 +82,10 @@ fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibrat
             } else {
                 " (an extrinsics-only file: give the intrinsics file too)".to_owned()
             };
-            return Err(FormatError::invalid(first.path, format!("missing key '{key}' ({what}){extra}")));
+            return Err(FormatError::invalid(
+                first.path,
+                format!("missing key '{key}' ({what}){extra}"),
+            ));
         }
     }
     let size = read_size(docs, image_size, "image_width", "image_height", true)?;
@@ -88,8 +96,8 @@ fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibrat
     };
     let camera = |m: &str, d: &str, size: ImageSize| -> Result<CameraModel, FormatError> {
         let mdoc = doc_for(m);
-        let k = Intrinsics::from_matrix(&mdoc.matrix_shape(m, 3, 3)?.to_smatrix())
-            .map_err(|e| mdoc.err(m, e))?;
+        let k =
+            Intrinsics::from_matrix(&mdoc.matrix_shape(m, 3, 3)?.to_smatrix()).map_err(|e| mdoc.err(m, e))?;
         let ddoc = doc_for(d);
         let dist = Distortion::new(ddoc.vector(d)?).map_err(|e| ddoc.err(d, e))?;
         Ok(CameraModel::new(size, k, dist))
@@ -98,7 +106,10 @@ fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibrat
     let tdoc = doc_for("T");
     let t = tdoc.vector("T")?;
     if t.len() != 3 {
-        return Err(tdoc.err("T", format!("expected 3 numbers (a 3x1 matrix), found {}", t.len())));
+        return Err(tdoc.err(
+            "T",
+            format!("expected 3 numbers (a 3x1 matrix), found {}", t.len()),
+        ));
     }
     let rig = StereoRig {
         left: camera("M1", "D1", size)?,
@@ -106,11 +117,19 @@ fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibrat
         r_right_left: rdoc.matrix_shape("R", 3, 3)?.to_smatrix(),
         t_right_left_mm: Vector3::new(t[0], t[1], t[2]),
     };
-    let present: Vec<&str> = RECT_KEYS.iter().copied().filter(|k| docs.iter().any(|d| d.has(k))).collect();
+    let present: Vec<&str> = RECT_KEYS
+        .iter()
+        .copied()
+        .filter(|k| docs.iter().any(|d| d.has(k)))
+        .collect();
     let rectification = if present.is_empty() {
         None
     } else if present.len() < RECT_KEYS.len() {
-        let missing: Vec<&str> = RECT_KEYS.iter().copied().filter(|k| !present.contains(k)).collect();
+        let missing: Vec<&str> = RECT_KEYS
+            .iter()
+            .copied()
+            .filter(|k| !present.contains(k))
+            .collect();
         return Err(FormatError::invalid(
             doc_for(present[0]).path,
             format!(
@@ -126,7 +145,9 @@ fn from_docs(docs: &[YamlDoc], image_size: Option<ImageSize>) -> Result<Calibrat
                 return Ok(full_rect(size));
             }
             let v = d.numbers(key, Some(4), "4 numbers [x, y, width, height]")?;
-            if v.iter().any(|x| x.fract() != 0.0 || x.abs() > f64::from(i32::MAX)) {
+            if v.iter()
+                .any(|x| x.fract() != 0.0 || x.abs() > f64::from(i32::MAX))
+            {
                 return Err(d.err(key, "expected 4 integers [x, y, width, height]"));
             }
             Ok(PixelRect::new(v[0] as i32, v[1] as i32, v[2] as i32, v[3] as i32))
@@ -157,11 +178,16 @@ fn read_size(
     let mut found: Option<(ImageSize, &Path)> = None;
     for d in docs {
         let s = if d.has(wkey) || d.has(hkey) {
-            let (w, h) = (d.uint(wkey, "a positive integer")?, d.uint(hkey, "a positive integer")?);
+            let (w, h) = (
+                d.uint(wkey, "a positive integer")?,
+                d.uint(hkey, "a positive integer")?,
+            );
             Some(ImageSize::new(w, h).map_err(|e| d.err(wkey, e))?)
         } else if size_seq && d.has("imageSize") {
             let v = d.numbers("imageSize", Some(2), "2 integers [width, height]")?;
-            if v.iter().any(|x| x.fract() != 0.0 || *x < 1.0 || *x > f64::from(u32::MAX)) {
+            if v.iter()
+                .any(|x| x.fract() != 0.0 || *x < 1.0 || *x > f64::from(u32::MAX))
+            {
                 return Err(d.err("imageSize", "expected 2 positive integers [width, height]"));
             }
             Some(ImageSize::new(v[0] as u32, v[1] as u32).map_err(|e| d.err("imageSize", e))?)
@@ -259,6 +285,7 @@ pub fn write_pair(intrinsics: &Path, extrinsics: &Path, calib: &Calibration) -> 
     intrinsics_text(&mut intr, calib);
     let mut extr = String::from(HEADER);
     extrinsics_text(&mut extr, calib, &rect);
-    stereo_cv::io::write_atomic(intrinsics, intr.as_bytes()).map_err(|e| FormatError::write(intrinsics, e))?;
+    stereo_cv::io::write_atomic(intrinsics, intr.as_bytes())
+        .map_err(|e| FormatError::write(intrinsics, e))?;
     stereo_cv::io::write_atomic(extrinsics, extr.as_bytes()).map_err(|e| FormatError::write(extrinsics, e))
 }

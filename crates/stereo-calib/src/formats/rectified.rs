@@ -2,7 +2,9 @@
 //! ROS): OpenCV's `Q` from the two projection matrices, a whole calibration of a rectified
 //! pair, and the rectification an export needs when a calibration has none.
 
-use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig};
+use camera_model::{
+    Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig,
+};
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3};
 
 use super::FormatError;
@@ -22,10 +24,22 @@ pub fn q_from_projections(p_left: &Matrix3x4<f64>, p_right: &Matrix3x4<f64>) -> 
         (p_right[(0, 3)] / p_right[(0, 0)], cx1 - p_right[(0, 2)])
     };
     Matrix4::new(
-        1.0, 0.0, 0.0, -cx1, //
-        0.0, 1.0, 0.0, -cy1, //
-        0.0, 0.0, 0.0, f, //
-        0.0, 0.0, -1.0 / t, offset / t,
+        1.0,
+        0.0,
+        0.0,
+        -cx1, //
+        0.0,
+        1.0,
+        0.0,
+        -cy1, //
+        0.0,
+        0.0,
+        0.0,
+        f, //
+        0.0,
+        0.0,
+        -1.0 / t,
+        offset / t,
     )
 }
 
@@ -75,7 +89,10 @@ pub fn rectified_pair(
 
 /// The calibration's rectification, or OpenCV's `stereoRectify(rig, alpha = 0)` when it has
 /// none (the CLI says so on stderr).
-pub fn rectification_or_compute(calib: &Calibration, format: &'static str) -> Result<Rectification, FormatError> {
+pub fn rectification_or_compute(
+    calib: &Calibration,
+    format: &'static str,
+) -> Result<Rectification, FormatError> {
     match &calib.rectification {
         Some(r) => Ok(r.clone()),
         None => stereo_cv::rectify::stereo_rectify(&calib.rig, 0.0)

@@ -27,7 +27,7 @@ const NAME: &str = "ROS camera_info";
 pub const LEFT_FILE: &str = "left.yaml";
 /// File names written by [`write_dir`].
 pub const RIGHT_FILE: &str = "right.yaml";
-const M_PER_MM: f64 = 1e-3;
+const MM_PER_M: f64 = 1000.0;
 
 /// Write `left.yaml` and `right.yaml` into `dir` (created when missing), each atomically.
 /// Computes the rectification with `stereoRectify(alpha = 0)` when the calibration has none.
@@ -50,7 +50,12 @@ pub fn to_strings(calib: &Calibration) -> Result<[String; 2], FormatError> {
     Ok([left, right])
 }
 
-fn camera_text(name: &str, cam: &CameraModel, r: &Matrix3<f64>, p_mm: &Matrix3x4<f64>) -> Result<String, FormatError> {
+fn camera_text(
+    name: &str,
+    cam: &CameraModel,
+    r: &Matrix3<f64>,
+    p_mm: &Matrix3x4<f64>,
+) -> Result<String, FormatError> {
     let coeffs = cam.distortion.coeffs();
     let (model, coeffs) = match coeffs.len() {
         0 => ("plumb_bob", vec![0.0; 5]),
@@ -68,16 +73,33 @@ fn camera_text(name: &str, cam: &CameraModel, r: &Matrix3<f64>, p_mm: &Matrix3x4
     };
     let mut p_m = *p_mm;
     for row in 0..3 {
-        p_m[(row, 3)] *= M_PER_MM;
+        p_m[(row, 3)] /= MM_PER_M;
     }
     let mut out = String::new();
-    let _ = writeln!(out, "# ROS camera_info; lengths in metres (projection_matrix[0,3] = -fx * baseline_m)");
+    let _ = writeln!(
+        out,
+        "# ROS camera_info; lengths in metres (projection_matrix[0,3] = -fx * baseline_m)"
+    );
     let _ = writeln!(out, "image_width: {}", cam.size.width);
     let _ = writeln!(out, "image_height: {}", cam.size.height);
     let _ = writeln!(out, "camera_name: {name}");
-    write_matrix(&mut out, "camera_matrix", 3, 3, &row_major(&cam.intrinsics.matrix()), false);
+    write_matrix(
+        &mut out,
+        "camera_matrix",
+        3,
+        3,
+        &row_major(&cam.intrinsics.matrix()),
+        false,
+    );
     let _ = writeln!(out, "distortion_model: {model}");
-    write_matrix(&mut out, "distortion_coefficients", 1, coeffs.len(), &coeffs, false);
+    write_matrix(
+        &mut out,
+        "distortion_coefficients",
+        1,
+        coeffs.len(),
+        &coeffs,
+        false,
+    );
     write_matrix(&mut out, "rectification_matrix", 3, 3, &row_major(r), false);
     write_matrix(&mut out, "projection_matrix", 3, 4, &row_major(&p_m), false);
     Ok(out)
@@ -111,12 +133,18 @@ fn read_camera(path: &Path) -> Result<RosCamera, FormatError> {
         other => {
             return Err(doc.err(
                 "distortion_model",
-                format!("'{other}' is not supported: expected plumb_bob (5 coefficients) or rational_polynomial (8)"),
+                format!(
+                "'{other}' is not supported: expected plumb_bob (5 coefficients) or rational_polynomial (8)"
+            ),
             ))
         }
     };
     // Some writers leave the list empty for an ideal camera.
-    let coeffs = if coeffs.is_empty() { vec![0.0; expected] } else { coeffs };
+    let coeffs = if coeffs.is_empty() {
+        vec![0.0; expected]
+    } else {
+        coeffs
+    };
     if coeffs.len() != expected {
         return Err(doc.err(
             "distortion_coefficients",
@@ -127,7 +155,7 @@ fn read_camera(path: &Path) -> Result<RosCamera, FormatError> {
     let r_rect = doc.matrix_shape("rectification_matrix", 3, 3)?.to_smatrix();
     let mut p_mm: Matrix3x4<f64> = doc.matrix_shape("projection_matrix", 3, 4)?.to_smatrix();
     for row in 0..3 {
-        p_mm[(row, 3)] /= M_PER_MM;
+        p_mm[(row, 3)] *= MM_PER_M;
     }
     Ok(RosCamera {
         path: path.to_path_buf(),

@@ -20,7 +20,13 @@ pub(crate) struct YamlDoc<'p> {
 pub(crate) fn parse<'p>(path: &'p Path, text: &str) -> Result<YamlDoc<'p>, FormatError> {
     let cleaned: String = text
         .lines()
-        .map(|l| if l.trim_start().starts_with("%YAML") { "" } else { l })
+        .map(|l| {
+            if l.trim_start().starts_with("%YAML") {
+                ""
+            } else {
+                l
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let value: Value = serde_yaml::from_str(&cleaned)
@@ -123,7 +129,13 @@ impl YamlDoc<'_> {
         self.numbers_of(key, v, count, expected)
     }
 
-    fn numbers_of(&self, key: &str, v: &Value, count: Option<usize>, expected: &str) -> Result<Vec<f64>, FormatError> {
+    fn numbers_of(
+        &self,
+        key: &str,
+        v: &Value,
+        count: Option<usize>,
+        expected: &str,
+    ) -> Result<Vec<f64>, FormatError> {
         let Value::Sequence(seq) = untag(v) else {
             return Err(self.err(key, format!("expected {expected}, found {}", describe(v))));
         };
@@ -151,15 +163,24 @@ impl YamlDoc<'_> {
     pub fn matrix(&self, key: &str) -> Result<RawMatrix, FormatError> {
         let v = self.require(key, "a matrix with rows, cols and data")?;
         let Value::Mapping(m) = v else {
-            return Err(self.err(key, format!("expected a matrix with rows, cols and data, found {}", describe(v))));
+            return Err(self.err(
+                key,
+                format!(
+                    "expected a matrix with rows, cols and data, found {}",
+                    describe(v)
+                ),
+            ));
         };
         let dim = |name: &str| -> Result<usize, FormatError> {
             let d = m
                 .get(name)
                 .ok_or_else(|| self.err(key, format!("matrix has no '{name}'")))?;
-            value_uint(d)
-                .map(|x| x as usize)
-                .ok_or_else(|| self.err(key, format!("'{name}': expected a non-negative integer, found {}", describe(d))))
+            value_uint(d).map(|x| x as usize).ok_or_else(|| {
+                self.err(
+                    key,
+                    format!("'{name}': expected a non-negative integer, found {}", describe(d)),
+                )
+            })
         };
         let rows = dim("rows")?;
         let cols = dim("cols")?;
@@ -170,7 +191,11 @@ impl YamlDoc<'_> {
         if data.len() != rows * cols {
             return Err(self.err(
                 key,
-                format!("rows: {rows}, cols: {cols} needs {} numbers in 'data', found {}", rows * cols, data.len()),
+                format!(
+                    "rows: {rows}, cols: {cols} needs {} numbers in 'data', found {}",
+                    rows * cols,
+                    data.len()
+                ),
             ));
         }
         Ok(RawMatrix { rows, cols, data })
@@ -180,7 +205,10 @@ impl YamlDoc<'_> {
     pub fn matrix_shape(&self, key: &str, rows: usize, cols: usize) -> Result<RawMatrix, FormatError> {
         let m = self.matrix(key)?;
         if m.rows != rows || m.cols != cols {
-            return Err(self.err(key, format!("expected a {rows}x{cols} matrix, found {}x{}", m.rows, m.cols)));
+            return Err(self.err(
+                key,
+                format!("expected a {rows}x{cols} matrix, found {}x{}", m.rows, m.cols),
+            ));
         }
         Ok(m)
     }
@@ -189,7 +217,10 @@ impl YamlDoc<'_> {
     pub fn vector(&self, key: &str) -> Result<Vec<f64>, FormatError> {
         let m = self.matrix(key)?;
         if m.rows != 1 && m.cols != 1 && !m.data.is_empty() {
-            return Err(self.err(key, format!("expected a 1xN or Nx1 matrix, found {}x{}", m.rows, m.cols)));
+            return Err(self.err(
+                key,
+                format!("expected a 1xN or Nx1 matrix, found {}x{}", m.rows, m.cols),
+            ));
         }
         Ok(m.data)
     }
@@ -236,7 +267,14 @@ pub(crate) fn row_major<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f6
 
 /// Append a `{rows, cols, data}` block (ROS style when `opencv_tag` is false, OpenCV's
 /// `!!opencv-matrix` with `dt: d` when true).
-pub(crate) fn write_matrix(out: &mut String, key: &str, rows: usize, cols: usize, data: &[f64], opencv_tag: bool) {
+pub(crate) fn write_matrix(
+    out: &mut String,
+    key: &str,
+    rows: usize,
+    cols: usize,
+    data: &[f64],
+    opencv_tag: bool,
+) {
     if opencv_tag {
         let _ = writeln!(out, "{key}: !!opencv-matrix");
         let _ = writeln!(out, "   rows: {rows}");
