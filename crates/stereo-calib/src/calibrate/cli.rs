@@ -1,11 +1,241 @@
-//! `stereo-calib calibrate`.
+//! `stereo-calib calibrate`: arguments, validation, and writing the outputs once the whole
+//! calibration has succeeded (every file through a temporary file and a rename).
 
+use std::io::Write as _;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use anyhow::{bail, Context as _};
+use opencv::core::Vector;
+use opencv::imgcodecs;
+use stereo_cv::io::write_atomic;
+
+use super::detect::{Board, Detector, SubPixWindow};
+use super::pipeline::{self, Outcome, Settings, Source};
+use super::quality::Level;
+use super::solve::SolveOptions;
+use crate::formats::{opencv_yaml, ros};
 
 /// Arguments of `stereo-calib calibrate`.
 #[derive(clap::Args, Debug)]
-pub struct CalibrateArgs {}
+#[command(
+    about = "Calibrate a stereo rig from chessboard views",
+    after_help = "Examples:\n  stereo-calib --left 'calib/left*.jpg' --right 'calib/right*.jpg' --board 9x6 --square-mm 24.23 -o calib.toml --report report.json --preview preview/\n  stereo-calib --sbs-video scope.mp4 --layout configs/scope.toml --every 15 --board 9x6 --square-mm 5 -o calib.toml"
+)]
+pub struct CalibrateArgs {
+    #[command(flatten)]
+    pub input: Box<InputArgs>,
+    /// Chessboard inner corners, COLSxROWS (a board of 10x7 squares has 9x6 inner corners).
+    #[arg(long)]
+    pub board: String,
+    /// Side of one chessboard square in millimetres (no default: measure it).
+    #[arg(long)]
+    pub square_mm: f64,
+    /// Corner detector: auto (classic, SB as fallback), classic, or sb.
+    #[arg(long, value_enum, default_value_t = Detector::Auto)]
+    pub detector: Detector,
+    /// cornerSubPix window half-size in pixels; 0 = a quarter of the corner spacing (3..11).
+    #[arg(long, default_value_t = 0)]
+    pub subpix_window: u32,
+    /// stereoRectify alpha: 0 keeps only valid pixels, 1 keeps all, -1 lets OpenCV choose.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub alpha: f64,
+    /// Fewest usable pairs to calibrate from (never dropped below by the outlier rule).
+    #[arg(long, default_value_t = 5)]
+    pub min_pairs: usize,
+    /// Refine the intrinsics jointly in the stereo step (default: fixed at the per-camera fits).
+    #[arg(long)]
+    pub refine_intrinsics: bool,
+    /// OpenCV's rational distortion model (8 coefficients, wide-angle lenses).
+    #[arg(long)]
+    pub rational: bool,
+    #[command(flatten)]
+    pub output: Box<OutputArgs>,
+    /// How many pairs get corner and rectified previews.
+    #[arg(long, default_value_t = 3)]
+    pub preview_pairs: usize,
+    /// Detection threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Exit with code 2 when the verdict is "poor" (outputs are still written).
+    #[arg(long)]
+    pub strict: bool,
+    /// Do not print the summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
 
-pub fn run(_args: CalibrateArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("calibrate is not implemented yet")
+/// Where the views come from (one of three forms).
+#[derive(clap::Args, Debug)]
+pub struct InputArgs {
+    /// Left images: a glob ('DIR/left*.jpg') or a folder. Paired with --right by the number in the names.
+    #[arg(long, requires = "right")]
+    pub left: Option<String>,
+    /// Right images: a glob or a folder.
+    #[arg(long, requires = "left")]
+    pub right: Option<String>,
+    /// Side-by-side images (glob or folder), split by --layout.
+    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right", "sbs_video"])]
+    pub sbs: Option<String>,
+    /// A side-by-side video, split by --layout; see --every.
+    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right"])]
+    pub sbs_video: Option<PathBuf>,
+    /// Side-by-side layout file (TOML with [left] and [right] crop rectangles).
+    #[arg(long)]
+    pub layout: Option<PathBuf>,
+    /// Use every N-th frame of --sbs-video.
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+}
+
+/// The files to write.
+#[derive(clap::Args, Debug)]
+pub struct OutputArgs {
+    /// Native TOML calibration file to write.
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+    /// OpenCV FileStorage YAML file to write (stereo_calib sample keys).
+    #[arg(long)]
+    pub opencv_yaml: Option<PathBuf>,
+    /// Folder to write ROS camera_info files into (left.yaml, right.yaml).
+    #[arg(long)]
+    pub ros_dir: Option<PathBuf>,
+    /// JSON report to write.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Folder to write preview pictures into (corners, rectified pairs, coverage maps).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+}
+
+/// Step two of argument parsing: validated settings.
+pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
+    let (cols, rows) = Board::parse_size(&args.board).map_err(|m| anyhow::anyhow!("--board: {m}"))?;
+    if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
+        bail!(
+            "--square-mm must be a positive length in millimetres, got {}",
+            args.square_mm
+        );
+    }
+    if !(args.alpha.is_finite() && (args.alpha == -1.0 || (0.0..=1.0).contains(&args.alpha))) {
+        bail!("--alpha must be -1 or between 0 and 1, got {}", args.alpha);
+    }
+    let layout = || {
+        args.input
+            .layout
+            .clone()
+            .ok_or_else(|| anyhow::anyhow!("--layout is needed with --sbs and --sbs-video"))
+    };
+    let source = match (
+        &args.input.left,
+        &args.input.right,
+        &args.input.sbs,
+        &args.input.sbs_video,
+    ) {
+        (Some(l), Some(r), None, None) => Source::Pairs {
+            left: l.clone(),
+            right: r.clone(),
+        },
+        (None, None, Some(p), None) => Source::SbsImages {
+            pattern: p.clone(),
+            layout: layout()?,
+        },
+        (None, None, None, Some(v)) => Source::SbsVideo {
+            video: v.clone(),
+            layout: layout()?,
+            every: args.input.every,
+        },
+        _ => bail!("give the views as --left and --right, or --sbs, or --sbs-video (exactly one of them)"),
+    };
+    if args.output.output.is_none()
+        && args.output.opencv_yaml.is_none()
+        && args.output.ros_dir.is_none()
+        && args.output.report.is_none()
+        && args.output.preview.is_none()
+    {
+        bail!("nothing to write: give -o FILE (and/or --opencv-yaml, --ros-dir, --report, --preview)");
+    }
+    Ok(Settings {
+        source,
+        board: Board {
+            cols,
+            rows,
+            square_mm: args.square_mm,
+        },
+        detector: args.detector,
+        subpix_window: if args.subpix_window == 0 {
+            SubPixWindow::Auto
+        } else {
+            SubPixWindow::Fixed(args.subpix_window)
+        },
+        alpha: args.alpha,
+        solve: SolveOptions {
+            refine_intrinsics: args.refine_intrinsics,
+            rational: args.rational,
+            min_pairs: args.min_pairs,
+        },
+        preview_pairs: if args.output.preview.is_some() {
+            args.preview_pairs
+        } else {
+            0
+        },
+        threads: args.threads,
+    })
+}
+
+/// Render every output in memory first, then write them all; returns the files written.
+pub fn write_outputs(args: &CalibrateArgs, outcome: &Outcome) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    if let Some(p) = &args.output.output {
+        files.push((p.clone(), outcome.calibration.to_toml_string().into_bytes()));
+    }
+    if let Some(p) = &args.output.opencv_yaml {
+        let text = opencv_yaml::to_string(&outcome.calibration).context("rendering the OpenCV YAML")?;
+        files.push((p.clone(), text.into_bytes()));
+    }
+    if let Some(dir) = &args.output.ros_dir {
+        let [l, r] = ros::to_strings(&outcome.calibration).context("rendering the ROS camera_info files")?;
+        files.push((dir.join(ros::LEFT_FILE), l.into_bytes()));
+        files.push((dir.join(ros::RIGHT_FILE), r.into_bytes()));
+    }
+    if let Some(p) = &args.output.report {
+        let json = serde_json::to_string_pretty(&outcome.report).context("serialising the report")?;
+        files.push((p.clone(), json.into_bytes()));
+    }
+    if let Some(dir) = &args.output.preview {
+        for (name, image) in &outcome.previews {
+            let mut buf = Vector::<u8>::new();
+            let ok = imgcodecs::imencode(".png", image, &mut buf, &Vector::new())
+                .with_context(|| format!("encoding preview {name}"))?;
+            if !ok {
+                bail!("OpenCV could not encode preview {name}");
+            }
+            files.push((dir.join(name), buf.as_slice().to_vec()));
+        }
+    }
+    let mut written = Vec::new();
+    for (path, bytes) in files {
+        write_atomic(&path, &bytes)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// Run `stereo-calib calibrate`.
+pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
+    let settings = settings(&args)?;
+    let outcome = pipeline::calibrate(&settings)?;
+    let written = write_outputs(&args, &outcome)?;
+    if !args.quiet {
+        // A closed stdout (e.g. `| head`) must not turn into a panic: the files are written.
+        let mut out = std::io::stdout().lock();
+        let _ = write!(out, "{}", outcome.report.summary());
+        for p in &written {
+            let _ = writeln!(out, "  wrote {}", p.display());
+        }
+    }
+    if args.strict && outcome.report.verdict.level == Level::Poor {
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
 }

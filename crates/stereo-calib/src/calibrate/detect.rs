@@ -1,0 +1,376 @@
+//! Chessboard corner detection that tries harder on difficult views.
+//!
+//! For each image the attempts of the chosen [`Detector`] run in order until one finds the
+//! whole board:
+//! 1. the image as is;
+//! 2. the image after contrast-limited histogram equalisation (CLAHE: colour casts,
+//!    dim or glaring laparoscope views);
+//! 3. the image at a second scale (half size for images of 1200 px or more, double size
+//!    otherwise: a small board at a slant), corners mapped back and refined at full size.
+//!
+//! `classic` is `findChessboardCorners` (adaptive threshold + normalisation) followed by
+//! `cornerSubPix`; `sb` is `findChessboardCornersSB` (exhaustive, accuracy), whose corners
+//! are already sub-pixel. `auto` tries classic then SB at each step.
+
+use std::fmt;
+
+use opencv::calib3d;
+use opencv::core::{Mat, Point2f, Size, TermCriteria, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+use stereo_cv::CvContext;
+
+use super::error::CalibError;
+
+/// The chessboard: inner corners per row and column, and the square size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Board {
+    /// Inner corners along a row.
+    pub cols: u32,
+    /// Inner corners along a column.
+    pub rows: u32,
+    /// Side of one square, millimetres (any unit works; translations come out in it).
+    pub square_mm: f64,
+}
+
+impl Board {
+    /// Parse `COLSxROWS` (inner corners).
+    pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
+        let (c, r) = text
+            .split_once(['x', 'X'])
+            .ok_or_else(|| format!("expected COLSxROWS (inner corners, e.g. 9x6), got '{text}'"))?;
+        let parse = |s: &str| -> Result<u32, String> {
+            s.trim()
+                .parse::<u32>()
+                .map_err(|_| format!("expected COLSxROWS with positive integers, got '{text}'"))
+        };
+        let (c, r) = (parse(c)?, parse(r)?);
+        if c < 2 || r < 2 {
+            return Err(format!(
+                "a chessboard needs at least 2x2 inner corners, got '{text}'"
+            ));
+        }
+        Ok((c, r))
+    }
+
+    pub fn corner_count(&self) -> usize {
+        (self.cols * self.rows) as usize
+    }
+
+    pub fn pattern(&self) -> Size {
+        Size::new(self.cols as i32, self.rows as i32)
+    }
+
+    /// Board corners in the board frame (z = 0), row by row, in millimetres.
+    pub fn object_points(&self) -> Vector<opencv::core::Point3f> {
+        let mut v = Vector::new();
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                v.push(opencv::core::Point3f::new(
+                    (f64::from(c) * self.square_mm) as f32,
+                    (f64::from(r) * self.square_mm) as f32,
+                    0.0,
+                ));
+            }
+        }
+        v
+    }
+}
+
+impl fmt::Display for Board {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}x{}", self.cols, self.rows)
+    }
+}
+
+/// Which detector to use (`--detector`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Detector {
+    /// Classic first, SB as the fallback, at every step.
+    Auto,
+    /// `findChessboardCorners` + `cornerSubPix` only.
+    Classic,
+    /// `findChessboardCornersSB` only.
+    Sb,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Method {
+    Classic,
+    Sb,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Prep {
+    Plain,
+    Equalised,
+    Scaled,
+}
+
+/// A board found in one image.
+#[derive(Debug, Clone)]
+pub struct Found {
+    /// `rows * cols` corners, row by row, in pixels of the full image.
+    pub corners: Vector<Point2f>,
+    /// Which attempt found it, e.g. `classic`, `sb+equalised`, `classic+scale 2`.
+    pub method: String,
+}
+
+/// The outcome for one image: found, or the attempts that failed.
+pub type Detection = Result<Found, String>;
+
+fn attempts(detector: Detector) -> Vec<(Method, Prep)> {
+    let methods: &[Method] = match detector {
+        Detector::Auto => &[Method::Classic, Method::Sb],
+        Detector::Classic => &[Method::Classic],
+        Detector::Sb => &[Method::Sb],
+    };
+    [Prep::Plain, Prep::Equalised, Prep::Scaled]
+        .iter()
+        .flat_map(|&p| methods.iter().map(move |&m| (m, p)))
+        .collect()
+}
+
+fn second_scale(size: Size) -> f64 {
+    if size.width.max(size.height) >= 1200 {
+        0.5
+    } else {
+        2.0
+    }
+}
+
+fn label(method: Method, prep: Prep, scale: f64) -> String {
+    let m = match method {
+        Method::Classic => "classic",
+        Method::Sb => "sb",
+    };
+    match prep {
+        Prep::Plain => m.to_owned(),
+        Prep::Equalised => format!("{m}+equalised"),
+        Prep::Scaled => format!("{m}+scale {scale}"),
+    }
+}
+
+/// Smallest distance between neighbouring corners along rows and columns, pixels.
+pub fn min_corner_spacing(corners: &Vector<Point2f>, board: &Board) -> f32 {
+    let (cols, rows) = (board.cols as usize, board.rows as usize);
+    let p = |r: usize, c: usize| corners.get(r * cols + c).unwrap_or_default();
+    let mut best = f32::INFINITY;
+    for r in 0..rows {
+        for c in 0..cols {
+            let a = p(r, c);
+            if c + 1 < cols {
+                let b = p(r, c + 1);
+                best = best.min(((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt());
+            }
+            if r + 1 < rows {
+                let b = p(r + 1, c);
+                best = best.min(((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt());
+            }
+        }
+    }
+    best
+}
+
+/// Half-size of the `cornerSubPix` window (`--subpix-window`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SubPixWindow {
+    /// A quarter of the smallest corner spacing of the view, 3..=11 px: the window stays
+    /// well inside the squares around the corner, away from the neighbouring corners.
+    Auto,
+    /// A fixed half-size in pixels (OpenCV's samples use 11, i.e. a 23 x 23 window).
+    Fixed(u32),
+}
+
+/// Fraction of the smallest corner spacing used as the automatic window half-size.
+pub const SUBPIX_AUTO_FRACTION: f32 = 0.25;
+
+impl SubPixWindow {
+    /// The half-size for a view whose neighbouring corners are `spacing_px` apart.
+    pub fn half_size(&self, spacing_px: f32) -> i32 {
+        match *self {
+            SubPixWindow::Auto => ((spacing_px * SUBPIX_AUTO_FRACTION).round() as i32).clamp(3, 11),
+            SubPixWindow::Fixed(h) => h.max(1) as i32,
+        }
+    }
+}
+
+/// Refine classic corners with `cornerSubPix` on the full-size grey image.
+fn refine(
+    grey: &Mat,
+    corners: &mut Vector<Point2f>,
+    board: &Board,
+    window: SubPixWindow,
+) -> Result<(), CalibError> {
+    let half = window.half_size(min_corner_spacing(corners, board));
+    let criteria = TermCriteria::new(
+        opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
+        30,
+        0.001,
+    )
+    .cv_context(|| "termination criteria".into())?;
+    imgproc::corner_sub_pix(grey, corners, Size::new(half, half), Size::new(-1, -1), criteria)
+        .cv_context(|| "cornerSubPix".into())?;
+    Ok(())
+}
+
+fn equalise(grey: &Mat) -> Result<Mat, CalibError> {
+    let mut clahe = imgproc::create_clahe(3.0, Size::new(8, 8)).cv_context(|| "creating CLAHE".into())?;
+    let mut out = Mat::default();
+    clahe.apply(grey, &mut out).cv_context(|| "CLAHE".into())?;
+    Ok(out)
+}
+
+fn rescale(grey: &Mat, scale: f64) -> Result<Mat, CalibError> {
+    let mut out = Mat::default();
+    let interp = if scale < 1.0 {
+        imgproc::INTER_AREA
+    } else {
+        imgproc::INTER_LINEAR
+    };
+    imgproc::resize(grey, &mut out, Size::default(), scale, scale, interp)
+        .cv_context(|| "resizing for the second scale".into())?;
+    Ok(out)
+}
+
+fn find(image: &Mat, board: &Board, method: Method) -> Result<Option<Vector<Point2f>>, CalibError> {
+    let mut corners = Vector::<Point2f>::new();
+    let found = match method {
+        Method::Classic => calib3d::find_chessboard_corners(
+            image,
+            board.pattern(),
+            &mut corners,
+            calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE,
+        )
+        .cv_context(|| "findChessboardCorners".into())?,
+        Method::Sb => calib3d::find_chessboard_corners_sb(
+            image,
+            board.pattern(),
+            &mut corners,
+            calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_EXHAUSTIVE | calib3d::CALIB_CB_ACCURACY,
+        )
+        .cv_context(|| "findChessboardCornersSB".into())?,
+    };
+    Ok((found && corners.len() == board.corner_count()).then_some(corners))
+}
+
+/// Find the board in one grey image, trying harder as described in the module docs.
+/// `Err(String)` of the inner result says which attempts failed.
+pub fn detect(
+    grey: &Mat,
+    board: &Board,
+    detector: Detector,
+    window: SubPixWindow,
+) -> Result<Detection, CalibError> {
+    let scale = second_scale(grey.size().cv_context(|| "image size".into())?);
+    let mut equalised: Option<Mat> = None;
+    let mut scaled: Option<Mat> = None;
+    let mut tried = Vec::new();
+    for (method, prep) in attempts(detector) {
+        let image = match prep {
+            Prep::Plain => grey,
+            Prep::Equalised => {
+                if equalised.is_none() {
+                    equalised = Some(equalise(grey)?);
+                }
+                equalised.as_ref().unwrap_or(grey)
+            }
+            Prep::Scaled => {
+                if scaled.is_none() {
+                    scaled = Some(rescale(grey, scale)?);
+                }
+                scaled.as_ref().unwrap_or(grey)
+            }
+        };
+        let name = label(method, prep, scale);
+        if let Some(mut corners) = find(image, board, method)? {
+            if prep == Prep::Scaled {
+                // Pixel centres: x_full = (x_scaled + 0.5) / s - 0.5.
+                let s = scale as f32;
+                corners = corners
+                    .iter()
+                    .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
+                    .collect();
+            }
+            if method == Method::Classic || prep == Prep::Scaled {
+                refine(grey, &mut corners, board, window)?;
+            }
+            return Ok(Ok(Found {
+                corners,
+                method: name,
+            }));
+        }
+        tried.push(name);
+    }
+    Ok(Err(format!(
+        "no {board} board found (tried {})",
+        tried.join(", ")
+    )))
+}
+
+/// Put the right corners in the same order as the left ones: a chessboard with one even and
+/// one odd side count may be reported rotated by 180 degrees in one image, which reverses
+/// the corner list. The left and right views of a rig see the board with a similar
+/// in-plane direction, so the first-to-last corner vectors must point the same way.
+pub fn match_order(left: &Vector<Point2f>, right: &Vector<Point2f>) -> Vector<Point2f> {
+    let span = |v: &Vector<Point2f>| {
+        let a = v.get(0).unwrap_or_default();
+        let b = v.get(v.len().saturating_sub(1)).unwrap_or_default();
+        (b.x - a.x, b.y - a.y)
+    };
+    let (l, r) = (span(left), span(right));
+    if l.0 * r.0 + l.1 * r.1 < 0.0 {
+        right.iter().rev().collect()
+    } else {
+        right.clone()
+    }
+}
+
+/// Quick check of other board sizes on one image, for the "no board anywhere" message: the
+/// usual mistake is to count squares instead of inner corners.
+pub fn guess_board_size(grey: &Mat, board: &Board) -> Option<(u32, u32)> {
+    let candidates = [
+        (board.cols.saturating_sub(1), board.rows.saturating_sub(1)),
+        (board.rows, board.cols),
+        (board.cols + 1, board.rows + 1),
+    ];
+    candidates
+        .into_iter()
+        .filter(|&(c, r)| c >= 2 && r >= 2)
+        .find(|&(c, r)| {
+            let b = Board {
+                cols: c,
+                rows: r,
+                square_mm: board.square_mm,
+            };
+            matches!(find(grey, &b, Method::Sb), Ok(Some(_)))
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn board_size_parses_inner_corners() {
+        assert_eq!(Board::parse_size("9x6"), Ok((9, 6)));
+        assert_eq!(Board::parse_size("11X8"), Ok((11, 8)));
+        assert!(Board::parse_size("9").is_err());
+        assert!(Board::parse_size("1x6").is_err());
+        assert!(Board::parse_size("ax6").is_err());
+    }
+
+    #[test]
+    fn reversed_right_corners_are_put_back_in_left_order() {
+        let left: Vector<Point2f> = (0..6).map(|i| Point2f::new(i as f32 * 10.0, 5.0)).collect();
+        let right_rev: Vector<Point2f> = (0..6)
+            .rev()
+            .map(|i| Point2f::new(i as f32 * 10.0 - 30.0, 5.0))
+            .collect();
+        let fixed = match_order(&left, &right_rev);
+        assert!(fixed.get(0).unwrap().x < fixed.get(5).unwrap().x);
+        let same = match_order(&left, &fixed);
+        assert_eq!(same.to_vec(), fixed.to_vec());
+    }
+}

@@ -1,0 +1,192 @@
+//! The calibration report: the JSON written by `--report` and the terminal summary.
+
+use std::fmt::Write as _;
+
+use camera_model::CameraModel;
+use serde::Serialize;
+
+use super::detect::Detector;
+use super::quality::{Coverage, Verdict};
+
+/// A candidate pair (or a file without a partner) that was not used, and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rejected {
+    pub pair: String,
+    pub reason: String,
+}
+
+/// Errors of one used pair from the final stereo calibration.
+#[derive(Debug, Clone, Serialize)]
+pub struct PerView {
+    pub pair: String,
+    pub left_rms_px: f64,
+    pub right_rms_px: f64,
+    /// Which detector attempt found the board (`classic`, `sb+equalised`, ...).
+    pub left_detector: String,
+    pub right_detector: String,
+}
+
+/// One camera's parameters and their uncertainty.
+#[derive(Debug, Clone, Serialize)]
+pub struct CameraReport {
+    pub fx_px: f64,
+    pub fy_px: f64,
+    pub cx_px: f64,
+    pub cy_px: f64,
+    /// OpenCV order (k1, k2, p1, p2, k3, ...).
+    pub distortion: Vec<f64>,
+    /// Standard deviations from `calibrateCameraExtended`, pixels.
+    pub std_fx_px: f64,
+    pub std_fy_px: f64,
+    pub std_cx_px: f64,
+    pub std_cy_px: f64,
+    /// RMS reprojection error of the per-camera calibration, pixels.
+    pub mono_rms_px: f64,
+    /// Fraction of the 10 x 10 grid cells with at least one corner.
+    pub coverage: f64,
+    pub uncovered_regions: Vec<String>,
+    /// Corner count per grid cell, `[row][col]`.
+    pub coverage_grid: Vec<Vec<u32>>,
+}
+
+impl CameraReport {
+    pub fn new(camera: &CameraModel, std: [f64; 4], mono_rms_px: f64, coverage: &Coverage) -> Self {
+        let k = &camera.intrinsics;
+        Self {
+            fx_px: k.fx,
+            fy_px: k.fy,
+            cx_px: k.cx,
+            cy_px: k.cy,
+            distortion: camera.distortion.coeffs().to_vec(),
+            std_fx_px: std[0],
+            std_fy_px: std[1],
+            std_cx_px: std[2],
+            std_cy_px: std[3],
+            mono_rms_px,
+            coverage: coverage.fraction,
+            uncovered_regions: coverage.uncovered_regions.clone(),
+            coverage_grid: coverage.counts.clone(),
+        }
+    }
+}
+
+/// Board description in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoardReport {
+    pub cols: u32,
+    pub rows: u32,
+    pub square_mm: f64,
+}
+
+/// Wall-clock time of the stages, seconds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Timing {
+    pub detection_s: f64,
+    pub calibration_s: f64,
+    pub total_s: f64,
+}
+
+/// Everything `--report` writes.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub board: BoardReport,
+    pub image_width: u32,
+    pub image_height: u32,
+    pub detector: Detector,
+    /// Candidate pairs, counting each file without a partner as one.
+    pub pairs_total: usize,
+    pub pairs_used: usize,
+    pub rejected: Vec<Rejected>,
+    /// Stereo RMS reprojection error (both cameras), pixels.
+    pub rms_px: f64,
+    /// RMS reprojection error of the left and right per-camera calibrations, pixels.
+    pub left_rms_px: f64,
+    pub right_rms_px: f64,
+    pub per_view: Vec<PerView>,
+    pub rectified_y_error_mean_px: f64,
+    pub rectified_y_error_max_px: f64,
+    pub baseline_mm: f64,
+    /// Rotation angle between the two cameras, degrees.
+    pub rotation_deg: f64,
+    /// `stereoRectify` alpha and the resulting rectified focal length.
+    pub alpha: f64,
+    pub rectified_focal_px: f64,
+    pub left: CameraReport,
+    pub right: CameraReport,
+    /// Largest angle between any two board normals, degrees.
+    pub pose_spread_deg: f64,
+    pub intrinsics_refined_in_stereo: bool,
+    pub warnings: Vec<String>,
+    pub verdict: Verdict,
+    pub timing: Timing,
+}
+
+impl Report {
+    /// The human summary printed on the terminal.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        let b = &self.board;
+        let _ = writeln!(
+            s,
+            "stereo-calib: {} of {} pairs used (board {}x{} inner corners, {} mm squares, {}x{} images)",
+            self.pairs_used,
+            self.pairs_total,
+            b.cols,
+            b.rows,
+            b.square_mm,
+            self.image_width,
+            self.image_height
+        );
+        let _ = writeln!(
+            s,
+            "  reprojection RMS: stereo {:.3} px (left {:.3} px, right {:.3} px)",
+            self.rms_px, self.left_rms_px, self.right_rms_px
+        );
+        let _ = writeln!(
+            s,
+            "  baseline {:.3} mm, rotation between cameras {:.3} deg",
+            self.baseline_mm, self.rotation_deg
+        );
+        for (name, c) in [("left ", &self.left), ("right", &self.right)] {
+            let _ = writeln!(
+                s,
+                "  {name} fx {:.2} +- {:.2}  fy {:.2} +- {:.2}  cx {:.2} +- {:.2}  cy {:.2} +- {:.2} px  (mono RMS {:.3} px, coverage {:.0} %)",
+                c.fx_px,
+                c.std_fx_px,
+                c.fy_px,
+                c.std_fy_px,
+                c.cx_px,
+                c.std_cx_px,
+                c.cy_px,
+                c.std_cy_px,
+                c.mono_rms_px,
+                100.0 * c.coverage
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  rectified |y_left - y_right|: mean {:.3} px, max {:.3} px (alpha {}, focal {:.2} px)",
+            self.rectified_y_error_mean_px,
+            self.rectified_y_error_max_px,
+            self.alpha,
+            self.rectified_focal_px
+        );
+        let _ = writeln!(s, "  board poses spread {:.1} deg", self.pose_spread_deg);
+        if !self.rejected.is_empty() {
+            let _ = writeln!(s, "  rejected:");
+            for r in &self.rejected {
+                let _ = writeln!(s, "    {}: {}", r.pair, r.reason);
+            }
+        }
+        for w in &self.warnings {
+            let _ = writeln!(s, "  warning: {w}");
+        }
+        let _ = writeln!(
+            s,
+            "verdict: {} ({})",
+            self.verdict.level.to_string().to_uppercase(),
+            self.verdict.reason
+        );
+        s
+    }
+}
