@@ -1,0 +1,204 @@
+//! Command-line arguments, their validation into [`Settings`], and the run.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use camera_model::{Calibration, CropRect, SbsLayout};
+use clap::Parser;
+
+use crate::geometry::BoxPx;
+use crate::health::HealthParams;
+use crate::matcher::MatchParams;
+use crate::pipeline::{run, DepthSource, InitialBox, Settings};
+use crate::source::SourceSpec;
+use crate::tip::TipParams;
+use crate::tracker::TrackerKind;
+
+/// Follow the instrument in stereo laparoscope video and measure the depth of its tip.
+#[derive(Parser, Debug, Clone)]
+#[command(name = "forceps-track", version, about, long_about = None)]
+pub struct Args {
+    /// Side-by-side stereo video (both views in one frame; see --layout).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["left", "right"])]
+    pub video: Option<PathBuf>,
+    /// Layout TOML of the side-by-side frame: [left] and [right] tables with x, y, width, height.
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
+    /// Left crop rectangle X,Y,W,H of the side-by-side frame (overrides the layout's).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
+    pub left_roi: Option<CropRect>,
+    /// Right crop rectangle X,Y,W,H (overrides the layout's).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
+    pub right_roi: Option<CropRect>,
+    /// Left video, or folder of left images (paired with --right by the number in the names).
+    #[arg(long, value_name = "PATH", requires = "right")]
+    pub left: Option<PathBuf>,
+    /// Right video, or folder of right images.
+    #[arg(long, value_name = "PATH", requires = "left")]
+    pub right: Option<PathBuf>,
+    /// Box around the instrument's tip in left-view pixels (after the crop, rectified when
+    /// --calib is given). Without it the box is drawn on the first frame (needs a display).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
+    pub bbox: Option<CropRect>,
+    /// Output CSV, one row per frame.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// JSON summary [default: the CSV name with .json].
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Depth-over-time plot PNG [default: the CSV name with .depth.png].
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Do not write the plot.
+    #[arg(long, conflicts_with = "plot")]
+    pub no_plot: bool,
+    /// Annotated video (mp4v) of the left view with box, tip, depth and status.
+    #[arg(long, value_name = "FILE")]
+    pub annotated: Option<PathBuf>,
+    /// Calibration of the rig (native TOML); the views are rectified and depth is in mm.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["focal_px", "baseline_mm"])]
+    pub calib: Option<PathBuf>,
+    /// Focal length of the (rectified) views, px; with --baseline-mm gives depth in mm.
+    #[arg(long, value_name = "F", requires = "baseline_mm")]
+    pub focal_px: Option<f64>,
+    /// Baseline of the rig, mm.
+    #[arg(long, value_name = "B", requires = "focal_px")]
+    pub baseline_mm: Option<f64>,
+    /// 2D tracker.
+    #[arg(long, value_enum, default_value = "csrt")]
+    pub tracker: TrackerKind,
+    /// Matcher parameters TOML (num_disparities, block_size, ...).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Width of the downscaled left view the tracker runs on, px.
+    #[arg(long, value_name = "PX", default_value_t = 600)]
+    pub track_width: u32,
+    /// Smooth the tip disparity over time (alpha-beta filter, no lag at constant speed).
+    #[arg(long)]
+    pub smooth: bool,
+    /// Process this many frames; an input that ends before is an error.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<usize>,
+    /// Frame rate for image sequences (videos give their own).
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "track".into());
+    path.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// Validate the arguments into settings (no frame is read yet).
+pub fn settings(a: &Args) -> anyhow::Result<Settings> {
+    let source = match (&a.video, &a.left, &a.right) {
+        (Some(video), None, None) => {
+            let base = match &a.layout {
+                Some(p) => Some(SbsLayout::load(p)?),
+                None => None,
+            };
+            let layout = match (base, a.left_roi, a.right_roi) {
+                (_, Some(left), Some(right)) => SbsLayout { left, right },
+                (Some(l), left, right) => SbsLayout { left: left.unwrap_or(l.left), right: right.unwrap_or(l.right) },
+                (None, _, _) => bail!(
+                    "--video needs the crop rectangles: --layout FILE (for example configs/layout-laparoscope.toml) or both --left-roi and --right-roi"
+                ),
+            };
+            layout.check_shape().map_err(|m| anyhow::anyhow!("layout: {m}"))?;
+            SourceSpec::SideBySide {
+                video: video.clone(),
+                layout,
+            }
+        }
+        (None, Some(left), Some(right)) => {
+            if a.layout.is_some() || a.left_roi.is_some() || a.right_roi.is_some() {
+                bail!("--layout, --left-roi and --right-roi apply to a side-by-side --video only");
+            }
+            SourceSpec::Pair {
+                left: left.clone(),
+                right: right.clone(),
+            }
+        }
+        _ => bail!("give the input: --video FILE (side-by-side) or --left PATH --right PATH"),
+    };
+    let depth = match (&a.calib, a.focal_px, a.baseline_mm) {
+        (Some(p), _, _) => DepthSource::Calibration {
+            calibration: Box::new(Calibration::load(p)?),
+            path: p.clone(),
+        },
+        (None, Some(focal_px), Some(baseline_mm)) => DepthSource::FocalBaseline {
+            focal_px,
+            baseline_mm,
+        },
+        _ => DepthSource::None,
+    };
+    let matcher = match &a.params {
+        Some(p) => MatchParams::load(p)?,
+        None => MatchParams::default(),
+    };
+    if let Some(f) = a.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
+        bail!("--fps must be positive, got {f}");
+    }
+    if a.frames == Some(0) {
+        bail!("--frames must be at least 1");
+    }
+    let initial_box = match a.bbox {
+        Some(b) if b.width == 0 || b.height == 0 => bail!("--bbox {}x{} is empty", b.width, b.height),
+        Some(b) => InitialBox::Given(BoxPx::from_pixel_rect(b.to_pixel_rect())),
+        None => InitialBox::Select,
+    };
+    Ok(Settings {
+        source,
+        initial_box,
+        csv: a.output.clone(),
+        summary: a
+            .summary
+            .clone()
+            .unwrap_or_else(|| a.output.with_extension("json")),
+        plot: if a.no_plot {
+            None
+        } else {
+            Some(
+                a.plot
+                    .clone()
+                    .unwrap_or_else(|| with_suffix(&a.output, ".depth.png")),
+            )
+        },
+        annotated: a.annotated.clone(),
+        depth,
+        tracker: a.tracker,
+        matcher,
+        track_width_px: a.track_width,
+        smooth: a.smooth,
+        max_frames: a.frames,
+        fps: a.fps,
+        progress: !a.quiet,
+        health: HealthParams::default(),
+        tip: TipParams::default(),
+    })
+}
+
+/// Parse, validate, run, and print a one-line result.
+pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
+    let s = settings(&args)?;
+    let report = run(&s).context("forceps-track failed")?;
+    let m = &report.summary;
+    eprintln!(
+        "{} frames ({} tracked, {} suspect, {} reacquired, {} lost) at {:.1} frames/s -> {}",
+        m.frames,
+        m.tracked,
+        m.suspect,
+        m.reacquired,
+        m.lost,
+        m.frames_per_s,
+        s.csv.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,230 @@
+//! From a tip disparity to millimetres, and the rectification of the views.
+//!
+//! - With a calibration (`--calib`): the views are rectified first (unless the calibration
+//!   says they already are: identity rotations, no distortion, rectified intrinsics equal
+//!   to the cameras'), and `(X, Y, Z)` come from `Q * [u, v, d, 1]` in the rectified left
+//!   camera frame, mm.
+//! - With `--focal-px F --baseline-mm B`: `Z = F * B / d`, and `X = (u - cx) * Z / F`,
+//!   `Y = (v - cy) * Z / F` with the principal point assumed at the view's centre.
+//! - With neither: depth is relative (only the disparity is reported; `1 / d` is
+//!   proportional to depth), and the CSV and summary say so.
+
+use std::borrow::Cow;
+
+use camera_model::nalgebra::{Matrix3, Point2, Point3};
+use camera_model::{Calibration, ImageSize, Rectification};
+use opencv::core::{Mat, Rect};
+use opencv::imgproc;
+use opencv::prelude::*;
+use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
+
+use crate::error::{cv, TrackError};
+
+/// How disparities become 3D points.
+#[derive(Debug, Clone)]
+pub enum DepthModel {
+    Calibrated {
+        rectification: Box<Rectification>,
+    },
+    FocalBaseline {
+        focal_px: f64,
+        baseline_mm: f64,
+        cx_px: f64,
+        cy_px: f64,
+    },
+    Relative,
+}
+
+impl DepthModel {
+    /// Focal length and baseline; principal point at the centre of a `view` sized image.
+    pub fn focal_baseline(focal_px: f64, baseline_mm: f64, view: ImageSize) -> Result<Self, TrackError> {
+        if !(focal_px.is_finite() && focal_px > 0.0) {
+            return Err(TrackError::invalid(
+                "--focal-px",
+                format!("must be a positive number of pixels, got {focal_px}"),
+            ));
+        }
+        if !(baseline_mm.is_finite() && baseline_mm > 0.0) {
+            return Err(TrackError::invalid(
+                "--baseline-mm",
+                format!("must be a positive length in mm, got {baseline_mm}"),
+            ));
+        }
+        Ok(DepthModel::FocalBaseline {
+            focal_px,
+            baseline_mm,
+            cx_px: (f64::from(view.width) - 1.0) / 2.0,
+            cy_px: (f64::from(view.height) - 1.0) / 2.0,
+        })
+    }
+
+    pub fn is_metric(&self) -> bool {
+        !matches!(self, DepthModel::Relative)
+    }
+
+    /// One line for the CSV header and the summary.
+    pub fn describe(&self) -> String {
+        match self {
+            DepthModel::Calibrated { rectification: r } => format!(
+                "depth in mm from the calibration (Q of the rectified pair: focal {:.2} px, baseline {:.3} mm); X, Y, Z in the rectified left camera frame",
+                r.focal_px(),
+                r.baseline_mm()
+            ),
+            DepthModel::FocalBaseline { focal_px, baseline_mm, .. } => format!(
+                "depth in mm = {focal_px} px * {baseline_mm} mm / disparity; X, Y with the principal point assumed at the view centre"
+            ),
+            DepthModel::Relative => "depth is RELATIVE: no calibration and no focal length/baseline were given, so only the disparity is reported (depth is proportional to 1/disparity); depth_mm, x_mm, y_mm, z_mm are empty".into(),
+        }
+    }
+
+    /// The 3D point (mm) of view pixel `(u, v)` with disparity `d` px; `None` when relative
+    /// or the disparity gives no finite point.
+    pub fn point_mm(&self, u: f64, v: f64, d: f64) -> Option<Point3<f64>> {
+        if !(d.is_finite() && d > 0.0) {
+            return None;
+        }
+        let p = match self {
+            DepthModel::Calibrated { rectification } => rectification.reproject(Point2::new(u, v), d)?,
+            DepthModel::FocalBaseline {
+                focal_px,
+                baseline_mm,
+                cx_px,
+                cy_px,
+            } => {
+                let z = camera_model::depth_mm_from_disparity(*focal_px, *baseline_mm, d, 0.0)?;
+                Point3::new((u - cx_px) * z / focal_px, (v - cy_px) * z / focal_px, z)
+            }
+            DepthModel::Relative => return None,
+        };
+        (p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.z > 0.0).then_some(p)
+    }
+}
+
+/// Rectifies the views, or passes them through when they already are rectified.
+#[derive(Debug)]
+pub struct Rectifier {
+    maps: Option<RectifyMaps>,
+}
+
+impl Rectifier {
+    pub fn identity() -> Self {
+        Self { maps: None }
+    }
+
+    /// The rectifier and the depth model of a calibration for views of size `view`.
+    pub fn from_calibration(
+        cal: &Calibration,
+        view: ImageSize,
+        what: &str,
+    ) -> Result<(Self, DepthModel), TrackError> {
+        if cal.rig.left.size != view || cal.rig.right.size != view {
+            return Err(TrackError::invalid(
+                what,
+                format!(
+                    "the calibration is for {} (left) and {} (right) images but the views are {view}",
+                    cal.rig.left.size, cal.rig.right.size
+                ),
+            ));
+        }
+        let rectification = match &cal.rectification {
+            Some(r) => r.clone(),
+            None => stereo_rectify(&cal.rig, 0.0)?,
+        };
+        let maps = if already_rectified(cal, &rectification) {
+            None
+        } else {
+            Some(RectifyMaps::new(&cal.rig, &rectification)?)
+        };
+        Ok((
+            Self { maps },
+            DepthModel::Calibrated {
+                rectification: Box::new(rectification),
+            },
+        ))
+    }
+
+    /// True when images are remapped (the calibration is not of a rectified pair).
+    pub fn remaps(&self) -> bool {
+        self.maps.is_some()
+    }
+
+    /// The rectified left view.
+    pub fn left<'a>(&self, raw: &'a Mat) -> Result<Cow<'a, Mat>, TrackError> {
+        match &self.maps {
+            None => Ok(Cow::Borrowed(raw)),
+            Some(m) => Ok(Cow::Owned(m.rectify_left(raw)?)),
+        }
+    }
+
+    /// Only the `rect` part of the rectified right view (remapping just those pixels).
+    pub fn right_part(&self, raw: &Mat, rect: Rect) -> Result<Mat, TrackError> {
+        match &self.maps {
+            None => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
+                format!("right strip {rect:?}")
+            }),
+            Some(m) => {
+                let mx = cv(Mat::roi(&m.right_x, rect), || "right map x".into())?;
+                let my = cv(Mat::roi(&m.right_y, rect), || "right map y".into())?;
+                let mut out = Mat::default();
+                cv(
+                    imgproc::remap(
+                        raw,
+                        &mut out,
+                        &mx,
+                        &my,
+                        imgproc::INTER_LINEAR,
+                        opencv::core::BORDER_CONSTANT,
+                        Default::default(),
+                    ),
+                    || "remapping the right strip".into(),
+                )?;
+                Ok(out)
+            }
+        }
+    }
+}
+
+fn already_rectified(cal: &Calibration, r: &Rectification) -> bool {
+    const TOL: f64 = 1e-9;
+    let close = |a: &Matrix3<f64>, b: &Matrix3<f64>, tol: f64| (a - b).abs().max() <= tol;
+    let p_l: Matrix3<f64> = r.p_left.fixed_view::<3, 3>(0, 0).into_owned();
+    let p_r: Matrix3<f64> = r.p_right.fixed_view::<3, 3>(0, 0).into_owned();
+    close(&r.r_rect_left, &Matrix3::identity(), TOL)
+        && close(&r.r_rect_right, &Matrix3::identity(), TOL)
+        && cal.rig.left.distortion.is_zero()
+        && cal.rig.right.distortion.is_zero()
+        && close(&p_l, &cal.rig.left.intrinsics.matrix(), 1e-6)
+        && close(&p_r, &cal.rig.right.intrinsics.matrix(), 1e-6)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_disparity_gives_known_depth() {
+        const TOL_MM: f64 = 1e-9;
+        let view = ImageSize {
+            width: 1200,
+            height: 750,
+        };
+        let m = DepthModel::focal_baseline(1000.0, 5.0, view).unwrap();
+        let p = m.point_mm(599.5, 374.5, 40.0).unwrap();
+        assert!((p.z - 125.0).abs() < TOL_MM && p.x.abs() < TOL_MM && p.y.abs() < TOL_MM);
+        let p = m.point_mm(699.5, 374.5, 40.0).unwrap();
+        assert!((p.x - 12.5).abs() < TOL_MM);
+        assert!(m.point_mm(10.0, 10.0, 0.0).is_none());
+        assert!(m.point_mm(10.0, 10.0, f64::NAN).is_none());
+        assert!(DepthModel::Relative.point_mm(10.0, 10.0, 40.0).is_none());
+    }
+
+    #[test]
+    fn non_positive_focal_or_baseline_is_refused() {
+        let view = ImageSize {
+            width: 10,
+            height: 10,
+        };
+        assert!(DepthModel::focal_baseline(0.0, 5.0, view).is_err());
+        assert!(DepthModel::focal_baseline(100.0, -1.0, view).is_err());
+    }
+}

@@ -1,0 +1,193 @@
+//! Tracking health: is this frame's box still on the instrument?
+//!
+//! A frame is judged from three signals:
+//! - the tracker's own flag (`update` returned false) → **lost**;
+//! - the appearance: normalised cross-correlation between the box's patch and the patch of
+//!   the last good frame (both resized to 32x32 grey) below
+//!   [`HealthParams::min_appearance_ncc`] → **lost**;
+//! - a disparity jump: the tip disparity differs from the last accepted one by more than
+//!   `max(jump_px, jump_frac * last)` → **suspect** (box kept, the jump is reported but
+//!   not used as the new reference); after [`HealthParams::accept_after`] suspect frames in
+//!   a row the new level is accepted (the tip really moved that fast).
+//!
+//! A lost frame triggers a re-acquisition: the last good patch is searched (template
+//! matching, normalised correlation) in a window [`HealthParams::search_factor`] times the
+//! box around the last good position; a match above [`HealthParams::reacquire_min_score`]
+//! restarts the tracker there and the frame is **reacquired**; otherwise it stays **lost**
+//! (no box, no depth) and the search is repeated on the next frame.
+
+/// Per-frame status written to the CSV.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// First frame: the box the user gave.
+    Init,
+    Tracked,
+    /// Tracked, but the tip disparity jumped (see the module docs).
+    Suspect,
+    /// The tracker lost the instrument and the search did not find it.
+    Lost,
+    /// Lost, then found again by the search around the last position.
+    Reacquired,
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Init => "init",
+            Status::Tracked => "tracked",
+            Status::Suspect => "suspect",
+            Status::Lost => "lost",
+            Status::Reacquired => "reacquired",
+        }
+    }
+
+    /// The box is on the instrument (everything but lost).
+    pub fn has_box(&self) -> bool {
+        !matches!(self, Status::Lost)
+    }
+}
+
+/// Thresholds of the health rules.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HealthParams {
+    pub min_appearance_ncc: f64,
+    pub jump_px: f64,
+    pub jump_frac: f64,
+    pub accept_after: usize,
+    pub search_factor: f64,
+    pub reacquire_min_score: f64,
+}
+
+impl Default for HealthParams {
+    fn default() -> Self {
+        Self {
+            min_appearance_ncc: 0.3,
+            jump_px: 4.0,
+            jump_frac: 0.25,
+            accept_after: 3,
+            search_factor: 3.0,
+            reacquire_min_score: 0.5,
+        }
+    }
+}
+
+/// What the tracker and the box's content say about one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    pub tracker_ok: bool,
+    /// Correlation with the last good patch (`None`: not computable, e.g. box at the border).
+    pub appearance_ncc: Option<f64>,
+    /// Tip disparity (`None`: no valid disparity in the box).
+    pub disparity_px: Option<f64>,
+}
+
+/// The verdict before re-acquisition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    Good,
+    Suspect,
+    Lost,
+}
+
+/// Keeps the reference disparity and the count of suspect frames.
+#[derive(Debug, Clone, Default)]
+pub struct HealthMonitor {
+    pub params: HealthParams,
+    reference_px: Option<f64>,
+    suspect_run: usize,
+}
+
+impl HealthMonitor {
+    pub fn new(params: HealthParams) -> Self {
+        Self {
+            params,
+            reference_px: None,
+            suspect_run: 0,
+        }
+    }
+
+    /// Judge one frame and update the reference.
+    pub fn judge(&mut self, obs: &Observation) -> Verdict {
+        let p = &self.params;
+        if !obs.tracker_ok || obs.appearance_ncc.is_some_and(|c| c < p.min_appearance_ncc) {
+            self.suspect_run = 0;
+            return Verdict::Lost;
+        }
+        let Some(d) = obs.disparity_px else {
+            return Verdict::Good;
+        };
+        match self.reference_px {
+            Some(r) if (d - r).abs() > p.jump_px.max(p.jump_frac * r) => {
+                self.suspect_run += 1;
+                if self.suspect_run >= p.accept_after {
+                    self.reference_px = Some(d);
+                    self.suspect_run = 0;
+                    Verdict::Good
+                } else {
+                    Verdict::Suspect
+                }
+            }
+            _ => {
+                self.reference_px = Some(d);
+                self.suspect_run = 0;
+                Verdict::Good
+            }
+        }
+    }
+
+    /// Forget the reference (after a loss the tip may be anywhere in depth).
+    pub fn reset(&mut self) {
+        self.reference_px = None;
+        self.suspect_run = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(ok: bool, ncc: f64, d: f64) -> Observation {
+        Observation {
+            tracker_ok: ok,
+            appearance_ncc: Some(ncc),
+            disparity_px: Some(d),
+        }
+    }
+
+    #[test]
+    fn tracker_flag_or_appearance_change_means_lost() {
+        let mut h = HealthMonitor::new(HealthParams::default());
+        assert_eq!(h.judge(&obs(true, 0.9, 30.0)), Verdict::Good);
+        assert_eq!(h.judge(&obs(false, 0.9, 30.0)), Verdict::Lost);
+        assert_eq!(h.judge(&obs(true, 0.1, 30.0)), Verdict::Lost);
+        assert_eq!(h.judge(&obs(true, 0.8, 30.5)), Verdict::Good);
+    }
+
+    #[test]
+    fn disparity_jump_is_suspect_until_it_persists() {
+        let mut h = HealthMonitor::new(HealthParams::default());
+        for d in [30.0, 30.4, 30.9, 31.2] {
+            assert_eq!(h.judge(&obs(true, 0.9, d)), Verdict::Good, "smooth motion at {d}");
+        }
+        // A single wild value (the box slid onto tissue at 18 px) is suspect...
+        assert_eq!(h.judge(&obs(true, 0.9, 18.0)), Verdict::Suspect);
+        // ...and does not become the reference: the next normal value is good.
+        assert_eq!(h.judge(&obs(true, 0.9, 31.5)), Verdict::Good);
+        // A lasting change is accepted after `accept_after` frames.
+        assert_eq!(h.judge(&obs(true, 0.9, 45.0)), Verdict::Suspect);
+        assert_eq!(h.judge(&obs(true, 0.9, 45.2)), Verdict::Suspect);
+        assert_eq!(h.judge(&obs(true, 0.9, 45.1)), Verdict::Good);
+        assert_eq!(h.judge(&obs(true, 0.9, 45.3)), Verdict::Good);
+    }
+
+    #[test]
+    fn missing_disparity_does_not_mark_loss() {
+        let mut h = HealthMonitor::new(HealthParams::default());
+        let o = Observation {
+            tracker_ok: true,
+            appearance_ncc: None,
+            disparity_px: None,
+        };
+        assert_eq!(h.judge(&o), Verdict::Good);
+    }
+}

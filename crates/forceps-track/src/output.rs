@@ -1,0 +1,219 @@
+//! The track CSV (written row by row, flushed after each, under a temporary name that is
+//! renamed when the run ends, also when it ends with an error) and the JSON summary.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::TrackError;
+use crate::health::Status;
+
+/// The CSV header line.
+pub const CSV_COLUMNS: &str =
+    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,disparity_px,depth_mm,x_mm,y_mm,z_mm";
+
+/// One frame of the track. Box and tip in (rectified) left-view pixels: the box in
+/// pixel-edge coordinates (`box_x..box_x + box_w`), the tip in pixel-centre coordinates.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Row {
+    pub frame: usize,
+    pub time_s: Option<f64>,
+    pub status: Option<Status>,
+    pub bbox: Option<[f64; 4]>,
+    pub tip: Option<[f64; 2]>,
+    pub disparity_px: Option<f64>,
+    pub depth_mm: Option<f64>,
+    pub xyz_mm: Option<[f64; 3]>,
+}
+
+impl Row {
+    pub fn to_csv(&self) -> String {
+        fn opt(v: Option<f64>, digits: usize) -> String {
+            v.map(|x| format!("{x:.digits$}")).unwrap_or_default()
+        }
+        let b = self.bbox.map_or([None; 4], |b| b.map(Some));
+        let t = self.tip.map_or([None; 2], |t| t.map(Some));
+        let p = self.xyz_mm.map_or([None; 3], |p| p.map(Some));
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.frame,
+            opt(self.time_s, 4),
+            self.status.map(|s| s.as_str()).unwrap_or(""),
+            opt(b[0], 2),
+            opt(b[1], 2),
+            opt(b[2], 2),
+            opt(b[3], 2),
+            opt(t[0], 2),
+            opt(t[1], 2),
+            opt(self.disparity_px, 3),
+            opt(self.depth_mm, 2),
+            opt(p[0], 2),
+            opt(p[1], 2),
+            opt(p[2], 2),
+        )
+    }
+}
+
+/// Appends rows to a temporary file next to the target; [`CsvWriter::finish`] renames it.
+#[derive(Debug)]
+pub struct CsvWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+    rows: usize,
+}
+
+impl CsvWriter {
+    /// Create the temporary file and write the `#` comment lines and the header.
+    pub fn create(path: &Path, comments: &[String]) -> Result<Self, TrackError> {
+        let io = |source| TrackError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        let tmp = stereo_cv::io::temp_path_for(path);
+        let mut out = BufWriter::new(File::create(&tmp).map_err(io)?);
+        for c in comments {
+            writeln!(out, "# {c}").map_err(io)?;
+        }
+        writeln!(out, "{CSV_COLUMNS}").map_err(io)?;
+        out.flush().map_err(io)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            out: Some(out),
+            rows: 0,
+        })
+    }
+
+    /// Append one row and flush it to the file.
+    pub fn push(&mut self, row: &Row) -> Result<(), TrackError> {
+        let io = |source| TrackError::Io {
+            path: self.tmp.clone(),
+            source,
+        };
+        let out = self
+            .out
+            .as_mut()
+            .ok_or_else(|| TrackError::invalid("CSV", "already finished"))?;
+        writeln!(out, "{}", row.to_csv()).map_err(io)?;
+        out.flush().map_err(io)?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flush, close and rename the file onto its final name.
+    pub fn finish(&mut self) -> Result<(), TrackError> {
+        let Some(out) = self.out.take() else { return Ok(()) };
+        let file = out.into_inner().map_err(|e| TrackError::Io {
+            path: self.tmp.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(|source| TrackError::Io {
+            path: self.tmp.clone(),
+            source,
+        })?;
+        drop(file);
+        stereo_cv::io::finish_temp_path(&self.tmp, &self.path)?;
+        Ok(())
+    }
+}
+
+impl Drop for CsvWriter {
+    /// A writer dropped without `finish` (a panic) still keeps its rows.
+    fn drop(&mut self) {
+        if self.out.is_some() {
+            let _ = self.finish();
+        }
+    }
+}
+
+/// The JSON summary written next to the CSV.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Summary {
+    pub frames: usize,
+    pub tracked: usize,
+    pub suspect: usize,
+    pub reacquired: usize,
+    pub lost: usize,
+    /// Frames per second of the whole run (decode, tracking, disparity, CSV; and the
+    /// annotated video when asked for).
+    pub frames_per_s: f64,
+    pub seconds: f64,
+    pub depth_units: String,
+    pub tracker: String,
+    pub track_width_px: u32,
+    pub rectified_by_tool: bool,
+    pub smoothing: Option<String>,
+    pub csv: String,
+    /// The error that stopped the run early (`None` for a complete run).
+    pub error: Option<String>,
+    /// Where the time went, ms per frame.
+    pub timing_ms_per_frame: Timing,
+}
+
+/// Mean time per frame of each stage, ms.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Timing {
+    pub decode: f64,
+    pub rectify_and_resize: f64,
+    pub track: f64,
+    pub disparity: f64,
+    pub tip_and_health: f64,
+    pub output: f64,
+}
+
+impl Summary {
+    pub fn write(&self, path: &Path) -> Result<(), TrackError> {
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| TrackError::invalid("summary", format!("cannot serialise: {e}")))?;
+        stereo_cv::io::write_atomic(path, format!("{json}\n").as_bytes())?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn row_has_every_column_and_empty_unknowns() {
+        let r = Row {
+            frame: 3,
+            status: Some(Status::Lost),
+            ..Row::default()
+        };
+        let line = r.to_csv();
+        assert_eq!(line.split(',').count(), CSV_COLUMNS.split(',').count());
+        assert_eq!(line, "3,,lost,,,,,,,,,,,");
+    }
+
+    #[test]
+    fn rows_are_kept_when_finished_early() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        let mut w = CsvWriter::create(&path, &["note".into()]).unwrap();
+        w.push(&Row {
+            frame: 0,
+            ..Row::default()
+        })
+        .unwrap();
+        assert!(!path.exists(), "the final name appears only when finished");
+        drop(w);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 3, "{text}");
+        assert!(text.starts_with("# note\nframe,time_s"));
+    }
+}
