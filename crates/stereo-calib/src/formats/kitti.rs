@@ -176,8 +176,14 @@ fn intrinsics_of(path: &Path, name: &str, pr: &Projection) -> Result<Intrinsics,
         .map_err(|e| FormatError::invalid(path, format!("line {}: {name}: {e}", pr.line)))
 }
 
-/// Parse the text of a KITTI calibration for `pair`, with the images' size.
-pub fn parse(path: &Path, text: &str, pair: KittiPair, size: ImageSize) -> Result<Calibration, FormatError> {
+/// The pair's intrinsics and the right camera's x offset from the left one, mm.
+struct Pair {
+    left: Intrinsics,
+    right: Intrinsics,
+    t_x_mm: f64,
+}
+
+fn parse_pair(path: &Path, text: &str, pair: KittiPair) -> Result<Pair, FormatError> {
     let found = projections(path, text)?;
     let (il, ir) = pair.indices();
     let get = |i: usize| -> Result<Projection, FormatError> {
@@ -198,13 +204,11 @@ pub fn parse(path: &Path, text: &str, pair: KittiPair, size: ImageSize) -> Resul
         })
     };
     let (pl, pr) = (get(il)?, get(ir)?);
-    let (kl, kr) = (
-        intrinsics_of(path, &format!("P{il}"), &pl)?,
-        intrinsics_of(path, &format!("P{ir}"), &pr)?,
-    );
+    let left = intrinsics_of(path, &format!("P{il}"), &pl)?;
+    let right = intrinsics_of(path, &format!("P{ir}"), &pr)?;
     // Offset of each camera along x in the rectified reference frame, metres.
     let x_m = |p: &Matrix3x4<f64>, k: &Intrinsics| (p[(0, 3)] - k.cx * p[(2, 3)]) / k.fx;
-    let t_x_mm = (x_m(&pr.p, &kr) - x_m(&pl.p, &kl)) * 1000.0;
+    let t_x_mm = (x_m(&pr.p, &right) - x_m(&pl.p, &left)) * 1000.0;
     if t_x_mm >= 0.0 || !t_x_mm.is_finite() {
         return Err(FormatError::invalid(
             path,
@@ -215,10 +219,16 @@ pub fn parse(path: &Path, text: &str, pair: KittiPair, size: ImageSize) -> Resul
             ),
         ));
     }
+    Ok(Pair { left, right, t_x_mm })
+}
+
+/// Parse the text of a KITTI calibration for `pair`, with the images' size.
+pub fn parse(path: &Path, text: &str, pair: KittiPair, size: ImageSize) -> Result<Calibration, FormatError> {
+    let p = parse_pair(path, text, pair)?;
     Ok(rectified_pair(
-        (size, kl),
-        (size, kr),
-        Vector3::new(t_x_mm, 0.0, 0.0),
+        (size, p.left),
+        (size, p.right),
+        Vector3::new(p.t_x_mm, 0.0, 0.0),
     ))
 }
 
@@ -227,12 +237,16 @@ pub fn parse(path: &Path, text: &str, pair: KittiPair, size: ImageSize) -> Resul
 pub fn read(path: &Path, pair: KittiPair, image_size: Option<ImageSize>) -> Result<Calibration, FormatError> {
     let text = read_text(path)?;
     // Check the text before looking for images, so a malformed file gets its own message.
-    projections(path, &text)?;
+    let p = parse_pair(path, &text, pair)?;
     let size = match image_size {
         Some(s) => s,
         None => size_from_images(path, pair)?,
     };
-    parse(path, &text, pair, size)
+    Ok(rectified_pair(
+        (size, p.left),
+        (size, p.right),
+        Vector3::new(p.t_x_mm, 0.0, 0.0),
+    ))
 }
 
 fn size_from_images(calib: &Path, pair: KittiPair) -> Result<ImageSize, FormatError> {
