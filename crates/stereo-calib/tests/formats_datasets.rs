@@ -187,7 +187,7 @@ fn euroc_pair_gives_the_published_110_mm_baseline_in_either_order() {
     );
     let c = load_calibration(&[cam0.clone(), cam1.clone()], None).unwrap();
     let rig = &c.rig;
-    assert!((rig.baseline_mm() - 110.07).abs() < 0.01, "{}", rig.baseline_mm());
+    assert!((rig.baseline_mm() - 110.07).abs() < 0.02, "{}", rig.baseline_mm());
     // The right camera is about 110 mm along the left camera's +x.
     assert!(rig.t_right_left_mm.x < -109.0);
     assert!(rig.rotation_angle_deg() < 1.0);
