@@ -1,4 +1,5 @@
 //! `stereo-calib convert` end to end, through the built binary.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,5 +1,6 @@
 //! Importing the public data sets' calibration files: KITTI (both layouts), Middlebury 2014
 //! and EuRoC MAV, checked against their published focal lengths, baselines and depths.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 use std::path::{Path, PathBuf};
 

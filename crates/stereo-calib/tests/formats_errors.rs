@@ -1,5 +1,6 @@
 //! Malformed and unknown files: every error names the file, the line or key, and what was
 //! expected. Also format names and detection.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 use std::path::{Path, PathBuf};
 

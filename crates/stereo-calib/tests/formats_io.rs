@@ -1,5 +1,6 @@
 //! Round trips of the writable formats, and interoperability with OpenCV's own
 //! `cv::FileStorage` in both directions.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
 use std::path::{Path, PathBuf};
 
