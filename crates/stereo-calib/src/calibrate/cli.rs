@@ -43,6 +43,9 @@ pub struct CalibrateArgs {
     /// Fewest usable pairs to calibrate from (never dropped below by the outlier rule).
     #[arg(long, default_value_t = 5)]
     pub min_pairs: usize,
+    /// Use every detected pair: no outlier rejection.
+    #[arg(long)]
+    pub keep_outliers: bool,
     /// Refine the intrinsics jointly in the stereo step (default: fixed at the per-camera fits).
     #[arg(long)]
     pub refine_intrinsics: bool,
@@ -173,6 +176,7 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             refine_intrinsics: args.refine_intrinsics,
             rational: args.rational,
             min_pairs: args.min_pairs,
+            reject_outliers: !args.keep_outliers,
         },
         preview_pairs: if args.output.preview.is_some() {
             args.preview_pairs

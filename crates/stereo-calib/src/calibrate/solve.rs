@@ -83,6 +83,8 @@ pub struct SolveOptions {
     pub rational: bool,
     /// Never drop views below this count.
     pub min_pairs: usize,
+    /// Apply the outlier rule (off: every detected pair is used, `--keep-outliers`).
+    pub reject_outliers: bool,
 }
 
 fn cv_size(size: ImageSize) -> Size {
@@ -289,7 +291,12 @@ pub fn solve(
     let mut used = pairs;
     let mut dropped = Vec::new();
     let mut fit = calibrate_stereo(&used, object_points, size, opts)?;
-    for round in 1..=OUTLIER_MAX_ROUNDS {
+    let rounds = if opts.reject_outliers {
+        OUTLIER_MAX_ROUNDS
+    } else {
+        0
+    };
+    for round in 1..=rounds {
         let out = outliers(&fit.per_view_px, opts.min_pairs, round);
         if out.is_empty() {
             break;

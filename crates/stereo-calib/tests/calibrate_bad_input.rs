@@ -1,0 +1,171 @@
+//! Bad input: a clear message naming the files, a non-zero exit code, and nothing written
+//! (an existing output file is left as it was).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use rand::{Rng, SeedableRng};
+use stereo_cv::testdata::require;
+
+const OLD: &str = "previous calibration, must survive a failed run\n";
+
+fn copy_pairs(src: &Path, dst: &Path, numbers: &[u32]) {
+    for n in numbers {
+        for side in ["left", "right"] {
+            std::fs::copy(
+                src.join(format!("{side}{n}.jpg")),
+                dst.join(format!("{side}{n}.jpg")),
+            )
+            .unwrap();
+        }
+    }
+}
+
+/// Run the binary on `dir/left*` + `dir/right*` with an existing `calib.toml` and report.
+fn run(dir: &Path, extra: &[&str]) -> (Output, PathBuf) {
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("calib.toml"), OLD).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.join("left*"))
+        .arg("--right")
+        .arg(dir.join("right*"))
+        .args(["--square-mm", "24.23", "-q"])
+        .arg("-o")
+        .arg(out.join("calib.toml"))
+        .arg("--report")
+        .arg(out.join("report.json"))
+        .arg("--preview")
+        .arg(out.join("preview"))
+        .args(extra)
+        .output()
+        .unwrap();
+    (o, out)
+}
+
+fn assert_failed_cleanly(o: &Output, out: &Path, must_contain: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "should fail; stderr: {err}");
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for m in must_contain {
+        assert!(err.contains(m), "stderr lacks {m:?}: {err}");
+    }
+    assert_eq!(std::fs::read_to_string(out.join("calib.toml")).unwrap(), OLD);
+    assert!(!out.join("report.json").exists());
+    assert!(!out.join("preview").exists());
+    let names: Vec<String> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["calib.toml".to_owned()], "stray files");
+    err
+}
+
+#[test]
+fn no_board_anywhere_names_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for n in 1..=3 {
+        for side in ["left", "right"] {
+            let bytes: Vec<u8> = (0..160 * 120).map(|_| rng.gen::<u8>()).collect();
+            let img = Mat::from_slice(&bytes)
+                .unwrap()
+                .reshape(1, 120)
+                .unwrap()
+                .try_clone()
+                .unwrap();
+            let path = dir.path().join(format!("{side}{n}.png"));
+            assert!(imgcodecs::imwrite(path.to_str().unwrap(), &img, &Vector::new()).unwrap());
+        }
+    }
+    let (o, out) = run(dir.path(), &["--board", "9x6"]);
+    assert_failed_cleanly(&o, &out, &["no 9x6 chessboard", "left1.png", "right3.png"]);
+}
+
+#[test]
+fn a_board_size_that_never_matches_suggests_the_inner_corner_count() {
+    let Some(src) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    copy_pairs(&src, dir.path(), &[1, 2]);
+    // 10x7 is the square count of the 9x6 board.
+    let (o, out) = run(dir.path(), &["--board", "10x7", "--detector", "classic"]);
+    assert_failed_cleanly(&o, &out, &["no 10x7 chessboard", "left1.jpg", "--board 9x6"]);
+}
+
+#[test]
+fn images_of_different_sizes_are_refused_by_name() {
+    let (Some(web), Some(cv)) = (require("calib/webcam-9x6-24mm"), require("calib/opencv-9x6")) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    copy_pairs(&web, dir.path(), &[1, 2, 3, 4, 5]);
+    // A 640x480 pair among 640x360 ones.
+    for side in ["left", "right"] {
+        std::fs::copy(
+            cv.join(format!("{side}01.jpg")),
+            dir.path().join(format!("{side}6.jpg")),
+        )
+        .unwrap();
+    }
+    let (o, out) = run(dir.path(), &["--board", "9x6"]);
+    assert_failed_cleanly(
+        &o,
+        &out,
+        &["image sizes differ", "left6.jpg", "640x480", "640x360"],
+    );
+}
+
+#[test]
+fn an_unreadable_image_is_named() {
+    let Some(web) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    copy_pairs(&web, dir.path(), &[1, 2, 3, 4, 5]);
+    std::fs::write(dir.path().join("right4.jpg"), b"this is not a JPEG").unwrap();
+    let (o, out) = run(dir.path(), &["--board", "9x6"]);
+    assert_failed_cleanly(&o, &out, &["right4.jpg", "not a readable image"]);
+}
+
+#[test]
+fn too_few_usable_pairs_lists_every_rejection() {
+    let Some(web) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    copy_pairs(&web, dir.path(), &[1, 2, 3]);
+    std::fs::copy(web.join("left9.jpg"), dir.path().join("left9.jpg")).unwrap();
+    let (o, out) = run(dir.path(), &["--board", "9x6", "--min-pairs", "5"]);
+    assert_failed_cleanly(
+        &o,
+        &out,
+        &["only 3 usable pair(s), at least 5", "left9.jpg", "no right image"],
+    );
+}
+
+#[test]
+fn a_missing_square_size_is_a_usage_error() {
+    let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .args(["--left", "a*", "--right", "b*", "--board", "9x6", "-o", "x.toml"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--square-mm"));
+    for bad in ["--square-mm=0", "--square-mm=-3"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+            .args(["--left", "a*", "--right", "b*", "--board", "9x6", "-o", "x.toml"])
+            .arg(bad)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("square"), "{e}");
+    }
+}

@@ -1,0 +1,71 @@
+//! Pairing by the number in the file name, never by listing order.
+
+use std::path::PathBuf;
+
+use stereo_calib::calibrate::inputs::{expand, file_pairs, pair_by_number};
+
+fn paths(names: &[&str]) -> Vec<PathBuf> {
+    names.iter().map(PathBuf::from).collect()
+}
+
+#[test]
+fn pairs_by_number_value_and_reports_the_unpaired() {
+    // Listing order deliberately differs from number order; padding differs between sides.
+    let left = paths(&["d/left7.jpg", "d/left_3.png", "d/left01.jpg", "d/left12.jpg"]);
+    let right = paths(&["d/right1.jpg", "d/right7.jpg", "d/right_3.png", "d/right20.jpg"]);
+    let p = pair_by_number(&left, &right).unwrap();
+    let got: Vec<(String, String, String)> = p
+        .pairs
+        .iter()
+        .map(|(n, l, r)| (n.clone(), l.display().to_string(), r.display().to_string()))
+        .collect();
+    assert_eq!(
+        got,
+        vec![
+            ("01".into(), "d/left01.jpg".into(), "d/right1.jpg".into()),
+            ("3".into(), "d/left_3.png".into(), "d/right_3.png".into()),
+            ("7".into(), "d/left7.jpg".into(), "d/right7.jpg".into()),
+        ]
+    );
+    let unpaired: Vec<String> = p.unpaired.iter().map(|u| u.file.display().to_string()).collect();
+    assert_eq!(unpaired, vec!["d/left12.jpg", "d/right20.jpg"]);
+    assert!(p.unpaired[0].reason.contains("no right image with number 12"));
+    assert!(p.unpaired[1].reason.contains("no left image with number 20"));
+}
+
+#[test]
+fn a_file_without_a_number_is_reported_and_a_duplicate_number_refused() {
+    let p = pair_by_number(&paths(&["left.png", "left2.png"]), &paths(&["right2.png"])).unwrap();
+    assert_eq!(p.pairs.len(), 1);
+    assert_eq!(p.unpaired.len(), 1);
+    assert!(
+        p.unpaired[0].reason.contains("no number"),
+        "{}",
+        p.unpaired[0].reason
+    );
+    let e = pair_by_number(&paths(&["left2.png", "left02.png"]), &paths(&["right2.png"])).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("left02.png") && msg.contains("left2.png"), "{msg}");
+}
+
+#[test]
+fn one_folder_for_both_sides_is_split_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for n in [
+        "left1.png",
+        "left2.png",
+        "right1.png",
+        "right2.png",
+        "right3.png",
+        "notes.txt",
+    ] {
+        std::fs::write(dir.path().join(n), b"x").unwrap();
+    }
+    let d = dir.path().display().to_string();
+    let (pairs, unpaired) = file_pairs(&d, &d).unwrap();
+    assert_eq!(pairs.len(), 2);
+    assert_eq!(unpaired.len(), 1);
+    assert!(unpaired[0].file.ends_with("right3.png"));
+    let e = expand(&dir.path().join("nothing*.png").display().to_string(), None).unwrap_err();
+    assert!(e.to_string().contains("nothing*.png"), "{e}");
+}

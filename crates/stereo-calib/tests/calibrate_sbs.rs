@@ -1,0 +1,177 @@
+//! Side-by-side input: frames split by a layout give the same calibration as the separate
+//! left/right files they were made from; a side-by-side video works end to end.
+
+use std::path::Path;
+
+use opencv::core::{Mat, Rect, Scalar, Size, Vector, CV_8UC3};
+use opencv::prelude::*;
+use opencv::{imgcodecs, videoio};
+use stereo_calib::calibrate::detect::SubPixWindow;
+use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
+use stereo_cv::testdata::require;
+
+const PAIRS: std::ops::RangeInclusive<u32> = 1..=10;
+/// Layout of the made-up side-by-side frame (views of 640x360 at a margin, as a
+/// laparoscope's video output has).
+const LAYOUT: &str = "[left]\nx = 16\ny = 24\nwidth = 640\nheight = 360\n\n[right]\nx = 680\ny = 24\nwidth = 640\nheight = 360\n";
+const FRAME: (i32, i32) = (1336, 408);
+/// Same pixels, but a JPEG read as grey is decoded from its luma while the PNG frame is
+/// converted with cvtColor: grey levels differ by one here and there.
+const SBS_REL_TOL: f64 = 1e-3;
+/// Lossy video (MJPG) moves corners slightly: the baseline must stay within this.
+const VIDEO_BASELINE_REL_TOL: f64 = 0.02;
+
+fn settings(source: Source) -> Settings {
+    Settings {
+        source,
+        board: Board {
+            cols: 9,
+            rows: 6,
+            square_mm: 24.23,
+        },
+        detector: Detector::Auto,
+        subpix_window: SubPixWindow::Auto,
+        alpha: 0.0,
+        solve: SolveOptions {
+            refine_intrinsics: false,
+            rational: false,
+            min_pairs: 5,
+            reject_outliers: true,
+        },
+        preview_pairs: 1,
+        threads: 0,
+    }
+}
+
+fn sbs_frame(src: &Path, n: u32) -> Mat {
+    let mut frame =
+        Mat::new_rows_cols_with_default(FRAME.1, FRAME.0, CV_8UC3, Scalar::new(30.0, 0.0, 60.0, 0.0))
+            .unwrap();
+    for (side, x) in [("left", 16), ("right", 680)] {
+        let img = imgcodecs::imread(
+            src.join(format!("{side}{n}.jpg")).to_str().unwrap(),
+            imgcodecs::IMREAD_COLOR,
+        )
+        .unwrap();
+        let mut roi = Mat::roi_mut(&mut frame, Rect::new(x, 24, 640, 360)).unwrap();
+        img.copy_to(&mut roi).unwrap();
+    }
+    frame
+}
+
+fn pairs_dir(src: &Path, dst: &Path) {
+    for n in PAIRS {
+        for side in ["left", "right"] {
+            std::fs::copy(
+                src.join(format!("{side}{n}.jpg")),
+                dst.join(format!("{side}{n}.jpg")),
+            )
+            .unwrap();
+        }
+    }
+}
+
+#[test]
+fn side_by_side_images_match_the_separate_files() {
+    let Some(src) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (pairs, sbs) = (dir.path().join("pairs"), dir.path().join("sbs"));
+    std::fs::create_dir_all(&pairs).unwrap();
+    std::fs::create_dir_all(&sbs).unwrap();
+    pairs_dir(&src, &pairs);
+    for n in PAIRS {
+        let path = sbs.join(format!("sbs{n:02}.png"));
+        assert!(imgcodecs::imwrite(path.to_str().unwrap(), &sbs_frame(&src, n), &Vector::new()).unwrap());
+    }
+    let layout = dir.path().join("layout.toml");
+    std::fs::write(&layout, LAYOUT).unwrap();
+
+    let a = calibrate(&settings(Source::Pairs {
+        left: pairs.join("left*.jpg").display().to_string(),
+        right: pairs.join("right*.jpg").display().to_string(),
+    }))
+    .unwrap()
+    .report;
+    let b = calibrate(&settings(Source::SbsImages {
+        pattern: sbs.join("*.png").display().to_string(),
+        layout: layout.clone(),
+    }))
+    .unwrap();
+    assert_eq!(b.report.pairs_used, a.pairs_used);
+    assert_eq!(b.report.image_width, 640);
+    let rel = (b.report.baseline_mm - a.baseline_mm).abs() / a.baseline_mm;
+    assert!(rel < SBS_REL_TOL, "{} vs {}", b.report.baseline_mm, a.baseline_mm);
+    assert!((b.report.rms_px - a.rms_px).abs() / a.rms_px < 10.0 * SBS_REL_TOL);
+    assert!(b.previews.iter().any(|(n, _)| n == "rectified_sbs01.png"));
+
+    // A layout that does not fit the frame is refused with both names.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, LAYOUT.replace("x = 680", "x = 900")).unwrap();
+    let e = calibrate(&settings(Source::SbsImages {
+        pattern: sbs.join("*.png").display().to_string(),
+        layout: bad,
+    }))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("sbs01.png") && e.contains("does not fit"), "{e}");
+}
+
+#[test]
+fn side_by_side_video_every_second_frame() {
+    let Some(src) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("scope.avi");
+    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    let mut writer = videoio::VideoWriter::new(
+        video.to_str().unwrap(),
+        fourcc,
+        10.0,
+        Size::new(FRAME.0, FRAME.1),
+        true,
+    )
+    .unwrap();
+    if !writer.is_opened().unwrap() {
+        eprintln!("skipping: this OpenCV build cannot write MJPG video");
+        return;
+    }
+    // Each pair twice in a row, so --every 2 takes each pair once.
+    for n in PAIRS {
+        let f = sbs_frame(&src, n);
+        writer.write(&f).unwrap();
+        writer.write(&f).unwrap();
+    }
+    writer.release().unwrap();
+    let layout = dir.path().join("layout.toml");
+    std::fs::write(&layout, LAYOUT).unwrap();
+    let r = calibrate(&settings(Source::SbsVideo {
+        video: video.clone(),
+        layout,
+        every: 2,
+    }))
+    .unwrap()
+    .report;
+    assert_eq!(r.pairs_total, PAIRS.count());
+    assert_eq!(r.per_view.first().map(|v| v.pair.as_str()), Some("frame000000"));
+    assert_eq!(r.per_view.get(1).map(|v| v.pair.as_str()), Some("frame000002"));
+
+    let pairs = dir.path().join("pairs");
+    std::fs::create_dir_all(&pairs).unwrap();
+    pairs_dir(&src, &pairs);
+    let a = calibrate(&settings(Source::Pairs {
+        left: pairs.join("left*.jpg").display().to_string(),
+        right: pairs.join("right*.jpg").display().to_string(),
+    }))
+    .unwrap()
+    .report;
+    let rel = (r.baseline_mm - a.baseline_mm).abs() / a.baseline_mm;
+    assert!(
+        rel < VIDEO_BASELINE_REL_TOL,
+        "video {} vs files {}",
+        r.baseline_mm,
+        a.baseline_mm
+    );
+}
