@@ -1,0 +1,144 @@
+//! The `stereo-synth` command line: raw clap arguments, then a validated scene (TOML file
+//! from `--config` if given, overridden by flags), then the library's render + write.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args as ClapArgs, Parser, Subcommand};
+use serde::de::DeserializeOwned;
+
+use crate::pair::{render_pair, write_pair, PairScene};
+
+/// Render synthetic stereo scenes with exact ground truth.
+#[derive(Debug, Parser)]
+#[command(name = "stereo-synth", version, about)]
+pub struct Args {
+    #[command(subcommand)]
+    pub kind: Kind,
+}
+
+/// Options every kind takes.
+#[derive(Debug, ClapArgs)]
+pub struct Common {
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Random seed: the same seed and parameters give the same files, bit for bit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scene parameters as a TOML file (keys as in the scene.toml a render writes); flags
+    /// given on the command line override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Gaussian blur sigma, px.
+    #[arg(long)]
+    pub blur_px: Option<f64>,
+    /// Additive Gaussian noise sigma, grey levels.
+    #[arg(long)]
+    pub noise_sigma: Option<f64>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Kind {
+    /// A textured stereo pair with dense disparity, depth and occlusion truth.
+    Pair {
+        #[command(flatten)]
+        common: Common,
+        /// Image size WxH.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        #[arg(long)]
+        focal_px: Option<f64>,
+        #[arg(long)]
+        baseline_mm: Option<f64>,
+        #[arg(long)]
+        min_disparity_px: Option<f64>,
+        #[arg(long)]
+        max_disparity_px: Option<f64>,
+        /// Number of foreground objects.
+        #[arg(long)]
+        objects: Option<usize>,
+        /// Samples per pixel side (n x n supersampling).
+        #[arg(long)]
+        supersample: Option<usize>,
+        /// Make some objects textureless and write textured.png.
+        #[arg(long)]
+        flat_regions: bool,
+        /// Render a raw pair through a distorted, slightly rotated rig (no disparity.pfm).
+        #[arg(long)]
+        unrectified: bool,
+    },
+}
+
+/// Parse `WxH`.
+pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT such as 640x480, got '{text}'"))?;
+    let parse = |s: &str| {
+        s.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("expected WIDTHxHEIGHT such as 640x480, got '{text}'"))
+    };
+    Ok((parse(w)?, parse(h)?))
+}
+
+/// Load a scene from TOML, or the defaults.
+pub fn load_config<T: DeserializeOwned + Default>(path: Option<&Path>) -> Result<T> {
+    let Some(path) = path else {
+        return Ok(T::default());
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read scene file", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("{}: not a valid scene file", path.display()))
+}
+
+fn set<T>(slot: &mut T, value: Option<T>) {
+    if let Some(v) = value {
+        *slot = v;
+    }
+}
+
+fn apply_sensor(sensor: &mut crate::render::Sensor, common: &Common) {
+    set(&mut sensor.blur_px, common.blur_px);
+    set(&mut sensor.noise_sigma, common.noise_sigma);
+}
+
+/// Run one command.
+pub fn run(args: Args) -> Result<()> {
+    match args.kind {
+        Kind::Pair {
+            common,
+            size,
+            focal_px,
+            baseline_mm,
+            min_disparity_px,
+            max_disparity_px,
+            objects,
+            supersample,
+            flat_regions,
+            unrectified,
+        } => {
+            let mut s: PairScene = load_config(common.config.as_deref())?;
+            if let Some((w, h)) = size {
+                s.width = w;
+                s.height = h;
+            }
+            set(&mut s.focal_px, focal_px);
+            set(&mut s.baseline_mm, baseline_mm);
+            set(&mut s.min_disparity_px, min_disparity_px);
+            set(&mut s.max_disparity_px, max_disparity_px);
+            set(&mut s.objects, objects);
+            set(&mut s.supersample, supersample);
+            s.flat_regions |= flat_regions;
+            s.unrectified |= unrectified;
+            apply_sensor(&mut s.sensor, &common);
+            s.check()?;
+            crate::render::ensure_dir(&common.out)?;
+            let pair = render_pair(&s, common.seed)?;
+            write_pair(&common.out, &s, &pair)?;
+            eprintln!("pair written to {}", common.out.display());
+        }
+    }
+    Ok(())
+}
