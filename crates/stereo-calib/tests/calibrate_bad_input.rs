@@ -1,6 +1,9 @@
 //! Bad input: a clear message naming the files, a non-zero exit code, and nothing written
 //! (an existing output file is left as it was).
 
+// Tests may unwrap, helpers included (the workspace lint is for library code).
+#![allow(clippy::unwrap_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,5 +1,8 @@
 //! Pairing by the number in the file name, never by listing order.
 
+// Tests may unwrap, helpers included (the workspace lint is for library code).
+#![allow(clippy::unwrap_used)]
+
 use std::path::PathBuf;
 
 use stereo_calib::calibrate::inputs::{expand, file_pairs, pair_by_number};

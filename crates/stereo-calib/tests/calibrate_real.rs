@@ -1,6 +1,9 @@
 //! The two real chessboard sets reach (or beat) the figures of OpenCV's Python bindings,
 //! and the binary writes every output format.
 
+// Tests may unwrap, helpers included (the workspace lint is for library code).
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 use std::process::Command;
 

@@ -1,6 +1,9 @@
 //! Side-by-side input: frames split by a layout give the same calibration as the separate
 //! left/right files they were made from; a side-by-side video works end to end.
 
+// Tests may unwrap, helpers included (the workspace lint is for library code).
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 
 use opencv::core::{Mat, Rect, Scalar, Size, Vector, CV_8UC3};
