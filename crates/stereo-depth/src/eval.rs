@@ -152,7 +152,7 @@ pub fn read_disparity(path: &Path, scale: Option<f64>) -> Result<FloatImage, Dep
         }
     };
     let s = scale.unwrap_or(default_scale);
-    if !(s > 0.0) {
+    if s.is_nan() || s <= 0.0 {
         return Err(DepthError::file(path, format!("scale {s} must be > 0")));
     }
     let mut img = FloatImage::from_mat(&mat)?;

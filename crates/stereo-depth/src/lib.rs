@@ -15,8 +15,11 @@
 //! camera frame (x right, y down, z forward), millimetres.
 
 mod error;
+pub mod cli;
 pub mod eval;
+pub mod geometry;
 pub mod matcher;
+pub mod output;
 pub mod params;
 pub mod post;
 

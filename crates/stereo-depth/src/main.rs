@@ -2,7 +2,19 @@
 
 use std::process::ExitCode;
 
+use stereo_depth::cli::{self, Command};
+
 fn main() -> ExitCode {
-    eprintln!("stereo-depth: the command line is not wired yet");
-    ExitCode::FAILURE
+    let cli = cli::parse();
+    let result = match &cli.command {
+        Command::Compute(a) => cli::run_compute(a),
+        Command::Eval(a) => cli::run_eval(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("stereo-depth: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

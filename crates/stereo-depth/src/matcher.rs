@@ -302,7 +302,7 @@ fn fixed_to_px(raw: &Mat, min_disparity: i32) -> Result<FloatImage, DepthError> 
     let mut img = FloatImage::from_mat(&f)?;
     let lo = min_disparity as f32;
     for x in &mut img.data {
-        if !(*x >= lo) {
+        if x.is_nan() || *x < lo {
             *x = f32::INFINITY;
         }
     }

@@ -376,7 +376,7 @@ impl DepthParams {
                 "must lie in 0..=1",
             );
         }
-        if !(p.fill_interpolate_max_step_px >= 0.0) {
+        if p.fill_interpolate_max_step_px.is_nan() || p.fill_interpolate_max_step_px < 0.0 {
             return bad(
                 "post.fill_interpolate_max_step_px",
                 p.fill_interpolate_max_step_px.to_string(),

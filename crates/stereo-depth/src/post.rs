@@ -50,8 +50,8 @@ pub fn fill_holes(d: &mut FloatImage, max_step_px: f32) {
     if filled.is_empty() {
         return;
     }
-    for v in 0..h {
-        if row_has_value[v] {
+    for (v, &has) in row_has_value.iter().enumerate() {
+        if has {
             continue;
         }
         let src = *filled

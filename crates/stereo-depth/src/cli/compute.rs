@@ -1,0 +1,384 @@
+//! `stereo-depth compute`: one pair, a batch (in parallel, with a progress bar) or the
+//! frames of a side-by-side image or video; rectification, matching, outputs.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{anyhow, bail, Context, Result};
+use camera_model::{Calibration, ImageSize, SbsLayout};
+use indicatif::{ProgressBar, ProgressStyle};
+use opencv::core::{Mat, Rect};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use opencv::videoio::{self, VideoCaptureTrait, VideoCaptureTraitConst};
+use rayon::prelude::*;
+use stereo_cv::io::read_image;
+use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
+use stereo_cv::CvContext;
+
+use super::inputs::{expand, pair_files, PairPaths};
+use super::ComputeArgs;
+use crate::geometry::DepthGeometry;
+use crate::matcher::Matcher;
+use crate::output::{self, Summary};
+use crate::params::DepthParams;
+
+/// What every pair of one run shares: parameters, rectification and depth geometry.
+struct Setup {
+    params: DepthParams,
+    params_name: String,
+    rectify: Option<RectifyMaps>,
+    geometry: Option<DepthGeometry>,
+    size: Option<ImageSize>,
+    ply: bool,
+}
+
+pub fn run(args: &ComputeArgs) -> Result<()> {
+    let (params, params_name) = load_params(args)?;
+    if let Some(n) = args.threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+    }
+    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
+    stereo_cv::io::write_atomic(&args.output.join("params.toml"), params.to_toml_string().as_bytes())?;
+    if let Some(sbs) = &args.sbs {
+        let layout_path = args.layout.as_ref().ok_or_else(|| anyhow!("--sbs needs --layout"))?;
+        let layout = SbsLayout::load(layout_path)?;
+        return run_sbs(args, params, params_name, sbs, &layout);
+    }
+    let (Some(l), Some(r)) = (&args.left, &args.right) else {
+        bail!("give --left and --right, or --sbs with --layout");
+    };
+    let (pairs, unmatched) = pair_files(&expand(l)?, &expand(r)?)?;
+    for p in &unmatched {
+        eprintln!("stereo-depth: warning: {} has no partner, skipped", p.display());
+    }
+    let first = read_image(&pairs[0].left, imgcodecs::IMREAD_COLOR)?;
+    let setup = make_setup(args, params, params_name, image_size(&first)?)?;
+    run_batch(args, &setup, &pairs)
+}
+
+fn load_params(args: &ComputeArgs) -> Result<(DepthParams, String)> {
+    let mut overrides = Vec::new();
+    if let Some(n) = args.num_disparities {
+        overrides.push(format!("matcher.num_disparities={n}"));
+    }
+    if let Some(n) = args.min_disparity {
+        overrides.push(format!("matcher.min_disparity={n}"));
+    }
+    if let Some(n) = args.block_size {
+        overrides.push(format!("matcher.block_size={n}"));
+    }
+    overrides.extend(args.set.iter().cloned());
+    Ok(match (&args.params, &args.preset) {
+        (Some(path), _) => (
+            DepthParams::load_with_overrides(path, &overrides)?,
+            path.display().to_string(),
+        ),
+        (None, name) => {
+            let name = name.as_deref().unwrap_or("default");
+            (DepthParams::preset_with_overrides(name, &overrides)?, format!("preset {name}"))
+        }
+    })
+}
+
+fn image_size(m: &Mat) -> Result<ImageSize> {
+    Ok(ImageSize::new(m.cols() as u32, m.rows() as u32)?)
+}
+
+fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
+    use stereo_calib::formats::{load_calibration_with, Format, LoadOptions};
+    let format = args
+        .calib_format
+        .as_deref()
+        .map(str::parse::<Format>)
+        .transpose()?;
+    let options = LoadOptions {
+        image_size: Some(size),
+        ..LoadOptions::default()
+    };
+    Ok(load_calibration_with(&args.calib, format, &options)?)
+}
+
+fn make_setup(args: &ComputeArgs, params: DepthParams, params_name: String, size: ImageSize) -> Result<Setup> {
+    let mut setup = Setup {
+        params,
+        params_name,
+        rectify: None,
+        geometry: None,
+        size: None,
+        ply: args.ply,
+    };
+    let calib = if args.calib.is_empty() {
+        None
+    } else {
+        Some(load_calib(args, size)?)
+    };
+    match (calib, args.rectified) {
+        (Some(calib), false) => {
+            let calib_size = calib.rig.left.size;
+            if calib_size != size {
+                bail!(
+                    "the calibration is for {}x{} images but the images are {}x{}",
+                    calib_size.width,
+                    calib_size.height,
+                    size.width,
+                    size.height
+                );
+            }
+            let rect = match &calib.rectification {
+                Some(r) => r.clone(),
+                None => stereo_rectify(&calib.rig, args.alpha)?,
+            };
+            if rect.is_vertical() {
+                bail!("the calibration describes a vertical rig; stereo-depth matches horizontal pairs only");
+            }
+            setup.rectify = Some(RectifyMaps::new(&calib.rig, &rect)?);
+            setup.geometry = Some(DepthGeometry::from_rectification(&rect));
+            setup.size = Some(size);
+        }
+        (Some(calib), true) => {
+            setup.geometry = Some(DepthGeometry::from_rectified_calibration(&calib));
+        }
+        (None, true) => {
+            if let (Some(f), Some(b)) = (args.focal_px, args.baseline_mm) {
+                if !(f > 0.0 && b > 0.0) {
+                    bail!("--focal-px {f} and --baseline-mm {b} must both be > 0");
+                }
+                let (cx, cy) = (
+                    (f64::from(size.width) - 1.0) / 2.0,
+                    (f64::from(size.height) - 1.0) / 2.0,
+                );
+                setup.geometry = Some(DepthGeometry::from_pinhole(f, b, cx, cy, 0.0));
+            }
+        }
+        (None, false) => bail!(
+            "say how the pair relates: --calib FILE (it is rectified first) or --rectified (already rectified; add --focal-px and --baseline-mm for depth)"
+        ),
+    }
+    if setup.ply && setup.geometry.is_none() {
+        bail!("--ply needs depth: give --calib, or --focal-px and --baseline-mm");
+    }
+    Ok(setup)
+}
+
+fn progress(n: u64) -> ProgressBar {
+    let pb = ProgressBar::new(n);
+    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} pairs {elapsed_precise} eta {eta}") {
+        pb.set_style(style);
+    }
+    pb
+}
+
+fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<()> {
+    let batch = pairs.len() > 1;
+    let out_dir = |p: &PairPaths| -> PathBuf {
+        if batch {
+            args.output.join(&p.name)
+        } else {
+            args.output.clone()
+        }
+    };
+    let pb = progress(pairs.len() as u64);
+    let failures = Mutex::new(Vec::<String>::new());
+    let work = |matcher: &mut Matcher, p: &PairPaths| {
+        let r = (|| -> Result<()> {
+            let l = read_image(&p.left, imgcodecs::IMREAD_COLOR)?;
+            let r = read_image(&p.right, imgcodecs::IMREAD_COLOR)?;
+            process(
+                matcher,
+                setup,
+                &l,
+                &r,
+                &p.left.display().to_string(),
+                &p.right.display().to_string(),
+                &out_dir(p),
+            )
+        })();
+        if let Err(e) = r {
+            if let Ok(mut f) = failures.lock() {
+                f.push(format!("{}: {e:#}", p.left.display()));
+            }
+        }
+        pb.inc(1);
+    };
+    if !batch || args.sequential {
+        let mut m = Matcher::new(&setup.params)?;
+        for p in pairs {
+            work(&mut m, p);
+        }
+    } else {
+        let threads = args.threads.unwrap_or_else(|| rayon::current_num_threads().max(1));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        // One OpenCV thread per worker: the parallelism is across pairs.
+        let cv_threads = opencv::core::get_num_threads().unwrap_or(1);
+        opencv::core::set_num_threads(1).cv_context(|| "setNumThreads".into())?;
+        let params = &setup.params;
+        pool.install(|| {
+            pairs.par_iter().for_each_init(
+                || Matcher::new(params),
+                |m, p| match m {
+                    Ok(m) => work(m, p),
+                    Err(e) => {
+                        if let Ok(mut f) = failures.lock() {
+                            f.push(format!("{}: {e:#}", p.left.display()));
+                        }
+                        pb.inc(1);
+                    }
+                },
+            );
+        });
+        opencv::core::set_num_threads(cv_threads).cv_context(|| "setNumThreads".into())?;
+    }
+    pb.finish_and_clear();
+    let failures = failures.into_inner().unwrap_or_default();
+    if !failures.is_empty() {
+        for f in &failures {
+            eprintln!("stereo-depth: error: {f}");
+        }
+        bail!("{} of {} pairs failed", failures.len(), pairs.len());
+    }
+    Ok(())
+}
+
+fn run_sbs(args: &ComputeArgs, params: DepthParams, params_name: String, sbs: &Path, layout: &SbsLayout) -> Result<()> {
+    let ext = sbs
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let split = |frame: &Mat| -> Result<(Mat, Mat)> {
+        let size = image_size(frame)?;
+        layout
+            .check_frame(size)
+            .map_err(|m| anyhow!("{}: {m}", sbs.display()))?;
+        let crop = |c: &camera_model::CropRect| -> Result<Mat> {
+            let r = Rect::new(c.x as i32, c.y as i32, c.width as i32, c.height as i32);
+            Ok(Mat::roi(frame, r)?.try_clone()?)
+        };
+        Ok((crop(&layout.left)?, crop(&layout.right)?))
+    };
+    let name = sbs.display().to_string();
+    if ["png", "jpg", "jpeg", "bmp", "tif", "tiff"].contains(&ext.as_str()) {
+        let frame = read_image(sbs, imgcodecs::IMREAD_COLOR)?;
+        let (l, r) = split(&frame)?;
+        let setup = make_setup(args, params, params_name, image_size(&l)?)?;
+        let mut m = Matcher::new(&setup.params)?;
+        return process(&mut m, &setup, &l, &r, &format!("{name} [left]"), &format!("{name} [right]"), &args.output);
+    }
+    if !sbs.is_file() {
+        bail!("{name}: no such file");
+    }
+    let mut cap = videoio::VideoCapture::from_file(&name, videoio::CAP_ANY)?;
+    if !cap.is_opened()? {
+        bail!("{name}: not a readable image or video");
+    }
+    let total = cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap_or(0.0).max(0.0) as u64;
+    let limit = args.max_frames.map(|n| n as u64).unwrap_or(u64::MAX);
+    let pb = progress(total.min(limit));
+    let mut setup: Option<Setup> = None;
+    let mut matcher: Option<Matcher> = None;
+    let mut frame = Mat::default();
+    let mut index = 0u64;
+    while index < limit && cap.read(&mut frame)? && !frame.empty() {
+        let (l, r) = split(&frame)?;
+        if setup.is_none() {
+            let s = make_setup(args, params.clone(), params_name.clone(), image_size(&l)?)?;
+            matcher = Some(Matcher::new(&s.params)?);
+            setup = Some(s);
+        }
+        if let (Some(s), Some(m)) = (setup.as_ref(), matcher.as_mut()) {
+            let dir = args.output.join(format!("frame_{index:06}"));
+            process(m, s, &l, &r, &format!("{name} frame {index} [left]"), &format!("{name} frame {index} [right]"), &dir)
+                .with_context(|| format!("{name}: frame {index}"))?;
+        }
+        index += 1;
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if index == 0 {
+        bail!("{name}: no frame could be read");
+    }
+    Ok(())
+}
+
+/// Rectify (when configured), match, and write every output of one pair into `dir`.
+fn process(
+    matcher: &mut Matcher,
+    setup: &Setup,
+    left: &Mat,
+    right: &Mat,
+    left_name: &str,
+    right_name: &str,
+    dir: &Path,
+) -> Result<()> {
+    let t0 = Instant::now();
+    if let Some(size) = setup.size {
+        let got = image_size(left)?;
+        if got != size {
+            bail!(
+                "{left_name} is {}x{} but the calibration is for {}x{}",
+                got.width,
+                got.height,
+                size.width,
+                size.height
+            );
+        }
+    }
+    let (l, r) = match &setup.rectify {
+        Some(maps) => (maps.rectify_left(left)?, maps.rectify_right(right)?),
+        None => (left.clone(), right.clone()),
+    };
+    let t1 = Instant::now();
+    let (disp, times) = matcher
+        .compute_timed(&l, &r)
+        .with_context(|| format!("matching {left_name} with {right_name}"))?;
+    let t2 = Instant::now();
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    output::write_disparity_pfm(&dir.join("disparity.pfm"), &disp)?;
+    output::write_disparity_png(&dir.join("disparity.png"), &disp)?;
+    let m = &setup.params.matcher;
+    let lo = m.min_disparity as f32;
+    output::write_disparity_color(&dir.join("disparity_color.png"), &disp, lo, lo + m.num_disparities as f32)?;
+    let mut ply_points = None;
+    let mut depth_range = None;
+    if let Some(g) = &setup.geometry {
+        output::write_depth_pfm(&dir.join("depth.pfm"), &disp, g)?;
+        depth_range = output::finite_range(&g.depth_map(&disp));
+        if setup.ply {
+            ply_points = Some(output::write_ply(&dir.join("cloud.ply"), &disp, g, &l)?);
+        }
+    }
+    let t3 = Instant::now();
+    let range = output::finite_range(&disp);
+    let mut times_ms = serde_json::Map::new();
+    let ms = |d: std::time::Duration| serde_json::json!((d.as_secs_f64() * 1e4).round() / 10.0);
+    times_ms.insert("rectify".into(), ms(t1 - t0));
+    if let serde_json::Value::Object(stages) = serde_json::to_value(&times)? {
+        for (k, v) in stages {
+            times_ms.insert(format!("match.{}", k.trim_end_matches("_ms")), v);
+        }
+    }
+    times_ms.insert("write".into(), ms(t3 - t2));
+    times_ms.insert("total".into(), ms(t3 - t0));
+    let summary = Summary {
+        left: left_name.to_owned(),
+        right: right_name.to_owned(),
+        width: disp.width,
+        height: disp.height,
+        params: setup.params_name.clone(),
+        density_pct: 100.0 * crate::post::density(&disp),
+        disparity_min_px: range.map(|r| r.0),
+        disparity_max_px: range.map(|r| r.1),
+        depth_min_mm: depth_range.map(|r| f64::from(r.0)),
+        depth_max_mm: depth_range.map(|r| f64::from(r.1)),
+        focal_px: setup.geometry.as_ref().map(|g| g.focal_px),
+        baseline_mm: setup.geometry.as_ref().map(|g| g.baseline_mm),
+        ply_points,
+        times_ms,
+    };
+    output::write_summary(&dir.join("summary.json"), &summary)?;
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! The `stereo-depth` command line: `compute` (the default) and `eval`.
+
+mod compute;
+mod eval;
+pub mod inputs;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+pub use compute::run as run_compute;
+pub use eval::run as run_eval;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "stereo-depth",
+    version,
+    about = "Disparity, depth and point clouds from stereo pairs (SGBM/BM with post-processing), and their evaluation"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Disparity and depth maps of one pair, a batch, or side-by-side frames (the default).
+    Compute(Box<ComputeArgs>),
+    /// Compare a disparity map with ground truth; prints JSON.
+    Eval(EvalArgs),
+}
+
+/// Subcommand names (and help flags) that must not get `compute` inserted before them.
+pub const SUBCOMMANDS: &[&str] = &["compute", "eval", "help", "-h", "--help", "-V", "--version"];
+
+#[derive(Args, Debug, Clone)]
+pub struct ComputeArgs {
+    /// Left image: a file, a folder of images or a glob (a batch is paired by name).
+    #[arg(long, requires = "right", conflicts_with = "sbs")]
+    pub left: Option<String>,
+    /// Right image(s), as for --left.
+    #[arg(long, requires = "left")]
+    pub right: Option<String>,
+    /// Side-by-side image or video; needs --layout.
+    #[arg(long, requires = "layout")]
+    pub sbs: Option<PathBuf>,
+    /// Side-by-side layout TOML ([left] and [right] crop tables).
+    #[arg(long)]
+    pub layout: Option<PathBuf>,
+    /// Calibration file(s) in any supported format (two for two-file formats); the pair is
+    /// rectified first unless --rectified is given.
+    #[arg(long, num_args = 1..=2)]
+    pub calib: Vec<PathBuf>,
+    /// Format of --calib (native, opencv-yaml, ros, kitti, middlebury, euroc); detected when left out.
+    #[arg(long)]
+    pub calib_format: Option<String>,
+    /// The pair is already rectified (focal length and baseline from --calib or the flags below).
+    #[arg(long)]
+    pub rectified: bool,
+    /// Focal length of the rectified pair, px (with --rectified and no --calib).
+    #[arg(long, requires = "baseline_mm")]
+    pub focal_px: Option<f64>,
+    /// Baseline of the rectified pair, mm (with --rectified and no --calib).
+    #[arg(long, requires = "focal_px")]
+    pub baseline_mm: Option<f64>,
+    /// stereoRectify alpha when rectifying: 0 keeps valid pixels only, 1 keeps all.
+    #[arg(long, default_value_t = 0.0)]
+    pub alpha: f64,
+    /// Parameter file (TOML, see configs/).
+    #[arg(long, conflicts_with = "preset")]
+    pub params: Option<PathBuf>,
+    /// A shipped preset: default, fast, kitti, middlebury, laparoscope, plain-sgbm.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override matcher.num_disparities (a positive multiple of 16).
+    #[arg(long)]
+    pub num_disparities: Option<i32>,
+    /// Override matcher.min_disparity.
+    #[arg(long, allow_hyphen_values = true)]
+    pub min_disparity: Option<i32>,
+    /// Override matcher.block_size (odd).
+    #[arg(long)]
+    pub block_size: Option<i32>,
+    /// Override any key: --set post.median_size=3 (repeatable; values in TOML syntax).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output folder (per pair; a batch gets one sub-folder per left image).
+    #[arg(short = 'o', long)]
+    pub output: PathBuf,
+    /// Also write cloud.ply (needs depth: --calib, or --focal-px and --baseline-mm).
+    #[arg(long)]
+    pub ply: bool,
+    /// Worker threads for a batch (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Process a batch one pair after the other (OpenCV keeps its own threads).
+    #[arg(long)]
+    pub sequential: bool,
+    /// Stop a side-by-side video after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// Estimated disparity: PFM (px), 16-bit PNG (/256) or 8-bit PNG (/4).
+    #[arg(long)]
+    pub disparity: PathBuf,
+    /// Ground truth: PFM, 8-bit PNG (x4, Middlebury 2003) or 16-bit PNG (x256, KITTI).
+    #[arg(long)]
+    pub gt: PathBuf,
+    /// Divide ground-truth PNG values by this (default: 4 for 8-bit, 256 for 16-bit).
+    #[arg(long)]
+    pub gt_scale: Option<f64>,
+    /// Divide estimate PNG values by this (default as for --gt-scale).
+    #[arg(long)]
+    pub disparity_scale: Option<f64>,
+    /// A pixel is bad when |d - gt| exceeds this, px.
+    #[arg(long, default_value_t = 1.0)]
+    pub max_error: f64,
+    /// ... and also exceeds this fraction of gt (KITTI D1: --max-error 3 --relative 0.05).
+    #[arg(long)]
+    pub relative: Option<f64>,
+}
+
+/// Parse the process arguments, inserting `compute` when no subcommand is named.
+pub fn parse() -> Cli {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let first = args.get(1).and_then(|a| a.to_str()).map(str::to_owned);
+    if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
+        args.insert(1, "compute".into());
+    }
+    Cli::parse_from(args)
+}

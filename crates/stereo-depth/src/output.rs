@@ -1,0 +1,172 @@
+//! The files written for one pair: `disparity.pfm` (px, `inf` invalid), `disparity.png`
+//! (uint16, `d * 256`, 0 invalid), `disparity_color.png` (Turbo over a fixed range, with a
+//! legend), `depth.pfm` (mm), `cloud.ply` (binary, coloured, valid points only) and
+//! `summary.json`. Every file is written to a temporary name and renamed into place.
+
+use std::io::Write;
+use std::path::Path;
+
+use opencv::core::{Mat, Scalar, Vec3b, CV_16UC1};
+use opencv::prelude::*;
+use serde::Serialize;
+use stereo_cv::color::colorize_disparity;
+use stereo_cv::io::{with_atomic_file, write_atomic, write_image, write_pfm, FloatImage};
+use stereo_cv::CvError;
+
+use crate::error::{CvResultExt, DepthError};
+use crate::geometry::DepthGeometry;
+
+/// KITTI's fixed-point scale of `disparity.png`.
+pub const PNG_SCALE: f32 = 256.0;
+
+/// `disparity.pfm`: float32 px, `+inf` where invalid (Middlebury).
+pub fn write_disparity_pfm(path: &Path, disparity: &FloatImage) -> Result<(), DepthError> {
+    let mut d = disparity.clone();
+    for x in &mut d.data {
+        if !x.is_finite() {
+            *x = f32::INFINITY;
+        }
+    }
+    Ok(write_pfm(path, &d)?)
+}
+
+/// The KITTI uint16 encoding: `round(d * 256)`, 0 = invalid. Disparities that do not fit
+/// (negative, or above 255.99 px) are written as 0; a valid disparity below 1/512 px is
+/// written as 1 so that it stays valid.
+pub fn disparity_to_u16(d: f32) -> u16 {
+    if !d.is_finite() || d < 0.0 {
+        return 0;
+    }
+    let v = (d * PNG_SCALE).round();
+    if v > 65535.0 {
+        0
+    } else {
+        (v as u16).max(1)
+    }
+}
+
+/// `disparity.png`: uint16, `d * 256`, 0 invalid (KITTI).
+pub fn write_disparity_png(path: &Path, disparity: &FloatImage) -> Result<(), DepthError> {
+    let (w, h) = (disparity.width as i32, disparity.height as i32);
+    let mut m = Mat::new_rows_cols_with_default(h, w, CV_16UC1, Scalar::all(0.0)).ctx("allocating disparity PNG")?;
+    {
+        let data = m.data_typed_mut::<u16>().ctx("disparity PNG data")?;
+        for (o, &d) in data.iter_mut().zip(&disparity.data) {
+            *o = disparity_to_u16(d);
+        }
+    }
+    Ok(write_image(path, &m)?)
+}
+
+/// `disparity_color.png`: `min_px..max_px` on Turbo, invalid black, legend underneath.
+pub fn write_disparity_color(path: &Path, disparity: &FloatImage, min_px: f32, max_px: f32) -> Result<(), DepthError> {
+    let c = colorize_disparity(disparity, min_px, max_px, true)?;
+    Ok(write_image(path, &c)?)
+}
+
+/// `depth.pfm`: depth in mm, `+inf` where unknown.
+pub fn write_depth_pfm(path: &Path, disparity: &FloatImage, geometry: &DepthGeometry) -> Result<(), DepthError> {
+    Ok(write_pfm(path, &geometry.depth_map(disparity))?)
+}
+
+/// `cloud.ply`: binary little-endian PLY, `x y z` float (mm, rectified left frame) and
+/// `red green blue` uchar from `color` (8-bit BGR or grey, same size as the disparity).
+/// Only valid points are written. Returns the number of points.
+pub fn write_ply(
+    path: &Path,
+    disparity: &FloatImage,
+    geometry: &DepthGeometry,
+    color: &Mat,
+) -> Result<usize, DepthError> {
+    if color.cols() as usize != disparity.width || color.rows() as usize != disparity.height {
+        return Err(DepthError::input(
+            path.display().to_string(),
+            "colour image and disparity differ in size",
+        ));
+    }
+    let points = geometry.points(disparity);
+    let mut body = Vec::with_capacity(points.len() * 15 + 256);
+    body.extend_from_slice(
+        format!(
+            "ply\nformat binary_little_endian 1.0\ncomment stereo-depth: mm, rectified left camera frame (x right, y down, z forward)\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+            points.len()
+        )
+        .as_bytes(),
+    );
+    let grey = color.channels() == 1;
+    for (p, (u, v)) in &points {
+        for c in p {
+            body.extend_from_slice(&c.to_le_bytes());
+        }
+        let rgb = if grey {
+            let g = *color.at_2d::<u8>(*v as i32, *u as i32).ctx("reading colour")?;
+            [g, g, g]
+        } else {
+            let b: Vec3b = *color.at_2d::<Vec3b>(*v as i32, *u as i32).ctx("reading colour")?;
+            [b[2], b[1], b[0]]
+        };
+        body.extend_from_slice(&rgb);
+    }
+    with_atomic_file(path, |f| {
+        f.write_all(&body).map_err(|source| CvError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })?;
+    Ok(points.len())
+}
+
+/// `summary.json` of one pair.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub left: String,
+    pub right: String,
+    pub width: usize,
+    pub height: usize,
+    pub params: String,
+    /// Share of pixels with a valid disparity, %.
+    pub density_pct: f64,
+    /// Smallest and largest valid disparity, px (`null` when none).
+    pub disparity_min_px: Option<f32>,
+    pub disparity_max_px: Option<f32>,
+    /// Depth of the nearest and farthest valid pixel, mm (when depth is known).
+    pub depth_min_mm: Option<f64>,
+    pub depth_max_mm: Option<f64>,
+    pub focal_px: Option<f64>,
+    pub baseline_mm: Option<f64>,
+    pub ply_points: Option<usize>,
+    /// Milliseconds per stage.
+    pub times_ms: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Smallest and largest finite value.
+pub fn finite_range(d: &FloatImage) -> Option<(f32, f32)> {
+    d.data
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold(None, |acc, &x| match acc {
+            None => Some((x, x)),
+            Some((a, b)) => Some((a.min(x), b.max(x))),
+        })
+}
+
+/// Write `summary.json`.
+pub fn write_summary(path: &Path, summary: &Summary) -> Result<(), DepthError> {
+    let text = serde_json::to_string_pretty(summary)
+        .map_err(|e| DepthError::input(path.display().to_string(), e.to_string()))?;
+    Ok(write_atomic(path, format!("{text}\n").as_bytes())?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_encoding_follows_kitti() {
+        assert_eq!(disparity_to_u16(f32::INFINITY), 0);
+        assert_eq!(disparity_to_u16(f32::NAN), 0);
+        assert_eq!(disparity_to_u16(1.5), 384);
+        assert_eq!(disparity_to_u16(0.0), 1, "a valid zero stays valid");
+        assert_eq!(disparity_to_u16(-2.0), 0);
+    }
+}
