@@ -350,3 +350,27 @@ fn native_file_of_another_version_is_refused_by_name() {
     let e = error_of("future.toml", &text, None);
     assert_has(&e, &["future.toml", "version 7", "reads version 1"]);
 }
+
+#[test]
+fn two_file_formats_say_which_files_they_need_and_sizes_parse() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/formats/euroc/cam0/sensor.yaml");
+    let e = load_calibration(&[fixture], None).unwrap_err().to_string();
+    assert_has(&e, &["EuRoC", "expected 2 file(s)", "cam1/sensor.yaml", "got 1"]);
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let e = load_calibration(&[empty], None).unwrap_err().to_string();
+    assert_has(&e, &["empty", "a folder without left.yaml/right.yaml"]);
+    use stereo_calib::formats::cli::parse_size;
+    assert_eq!(
+        parse_size("640x480").unwrap(),
+        camera_model::ImageSize {
+            width: 640,
+            height: 480
+        }
+    );
+    assert_eq!(parse_size("1241X376").unwrap().width, 1241);
+    for bad in ["640*480", "640x", "x480", "0x480", "-640x480"] {
+        assert!(parse_size(bad).is_err(), "{bad}");
+    }
+}

@@ -151,9 +151,17 @@ pub fn load_calibration_with(
             .map(|n| n.to_string())
             .collect::<Vec<_>>()
             .join(" or ");
+        let hint = match format {
+            Format::Ros => " (left.yaml and right.yaml, or their folder)",
+            Format::Euroc => {
+                " (cam0/sensor.yaml and cam1/sensor.yaml, or the folder holding cam0/ and cam1/)"
+            }
+            Format::OpencvYaml => " (one file, or intrinsics.yml and extrinsics.yml)",
+            _ => "",
+        };
         Err(FormatError::FileCount {
             format: format.title(),
-            message: format!("expected {want} file(s), got {}", paths.len()),
+            message: format!("expected {want} file(s){hint}, got {}", paths.len()),
         })
     };
     let calib = match format {
