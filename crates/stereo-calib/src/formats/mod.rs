@@ -5,6 +5,12 @@
 //!
 //! Tools read their `--calib FILE` through [`load_calibration`]; exports go through
 //! [`save_calibration`], [`opencv_yaml::write`] and [`ros::write_dir`].
+//!
+//! # Conventions
+//! See `docs/conventions.md`. Whatever a file's units (ROS and KITTI metres, EuRoC metres,
+//! Middlebury millimetres), the loaded [`Calibration`] is in millimetres, with
+//! `r_right_left`/`t_right_left_mm` mapping left-camera points into the right camera frame
+//! (OpenCV's `R`, `T`); each module says how its file's quantities are converted.
 
 pub mod cli;
 mod detect;
