@@ -9,7 +9,7 @@ use clap::Parser;
 
 use crate::geometry::BoxPx;
 use crate::health::HealthParams;
-use crate::matcher::MatchParams;
+use crate::matcher::load_params;
 use crate::pipeline::{run, DepthSource, InitialBox, Settings};
 use crate::source::SourceSpec;
 use crate::tip::TipParams;
@@ -68,7 +68,8 @@ pub struct Args {
     /// 2D tracker.
     #[arg(long, value_enum, default_value = "csrt")]
     pub tracker: TrackerKind,
-    /// Matcher parameters TOML (num_disparities, block_size, ...).
+    /// Depth-matcher parameter set (stereo-depth TOML, e.g. configs/laparoscope.toml)
+    /// [default: the built-in laparoscope preset].
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
     /// Width of the downscaled left view the tracker runs on, px.
@@ -139,10 +140,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         },
         _ => DepthSource::None,
     };
-    let matcher = match &a.params {
-        Some(p) => MatchParams::load(p)?,
-        None => MatchParams::default(),
-    };
+    let matcher = load_params(a.params.as_deref())?;
     if let Some(f) = a.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
         bail!("--fps must be positive, got {f}");
     }

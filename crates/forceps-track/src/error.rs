@@ -13,6 +13,8 @@ pub enum TrackError {
     Invalid { what: String, message: String },
     #[error(transparent)]
     Cv(#[from] stereo_cv::CvError),
+    #[error(transparent)]
+    Depth(#[from] stereo_depth::DepthError),
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
 }

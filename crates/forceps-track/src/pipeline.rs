@@ -14,12 +14,13 @@ use crate::depth::{DepthModel, Rectifier};
 use crate::error::{cv, TrackError};
 use crate::geometry::{BoxPx, ScaleMap, Strip};
 use crate::health::{HealthMonitor, HealthParams, Observation, Status, Verdict};
-use crate::matcher::{values_in, MatchParams, StripMatcher};
+use crate::matcher::{values_in, StripMatcher};
 use crate::output::{CsvWriter, Row, Summary, Timing};
 use crate::smooth::AlphaBeta;
 use crate::source::{mat_size, FrameSource, SourceSpec, StereoFrame};
 use crate::tip::{estimate_tip, TipEstimate, TipParams};
 use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d, TrackerKind};
+use stereo_depth::DepthParams;
 
 /// Where metric depth comes from.
 #[derive(Debug, Clone)]
@@ -57,7 +58,7 @@ pub struct Settings {
     pub annotated: Option<PathBuf>,
     pub depth: DepthSource,
     pub tracker: TrackerKind,
-    pub matcher: MatchParams,
+    pub matcher: DepthParams,
     /// Width of the image the tracker sees, px (the left view is downscaled to it).
     pub track_width_px: u32,
     pub smooth: bool,
@@ -274,11 +275,12 @@ fn header_comments(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec
         "forceps-track: one row per frame; box in left-view pixel edges (box_x..box_x+box_w), tip in pixel centres".into(),
         session.depth.describe(),
         format!(
-            "tracker {:?} on a {} tracking image; SGBM {} disparities, block {}; time_s from {}",
+            "tracker {:?} on a {} tracking image; disparity: stereo-depth matcher, {} disparities from {}, block {}; time_s from {}",
             s.tracker,
             session.map.small,
-            s.matcher.num_disparities,
-            s.matcher.block_size,
+            s.matcher.matcher.num_disparities,
+            s.matcher.matcher.min_disparity,
+            s.matcher.matcher.block_size,
             fps.map_or("nothing (empty: no frame rate known, give --fps)".into(), |f| format!("{f} frames/s"))
         ),
         if s.smooth {
@@ -460,20 +462,18 @@ impl Session<'_> {
         b: BoxPx,
     ) -> Result<Option<(TipEstimate, f64, f64)>, TrackError> {
         let t = Instant::now();
-        let p = self.matcher.params();
         let Some(strip) = Strip::plan(
             b,
             self.view,
-            p.num_disparities + p.min_disparity.max(0),
-            p.margin_px(),
+            self.matcher.search_range_px(),
+            self.matcher.margin_px(),
         ) else {
             return Ok(None);
         };
-        let l = to_grey(&cv(
-            Mat::roi(left, strip.rect).and_then(|m| m.try_clone()),
-            || "left strip".into(),
-        )?)?;
-        let r = to_grey(&self.rectifier.right_part(right_raw, strip.rect)?)?;
+        let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
+            "left strip".into()
+        })?;
+        let r = self.rectifier.right_part(right_raw, strip.rect)?;
         let disp = self.matcher.compute(&l, &r)?;
         self.timing.disparity += t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();

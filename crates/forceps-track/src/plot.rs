@@ -144,7 +144,13 @@ pub fn write_plot(
         axis,
         1,
     )?;
-    text(&mut img, title, LEFT, 22, 0.55)?;
+    let mut base = 0;
+    let tw = cv(
+        imgproc::get_text_size(title, imgproc::FONT_HERSHEY_SIMPLEX, 0.55, 1, &mut base),
+        || "plot title".into(),
+    )?
+    .width;
+    text(&mut img, title, (W - tw) / 2, 22, 0.55)?;
     text(&mut img, x_label, W / 2 - 30, H - 10, 0.45)?;
     text(&mut img, y_label, 8, TOP - 8, 0.4)?;
     // Data: a line through consecutive known values, red ticks for lost frames.

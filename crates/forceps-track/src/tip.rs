@@ -229,7 +229,7 @@ mod tests {
             v[i] = f32::NAN;
         }
         for i in (3..v.len()).step_by(41) {
-            v[i] = -1.0; // OpenCV-style invalid that must not pull the median down
+            v[i] = if i % 2 == 0 { -1.0 } else { f32::INFINITY }; // invalid, never averaged in
         }
         v
     }

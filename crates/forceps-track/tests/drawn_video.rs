@@ -1,0 +1,100 @@
+//! End to end on a side-by-side video drawn in the test (see `common::draw_video`): the box
+//! follows the tip, the tip depth is right, the outputs exist.
+
+mod common;
+
+use common::*;
+
+/// Fraction of frames whose box centre must be near the tip.
+const MIN_NEAR_FRACTION: f64 = 0.95;
+/// "Near": 10 px at full size (scaled with the video).
+const NEAR_PX_FULL: f64 = 10.0;
+/// Median relative depth error.
+const MAX_MEDIAN_DEPTH_ERR: f64 = 0.03;
+
+#[test]
+fn box_follows_the_tip_and_depth_is_right() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 40, 0.5);
+    let csv = dir.path().join("track.csv");
+    let annotated = dir.path().join("annotated.mp4");
+    let f = format!("{}", v.focal_px);
+    let (ok, err) = run_tool(&[
+        "--video",
+        v.video.to_str().unwrap(),
+        "--layout",
+        v.layout.to_str().unwrap(),
+        "--bbox",
+        &v.bbox,
+        "--focal-px",
+        &f,
+        "--baseline-mm",
+        &format!("{BASELINE_MM}"),
+        "-o",
+        csv.to_str().unwrap(),
+        "--annotated",
+        annotated.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let (comments, rows) = read_csv(&csv);
+    assert_eq!(rows.len(), v.truth.len());
+    assert!(comments.iter().any(|c| c.contains("depth in mm")), "{comments:?}");
+    let near_px = NEAR_PX_FULL * v.scale;
+    let mut near = 0;
+    let mut depth_err = Vec::new();
+    let mut tip_err = Vec::new();
+    for (r, t) in rows.iter().zip(&v.truth) {
+        let (bx, by, bw, bh) = (
+            r.f("box_x").unwrap(),
+            r.f("box_y").unwrap(),
+            r.f("box_w").unwrap(),
+            r.f("box_h").unwrap(),
+        );
+        let (cu, cv) = (bx + bw / 2.0 - 0.5, by + bh / 2.0 - 0.5);
+        if (cu - t.tip_u).hypot(cv - t.tip_v) <= near_px {
+            near += 1;
+        }
+        if let Some(z) = r.f("depth_mm") {
+            depth_err.push((z - t.depth_mm).abs() / t.depth_mm);
+        }
+        if let (Some(u), Some(vv)) = (r.f("tip_x"), r.f("tip_y")) {
+            tip_err.push((u - t.tip_u).hypot(vv - t.tip_v));
+        }
+    }
+    let frac = f64::from(near) / rows.len() as f64;
+    assert!(
+        frac >= MIN_NEAR_FRACTION,
+        "box centre near the tip in {frac:.3} of frames"
+    );
+    assert!(
+        depth_err.len() >= rows.len() * 95 / 100,
+        "depth in {} of {} frames",
+        depth_err.len(),
+        rows.len()
+    );
+    let med = median(depth_err);
+    assert!(med <= MAX_MEDIAN_DEPTH_ERR, "median depth error {med:.4}");
+    let tip_med = median(tip_err);
+    eprintln!("near {frac:.3}, median depth error {med:.4}, median tip error {tip_med:.2} px");
+    assert!(tip_med <= near_px, "median tip error {tip_med:.2} px");
+    assert!(annotated.is_file());
+    assert!(dir.path().join("track.json").is_file());
+    assert!(dir.path().join("track.depth.png").is_file());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("track.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames"], 40);
+    assert_eq!(summary["depth_units"], "mm");
+    keep_outputs(dir.path());
+}
+
+/// With `FORCEPS_TEST_OUT=DIR`, copy the outputs there to look at them.
+fn keep_outputs(dir: &std::path::Path) {
+    if let Some(out) = std::env::var_os("FORCEPS_TEST_OUT") {
+        std::fs::create_dir_all(&out).unwrap();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, std::path::Path::new(&out).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+}
