@@ -103,8 +103,9 @@ impl Matcher {
             l = resize(&l, sw, sh, imgproc::INTER_AREA)?;
             r = resize(&r, sw, sh, imgproc::INTER_AREA)?;
         }
+        let (min_d, num_d) = p.matching_range();
         let pad = if p.prefilter.pad_left {
-            (p.matcher.min_disparity + p.matcher.num_disparities).max(0)
+            (min_d + num_d).max(0)
         } else {
             0
         };
@@ -131,7 +132,6 @@ impl Matcher {
         let t3 = Instant::now();
         times.right_match_ms = ms(t3 - t2);
 
-        let min_d = p.matcher.min_disparity;
         let mut disp = match (self.wls.as_mut(), raw_right.as_ref()) {
             (Some(wls), Some(rr)) => {
                 let mut filtered = Mat::default();
@@ -156,7 +156,7 @@ impl Matcher {
 
         if p.post.lr_check && !p.post.wls {
             if let Some(rr) = raw_right.as_ref() {
-                let right_px = right_fixed_to_px(rr, min_d, p.matcher.num_disparities)?;
+                let right_px = right_fixed_to_px(rr, min_d, num_d)?;
                 post::left_right_check(&mut disp, &right_px, p.post.lr_max_diff_px as f32);
             }
         }
@@ -184,12 +184,13 @@ fn ms(d: std::time::Duration) -> f64 {
 
 fn build_matcher(p: &DepthParams) -> Result<Ptr<StereoMatcher>, DepthError> {
     let m = &p.matcher;
+    let (min_disparity, num_disparities) = p.matching_range();
     match m.algorithm {
         Algorithm::Sgbm => {
             let (p1, p2) = p.penalties();
             let s = StereoSGBM::create(
-                m.min_disparity,
-                m.num_disparities,
+                min_disparity,
+                num_disparities,
                 m.block_size,
                 p1,
                 p2,
@@ -205,8 +206,8 @@ fn build_matcher(p: &DepthParams) -> Result<Ptr<StereoMatcher>, DepthError> {
         }
         Algorithm::Bm => {
             use opencv::calib3d::StereoBMTrait;
-            let mut b = StereoBM::create(m.num_disparities, m.block_size).ctx("StereoBM::create")?;
-            b.set_min_disparity(m.min_disparity).ctx("StereoBM setMinDisparity")?;
+            let mut b = StereoBM::create(num_disparities, m.block_size).ctx("StereoBM::create")?;
+            b.set_min_disparity(min_disparity).ctx("StereoBM setMinDisparity")?;
             b.set_pre_filter_type(match m.bm_pre_filter_type {
                 BmPreFilter::NormalizedResponse => calib3d::StereoBM_PREFILTER_NORMALIZED_RESPONSE,
                 BmPreFilter::Xsobel => calib3d::StereoBM_PREFILTER_XSOBEL,

@@ -407,6 +407,21 @@ impl DepthParams {
         )
     }
 
+    /// The disparity search range `(min_disparity, num_disparities)` at the matching
+    /// resolution: the configured range is in input pixels, and `prefilter.scale` shrinks
+    /// it (rounded outwards, the count to a multiple of 16).
+    pub fn matching_range(&self) -> (i32, i32) {
+        let s = self.prefilter.scale;
+        let m = &self.matcher;
+        if s >= 1.0 {
+            return (m.min_disparity, m.num_disparities);
+        }
+        let lo = (f64::from(m.min_disparity) * s).floor() as i32;
+        let hi = (f64::from(m.min_disparity + m.num_disparities) * s).ceil() as i32;
+        let num = (((hi - lo).max(1) + 15) / 16) * 16;
+        (lo, num)
+    }
+
     /// As TOML text (the exact set used, for the output folder).
     pub fn to_toml_string(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_default()
