@@ -80,21 +80,33 @@ pub struct RunReport {
 
 /// An error after some frames were processed: the rows are kept in the CSV.
 #[derive(Debug, thiserror::Error)]
-#[error("{source} (the {rows} rows computed before it are kept in {csv})")]
+#[error("{error} (the {rows} rows computed before it are kept in {csv})")]
 pub struct PartialRun {
     pub rows: usize,
     pub csv: String,
-    #[source]
-    pub source: TrackError,
+    /// What stopped the run (part of the message, not a separate cause).
+    pub error: TrackError,
 }
 
 /// Either nothing was computed, or the run stopped part way (rows kept).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(transparent)]
-    Setup(#[from] TrackError),
+    Setup(Box<TrackError>),
     #[error(transparent)]
-    Partial(#[from] PartialRun),
+    Partial(Box<PartialRun>),
+}
+
+impl From<TrackError> for RunError {
+    fn from(e: TrackError) -> Self {
+        RunError::Setup(Box::new(e))
+    }
+}
+
+impl From<PartialRun> for RunError {
+    fn from(e: PartialRun) -> Self {
+        RunError::Partial(Box::new(e))
+    }
 }
 
 struct Session<'a> {
@@ -262,11 +274,11 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     }
 }
 
-fn partial(rows: &[Row], s: &Settings, source: TrackError) -> PartialRun {
+fn partial(rows: &[Row], s: &Settings, error: TrackError) -> PartialRun {
     PartialRun {
         rows: rows.len(),
         csv: s.csv.display().to_string(),
-        source,
+        error,
     }
 }
 

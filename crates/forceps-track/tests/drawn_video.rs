@@ -1,6 +1,8 @@
 //! End to end on a side-by-side video drawn in the test (see `common::draw_video`): the box
 //! follows the tip, the tip depth is right, the outputs exist.
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::*;

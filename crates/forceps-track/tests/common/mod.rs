@@ -1,7 +1,7 @@
 //! Test helpers: a small side-by-side stereo video drawn with OpenCV (tissue texture at one
 //! depth, a textured instrument with a rounded tip at another, moving in the image and in
 //! depth), with its exact truth; running the binary; reading the CSV.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::too_many_arguments)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
