@@ -34,7 +34,7 @@ pub struct CalibrateArgs {
     /// Corner detector: auto (classic, SB as fallback), classic, or sb.
     #[arg(long, value_enum, default_value_t = Detector::Auto)]
     pub detector: Detector,
-    /// cornerSubPix window half-size in pixels; 0 = a quarter of the corner spacing (3..11).
+    /// cornerSubPix window half-size in pixels; 0 = a quarter of the corner spacing (2..11).
     #[arg(long, default_value_t = 0)]
     pub subpix_window: u32,
     /// stereoRectify alpha: 0 keeps only valid pixels, 1 keeps all, -1 lets OpenCV choose.

@@ -6,7 +6,8 @@
 //! 2. the image after contrast-limited histogram equalisation (CLAHE: colour casts,
 //!    dim or glaring laparoscope views);
 //! 3. the image at a second scale (half size for images of 1200 px or more, double size
-//!    otherwise: a small board at a slant), corners mapped back and refined at full size.
+//!    otherwise: a small board at a slant), corners mapped back to full-size pixels (and
+//!    refined at the larger of the two sizes).
 //!
 //! `classic` is `findChessboardCorners` (adaptive threshold + normalisation) followed by
 //! `cornerSubPix`; `sb` is `findChessboardCornersSB` (exhaustive, accuracy), whose corners
@@ -176,7 +177,7 @@ pub fn min_corner_spacing(corners: &Vector<Point2f>, board: &Board) -> f32 {
 /// Half-size of the `cornerSubPix` window (`--subpix-window`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SubPixWindow {
-    /// A quarter of the smallest corner spacing of the view, 3..=11 px: the window stays
+    /// A quarter of the smallest corner spacing of the view, 2..=11 px: the window stays
     /// well inside the squares around the corner, away from the neighbouring corners.
     Auto,
     /// A fixed half-size in pixels (OpenCV's samples use 11, i.e. a 23 x 23 window).
@@ -190,7 +191,7 @@ impl SubPixWindow {
     /// The half-size for a view whose neighbouring corners are `spacing_px` apart.
     pub fn half_size(&self, spacing_px: f32) -> i32 {
         match *self {
-            SubPixWindow::Auto => ((spacing_px * SUBPIX_AUTO_FRACTION).round() as i32).clamp(3, 11),
+            SubPixWindow::Auto => ((spacing_px * SUBPIX_AUTO_FRACTION).round() as i32).clamp(2, 11),
             SubPixWindow::Fixed(h) => h.max(1) as i32,
         }
     }
@@ -285,6 +286,13 @@ pub fn detect(
         };
         let name = label(method, prep, scale);
         if let Some(mut corners) = find(image, board, method)? {
+            // Refine where the squares are largest: classic corners in the image they were
+            // found in (full size, or the enlarged copy); corners found at half size are
+            // refined at full size. SB corners at full or double size are already sub-pixel.
+            let upscaled = prep == Prep::Scaled && scale > 1.0;
+            if method == Method::Classic {
+                refine(image, &mut corners, board, window)?;
+            }
             if prep == Prep::Scaled {
                 // Pixel centres: x_full = (x_scaled + 0.5) / s - 0.5.
                 let s = scale as f32;
@@ -292,9 +300,9 @@ pub fn detect(
                     .iter()
                     .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
                     .collect();
-            }
-            if method == Method::Classic || prep == Prep::Scaled {
-                refine(grey, &mut corners, board, window)?;
+                if !upscaled {
+                    refine(grey, &mut corners, board, window)?;
+                }
             }
             return Ok(Ok(Found {
                 corners,
