@@ -13,8 +13,22 @@ fn main() -> anyhow::Result<()> {
     let overrides: Vec<String> = args.iter().skip(1).cloned().collect();
     let data = stereo_cv::testdata::shared_data_dir().join("stereo");
     let pairs = [
-        ("cones", "middlebury2003-cones/im2.png", "middlebury2003-cones/im6.png", "middlebury2003-cones/disp2.png", 64, ErrorRule::BAD1),
-        ("kitti", "kitti2012-000070/colored_0/000070_10.png", "kitti2012-000070/colored_1/000070_10.png", "kitti2012-000070/disp_occ/000070_10.png", 128, ErrorRule::KITTI_D1),
+        (
+            "cones",
+            "middlebury2003-cones/im2.png",
+            "middlebury2003-cones/im6.png",
+            "middlebury2003-cones/disp2.png",
+            64,
+            ErrorRule::BAD1,
+        ),
+        (
+            "kitti",
+            "kitti2012-000070/colored_0/000070_10.png",
+            "kitti2012-000070/colored_1/000070_10.png",
+            "kitti2012-000070/disp_occ/000070_10.png",
+            128,
+            ErrorRule::KITTI_D1,
+        ),
     ];
     for (name, l, r, gt, nd, rule) in pairs {
         let mut ov = vec![format!("matcher.num_disparities={nd}")];

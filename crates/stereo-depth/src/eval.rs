@@ -96,7 +96,13 @@ pub fn evaluate(estimate: &FloatImage, gt: &FloatImage, rule: ErrorRule) -> Resu
         return Err(DepthError::input("eval", "the ground truth has no valid pixel"));
     }
     let pct = |a: usize, b: usize| if b == 0 { 0.0 } else { 100.0 * a as f64 / b as f64 };
-    let mean = |s: f64| if covered == 0 { f64::NAN } else { s / covered as f64 };
+    let mean = |s: f64| {
+        if covered == 0 {
+            f64::NAN
+        } else {
+            s / covered as f64
+        }
+    };
     Ok(EvalReport {
         max_error_px: rule.max_error_px,
         relative: rule.relative,
@@ -168,7 +174,10 @@ mod tests {
 
     #[test]
     fn kitti_rule_needs_both_thresholds() {
-        assert!(!ErrorRule::KITTI_D1.is_bad(3.5, 100.0), "3.5 px is under 5 % of 100");
+        assert!(
+            !ErrorRule::KITTI_D1.is_bad(3.5, 100.0),
+            "3.5 px is under 5 % of 100"
+        );
         assert!(ErrorRule::KITTI_D1.is_bad(3.5, 20.0));
         assert!(!ErrorRule::KITTI_D1.is_bad(2.0, 10.0));
     }

@@ -34,10 +34,22 @@ impl DepthGeometry {
     pub fn from_pinhole(focal_px: f64, baseline_mm: f64, cx_px: f64, cy_px: f64, doffs_px: f64) -> Self {
         // OpenCV's Q with Tx = -baseline: W = (d + doffs) / B, Z = f / W.
         let q = Matrix4::new(
-            1.0, 0.0, 0.0, -cx_px, //
-            0.0, 1.0, 0.0, -cy_px, //
-            0.0, 0.0, 0.0, focal_px, //
-            0.0, 0.0, 1.0 / baseline_mm, doffs_px / baseline_mm,
+            1.0,
+            0.0,
+            0.0,
+            -cx_px, //
+            0.0,
+            1.0,
+            0.0,
+            -cy_px, //
+            0.0,
+            0.0,
+            0.0,
+            focal_px, //
+            0.0,
+            0.0,
+            1.0 / baseline_mm,
+            doffs_px / baseline_mm,
         );
         Self {
             focal_px,
@@ -61,7 +73,12 @@ impl DepthGeometry {
 
     /// Depth in mm of one disparity (`None` when invalid or not in front of the rig).
     pub fn depth_mm(&self, disparity_px: f32) -> Option<f64> {
-        depth_mm_from_disparity(self.focal_px, self.baseline_mm, f64::from(disparity_px), self.doffs_px)
+        depth_mm_from_disparity(
+            self.focal_px,
+            self.baseline_mm,
+            f64::from(disparity_px),
+            self.doffs_px,
+        )
     }
 
     /// Depth map in mm, `+inf` where the disparity is invalid or gives no depth.

@@ -14,8 +14,8 @@
 //! never NaN. Depth is `Z = f * B / d` in millimetres; 3D points are in the rectified left
 //! camera frame (x right, y down, z forward), millimetres.
 
-mod error;
 pub mod cli;
+mod error;
 pub mod eval;
 pub mod geometry;
 pub mod matcher;

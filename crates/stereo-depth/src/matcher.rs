@@ -57,10 +57,11 @@ impl Matcher {
             None
         };
         let wls = if params.post.wls {
-            let mut f =
-                ximgproc::create_disparity_wls_filter(build_matcher(params)?).ctx("createDisparityWLSFilter")?;
+            let mut f = ximgproc::create_disparity_wls_filter(build_matcher(params)?)
+                .ctx("createDisparityWLSFilter")?;
             f.set_lambda(params.post.wls_lambda).ctx("WLS setLambda")?;
-            f.set_sigma_color(params.post.wls_sigma_color).ctx("WLS setSigmaColor")?;
+            f.set_sigma_color(params.post.wls_sigma_color)
+                .ctx("WLS setSigmaColor")?;
             Some(f)
         } else {
             None
@@ -118,13 +119,16 @@ impl Matcher {
 
         // Matching.
         let mut raw_left = Mat::default();
-        self.left.compute(&l, &r, &mut raw_left).ctx("StereoMatcher::compute (left)")?;
+        self.left
+            .compute(&l, &r, &mut raw_left)
+            .ctx("StereoMatcher::compute (left)")?;
         let t2 = Instant::now();
         times.match_ms = ms(t2 - t1);
         let raw_right = match self.right.as_mut() {
             Some(rm) => {
                 let mut out = Mat::default();
-                rm.compute(&r, &l, &mut out).ctx("StereoMatcher::compute (right)")?;
+                rm.compute(&r, &l, &mut out)
+                    .ctx("StereoMatcher::compute (right)")?;
                 Some(out)
             }
             None => None,
@@ -207,19 +211,27 @@ fn build_matcher(p: &DepthParams) -> Result<Ptr<StereoMatcher>, DepthError> {
         Algorithm::Bm => {
             use opencv::calib3d::StereoBMTrait;
             let mut b = StereoBM::create(num_disparities, m.block_size).ctx("StereoBM::create")?;
-            b.set_min_disparity(min_disparity).ctx("StereoBM setMinDisparity")?;
+            b.set_min_disparity(min_disparity)
+                .ctx("StereoBM setMinDisparity")?;
             b.set_pre_filter_type(match m.bm_pre_filter_type {
                 BmPreFilter::NormalizedResponse => calib3d::StereoBM_PREFILTER_NORMALIZED_RESPONSE,
                 BmPreFilter::Xsobel => calib3d::StereoBM_PREFILTER_XSOBEL,
             })
             .ctx("StereoBM setPreFilterType")?;
-            b.set_pre_filter_size(m.bm_pre_filter_size).ctx("StereoBM setPreFilterSize")?;
-            b.set_pre_filter_cap(m.pre_filter_cap).ctx("StereoBM setPreFilterCap")?;
-            b.set_texture_threshold(m.bm_texture_threshold).ctx("StereoBM setTextureThreshold")?;
-            b.set_uniqueness_ratio(m.uniqueness_ratio).ctx("StereoBM setUniquenessRatio")?;
-            b.set_speckle_window_size(m.speckle_window_size).ctx("StereoBM setSpeckleWindowSize")?;
-            b.set_speckle_range(m.speckle_range).ctx("StereoBM setSpeckleRange")?;
-            b.set_disp12_max_diff(m.disp12_max_diff).ctx("StereoBM setDisp12MaxDiff")?;
+            b.set_pre_filter_size(m.bm_pre_filter_size)
+                .ctx("StereoBM setPreFilterSize")?;
+            b.set_pre_filter_cap(m.pre_filter_cap)
+                .ctx("StereoBM setPreFilterCap")?;
+            b.set_texture_threshold(m.bm_texture_threshold)
+                .ctx("StereoBM setTextureThreshold")?;
+            b.set_uniqueness_ratio(m.uniqueness_ratio)
+                .ctx("StereoBM setUniquenessRatio")?;
+            b.set_speckle_window_size(m.speckle_window_size)
+                .ctx("StereoBM setSpeckleWindowSize")?;
+            b.set_speckle_range(m.speckle_range)
+                .ctx("StereoBM setSpeckleRange")?;
+            b.set_disp12_max_diff(m.disp12_max_diff)
+                .ctx("StereoBM setDisp12MaxDiff")?;
             Ok(b.into())
         }
     }
@@ -261,8 +273,12 @@ fn prepare(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
     let want = p.channels();
     let mut out = Mat::default();
     match (image.channels(), want) {
-        (3, 1) => imgproc::cvt_color_def(image, &mut out, imgproc::COLOR_BGR2GRAY).ctx("cvtColor BGR2GRAY")?,
-        (1, 3) => imgproc::cvt_color_def(image, &mut out, imgproc::COLOR_GRAY2BGR).ctx("cvtColor GRAY2BGR")?,
+        (3, 1) => {
+            imgproc::cvt_color_def(image, &mut out, imgproc::COLOR_BGR2GRAY).ctx("cvtColor BGR2GRAY")?
+        }
+        (1, 3) => {
+            imgproc::cvt_color_def(image, &mut out, imgproc::COLOR_GRAY2BGR).ctx("cvtColor GRAY2BGR")?
+        }
         _ => out = image.try_clone().ctx("cloning input")?,
     }
     let _ = ColorInput::Grey;
@@ -299,7 +315,8 @@ fn pad_left(m: &Mat, pad: i32) -> Result<Mat, DepthError> {
 /// `min_disparity` (OpenCV writes `(min_disparity - 1) * 16`) become `+inf`.
 fn fixed_to_px(raw: &Mat, min_disparity: i32) -> Result<FloatImage, DepthError> {
     let mut f = Mat::default();
-    raw.convert_to(&mut f, CV_32F, 1.0 / 16.0, 0.0).ctx("converting disparity to px")?;
+    raw.convert_to(&mut f, CV_32F, 1.0 / 16.0, 0.0)
+        .ctx("converting disparity to px")?;
     let mut img = FloatImage::from_mat(&f)?;
     let lo = min_disparity as f32;
     for x in &mut img.data {
@@ -313,7 +330,8 @@ fn fixed_to_px(raw: &Mat, min_disparity: i32) -> Result<FloatImage, DepthError> 
 /// The right matcher's output (negative disparities, `16 * -d`) as positive px.
 fn right_fixed_to_px(raw: &Mat, min_disparity: i32, num: i32) -> Result<FloatImage, DepthError> {
     let mut f = Mat::default();
-    raw.convert_to(&mut f, CV_32F, -1.0 / 16.0, 0.0).ctx("converting right disparity to px")?;
+    raw.convert_to(&mut f, CV_32F, -1.0 / 16.0, 0.0)
+        .ctx("converting right disparity to px")?;
     let mut img = FloatImage::from_mat(&f)?;
     let (lo, hi) = (min_disparity as f32, (min_disparity + num - 1) as f32);
     for x in &mut img.data {
@@ -348,7 +366,11 @@ fn median(d: &FloatImage, size: i32) -> Result<FloatImage, DepthError> {
 /// otherwise (so that invalid pixels stay invalid and never blend).
 fn upscale(d: &FloatImage, w: i32, h: i32, scale: f64) -> Result<FloatImage, DepthError> {
     let dense = d.data.iter().all(|x| x.is_finite());
-    let interp = if dense { imgproc::INTER_LINEAR } else { imgproc::INTER_NEAREST };
+    let interp = if dense {
+        imgproc::INTER_LINEAR
+    } else {
+        imgproc::INTER_NEAREST
+    };
     let big = resize(&d.to_mat()?, w, h, interp)?;
     let mut out = FloatImage::from_mat(&big)?;
     let k = (1.0 / scale) as f32;

@@ -48,7 +48,8 @@ pub fn disparity_to_u16(d: f32) -> u16 {
 /// `disparity.png`: uint16, `d * 256`, 0 invalid (KITTI).
 pub fn write_disparity_png(path: &Path, disparity: &FloatImage) -> Result<(), DepthError> {
     let (w, h) = (disparity.width as i32, disparity.height as i32);
-    let mut m = Mat::new_rows_cols_with_default(h, w, CV_16UC1, Scalar::all(0.0)).ctx("allocating disparity PNG")?;
+    let mut m =
+        Mat::new_rows_cols_with_default(h, w, CV_16UC1, Scalar::all(0.0)).ctx("allocating disparity PNG")?;
     {
         let data = m.data_typed_mut::<u16>().ctx("disparity PNG data")?;
         for (o, &d) in data.iter_mut().zip(&disparity.data) {
@@ -59,13 +60,22 @@ pub fn write_disparity_png(path: &Path, disparity: &FloatImage) -> Result<(), De
 }
 
 /// `disparity_color.png`: `min_px..max_px` on Turbo, invalid black, legend underneath.
-pub fn write_disparity_color(path: &Path, disparity: &FloatImage, min_px: f32, max_px: f32) -> Result<(), DepthError> {
+pub fn write_disparity_color(
+    path: &Path,
+    disparity: &FloatImage,
+    min_px: f32,
+    max_px: f32,
+) -> Result<(), DepthError> {
     let c = colorize_disparity(disparity, min_px, max_px, true)?;
     Ok(write_image(path, &c)?)
 }
 
 /// `depth.pfm`: depth in mm, `+inf` where unknown.
-pub fn write_depth_pfm(path: &Path, disparity: &FloatImage, geometry: &DepthGeometry) -> Result<(), DepthError> {
+pub fn write_depth_pfm(
+    path: &Path,
+    disparity: &FloatImage,
+    geometry: &DepthGeometry,
+) -> Result<(), DepthError> {
     Ok(write_pfm(path, &geometry.depth_map(disparity))?)
 }
 

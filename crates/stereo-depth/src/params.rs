@@ -316,7 +316,11 @@ impl DepthParams {
             );
         }
         if m.speckle_range < 0 {
-            return bad("matcher.speckle_range", m.speckle_range.to_string(), "must be >= 0");
+            return bad(
+                "matcher.speckle_range",
+                m.speckle_range.to_string(),
+                "must be >= 0",
+            );
         }
         if m.algorithm == Algorithm::Bm {
             if m.bm_pre_filter_size % 2 == 0 || !(5..=255).contains(&m.bm_pre_filter_size) {
@@ -367,7 +371,11 @@ impl DepthParams {
             return bad("post.wls_lambda", p.wls_lambda.to_string(), "must be > 0");
         }
         if !(p.wls_sigma_color > 0.0 && p.wls_sigma_color.is_finite()) {
-            return bad("post.wls_sigma_color", p.wls_sigma_color.to_string(), "must be > 0");
+            return bad(
+                "post.wls_sigma_color",
+                p.wls_sigma_color.to_string(),
+                "must be > 0",
+            );
         }
         if !(0.0..=1.0).contains(&p.wls_min_confidence) {
             return bad(
@@ -384,7 +392,11 @@ impl DepthParams {
             );
         }
         if ![0, 3, 5].contains(&p.median_size) {
-            return bad("post.median_size", p.median_size.to_string(), "must be 0 (off), 3 or 5");
+            return bad(
+                "post.median_size",
+                p.median_size.to_string(),
+                "must be 0 (off), 3 or 5",
+            );
         }
         Ok(())
     }
@@ -440,12 +452,15 @@ fn apply_override(root: &mut toml::Table, ov: &str) -> Result<(), String> {
         .ok_or_else(|| "expected table.key=value".to_owned())?;
     let key = key.trim();
     let raw = raw.trim();
-    let parsed: toml::Table =
-        toml::from_str(&format!("v = {raw}")).or_else(|_| toml::from_str(&format!("v = \"{raw}\"")))
-            .map_err(|e| format!("value is not TOML: {e}"))?;
+    let parsed: toml::Table = toml::from_str(&format!("v = {raw}"))
+        .or_else(|_| toml::from_str(&format!("v = \"{raw}\"")))
+        .map_err(|e| format!("value is not TOML: {e}"))?;
     let value = parsed.get("v").cloned().ok_or_else(|| "empty value".to_owned())?;
     let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts.pop().filter(|s| !s.is_empty()).ok_or_else(|| "empty key".to_owned())?;
+    let last = parts
+        .pop()
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| "empty key".to_owned())?;
     let mut table = root;
     for part in parts {
         table = table
@@ -471,8 +486,8 @@ mod tests {
 
     #[test]
     fn override_replaces_a_key() {
-        let p = DepthParams::preset_with_overrides("default", &["matcher.num_disparities=32".into()])
-            .unwrap();
+        let p =
+            DepthParams::preset_with_overrides("default", &["matcher.num_disparities=32".into()]).unwrap();
         assert_eq!(p.matcher.num_disparities, 32);
         let p = DepthParams::preset_with_overrides("default", &["matcher.mode=hh".into()]).unwrap();
         assert_eq!(p.matcher.mode, SgbmMode::Hh);

@@ -162,7 +162,11 @@ mod tests {
         let mut d = row(&[INF, INF, 5.0, INF, INF, 20.0, INF, 21.0, INF]);
         fill_holes(&mut d, 2.0);
         assert_eq!(d.data[..2], [5.0, 5.0], "left band extends its right neighbour");
-        assert_eq!(d.data[3..5], [5.0, 5.0], "occlusion takes the lower (background) side");
+        assert_eq!(
+            d.data[3..5],
+            [5.0, 5.0],
+            "occlusion takes the lower (background) side"
+        );
         assert_eq!(d.data[6], 20.5, "a hole inside one surface is interpolated");
         assert_eq!(d.data[8], 21.0, "right border extends its left neighbour");
     }

@@ -42,9 +42,15 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
         }
     }
     std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
-    stereo_cv::io::write_atomic(&args.output.join("params.toml"), params.to_toml_string().as_bytes())?;
+    stereo_cv::io::write_atomic(
+        &args.output.join("params.toml"),
+        params.to_toml_string().as_bytes(),
+    )?;
     if let Some(sbs) = &args.sbs {
-        let layout_path = args.layout.as_ref().ok_or_else(|| anyhow!("--sbs needs --layout"))?;
+        let layout_path = args
+            .layout
+            .as_ref()
+            .ok_or_else(|| anyhow!("--sbs needs --layout"))?;
         let layout = SbsLayout::load(layout_path)?;
         return run_sbs(args, params, params_name, sbs, &layout);
     }
@@ -79,7 +85,10 @@ fn load_params(args: &ComputeArgs) -> Result<(DepthParams, String)> {
         ),
         (None, name) => {
             let name = name.as_deref().unwrap_or("default");
-            (DepthParams::preset_with_overrides(name, &overrides)?, format!("preset {name}"))
+            (
+                DepthParams::preset_with_overrides(name, &overrides)?,
+                format!("preset {name}"),
+            )
         }
     })
 }
@@ -102,7 +111,12 @@ fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
     Ok(load_calibration_with(&args.calib, format, &options)?)
 }
 
-fn make_setup(args: &ComputeArgs, params: DepthParams, params_name: String, size: ImageSize) -> Result<Setup> {
+fn make_setup(
+    args: &ComputeArgs,
+    params: DepthParams,
+    params_name: String,
+    size: ImageSize,
+) -> Result<Setup> {
     let mut setup = Setup {
         params,
         params_name,
@@ -166,7 +180,8 @@ fn make_setup(args: &ComputeArgs, params: DepthParams, params_name: String, size
 
 fn progress(n: u64) -> ProgressBar {
     let pb = ProgressBar::new(n);
-    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} pairs {elapsed_precise} eta {eta}") {
+    if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} pairs {elapsed_precise} eta {eta}")
+    {
         pb.set_style(style);
     }
     pb
@@ -210,7 +225,9 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
             work(&mut m, p);
         }
     } else {
-        let threads = args.threads.unwrap_or_else(|| rayon::current_num_threads().max(1));
+        let threads = args
+            .threads
+            .unwrap_or_else(|| rayon::current_num_threads().max(1));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
         // One OpenCV thread per worker: the parallelism is across pairs.
         let cv_threads = opencv::core::get_num_threads().unwrap_or(1);
@@ -243,7 +260,13 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
     Ok(())
 }
 
-fn run_sbs(args: &ComputeArgs, params: DepthParams, params_name: String, sbs: &Path, layout: &SbsLayout) -> Result<()> {
+fn run_sbs(
+    args: &ComputeArgs,
+    params: DepthParams,
+    params_name: String,
+    sbs: &Path,
+    layout: &SbsLayout,
+) -> Result<()> {
     let ext = sbs
         .extension()
         .and_then(|e| e.to_str())
@@ -266,7 +289,15 @@ fn run_sbs(args: &ComputeArgs, params: DepthParams, params_name: String, sbs: &P
         let (l, r) = split(&frame)?;
         let setup = make_setup(args, params, params_name, image_size(&l)?)?;
         let mut m = Matcher::new(&setup.params)?;
-        return process(&mut m, &setup, &l, &r, &format!("{name} [left]"), &format!("{name} [right]"), &args.output);
+        return process(
+            &mut m,
+            &setup,
+            &l,
+            &r,
+            &format!("{name} [left]"),
+            &format!("{name} [right]"),
+            &args.output,
+        );
     }
     if !sbs.is_file() {
         bail!("{name}: no such file");
@@ -291,8 +322,16 @@ fn run_sbs(args: &ComputeArgs, params: DepthParams, params_name: String, sbs: &P
         }
         if let (Some(s), Some(m)) = (setup.as_ref(), matcher.as_mut()) {
             let dir = args.output.join(format!("frame_{index:06}"));
-            process(m, s, &l, &r, &format!("{name} frame {index} [left]"), &format!("{name} frame {index} [right]"), &dir)
-                .with_context(|| format!("{name}: frame {index}"))?;
+            process(
+                m,
+                s,
+                &l,
+                &r,
+                &format!("{name} frame {index} [left]"),
+                &format!("{name} frame {index} [right]"),
+                &dir,
+            )
+            .with_context(|| format!("{name}: frame {index}"))?;
         }
         index += 1;
         pb.inc(1);
@@ -341,7 +380,12 @@ fn process(
     output::write_disparity_png(&dir.join("disparity.png"), &disp)?;
     let m = &setup.params.matcher;
     let lo = m.min_disparity as f32;
-    output::write_disparity_color(&dir.join("disparity_color.png"), &disp, lo, lo + m.num_disparities as f32)?;
+    output::write_disparity_color(
+        &dir.join("disparity_color.png"),
+        &disp,
+        lo,
+        lo + m.num_disparities as f32,
+    )?;
     let mut ply_points = None;
     let mut depth_range = None;
     if let Some(g) = &setup.geometry {

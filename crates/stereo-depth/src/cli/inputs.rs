@@ -31,13 +31,16 @@ pub fn expand(spec: &str) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     if path.is_dir() {
         for entry in std::fs::read_dir(path).with_context(|| format!("listing {}", path.display()))? {
-            let p = entry.with_context(|| format!("listing {}", path.display()))?.path();
+            let p = entry
+                .with_context(|| format!("listing {}", path.display()))?
+                .path();
             if p.is_file() && is_image(&p) {
                 files.push(p);
             }
         }
     } else {
-        let pattern = glob::glob(spec).with_context(|| format!("'{spec}' is not a file, folder or valid glob"))?;
+        let pattern =
+            glob::glob(spec).with_context(|| format!("'{spec}' is not a file, folder or valid glob"))?;
         for p in pattern.flatten() {
             if p.is_file() {
                 files.push(p);
@@ -52,7 +55,9 @@ pub fn expand(spec: &str) -> Result<Vec<PathBuf>> {
 }
 
 fn stem(p: &Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// The last run of digits in a file stem, as a number.
@@ -87,7 +92,10 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
     let by_name = |files: &[PathBuf]| -> BTreeMap<String, PathBuf> {
         files
             .iter()
-            .filter_map(|p| p.file_name().map(|n| (n.to_string_lossy().into_owned(), p.clone())))
+            .filter_map(|p| {
+                p.file_name()
+                    .map(|n| (n.to_string_lossy().into_owned(), p.clone()))
+            })
             .collect()
     };
     let (ln, rn) = (by_name(left), by_name(right));
@@ -105,13 +113,21 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
                 None => unmatched.push(l.clone()),
             }
         }
-        unmatched.extend(rn.iter().filter(|(k, _)| !ln.contains_key(*k)).map(|(_, p)| p.clone()));
+        unmatched.extend(
+            rn.iter()
+                .filter(|(k, _)| !ln.contains_key(*k))
+                .map(|(_, p)| p.clone()),
+        );
     } else {
         let by_number = |files: &[PathBuf], side: &str| -> Result<BTreeMap<u64, PathBuf>> {
             let mut m = BTreeMap::new();
             for p in files {
-                let n = last_number(p)
-                    .with_context(|| format!("{}: no number in the name to pair the {side} image by", p.display()))?;
+                let n = last_number(p).with_context(|| {
+                    format!(
+                        "{}: no number in the name to pair the {side} image by",
+                        p.display()
+                    )
+                })?;
                 if let Some(prev) = m.insert(n, p.clone()) {
                     bail!("{} and {} carry the same number {n}", prev.display(), p.display());
                 }
@@ -129,7 +145,11 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
                 None => unmatched.push(l.clone()),
             }
         }
-        unmatched.extend(rm.iter().filter(|(n, _)| !lm.contains_key(*n)).map(|(_, p)| p.clone()));
+        unmatched.extend(
+            rm.iter()
+                .filter(|(n, _)| !lm.contains_key(*n))
+                .map(|(_, p)| p.clone()),
+        );
     }
     if pairs.is_empty() {
         bail!(
@@ -147,8 +167,14 @@ mod tests {
 
     #[test]
     fn pairs_by_number_not_by_order() {
-        let l: Vec<PathBuf> = ["a/left2.jpg", "a/left10.jpg", "a/left1.jpg"].iter().map(PathBuf::from).collect();
-        let r: Vec<PathBuf> = ["b/right10.jpg", "b/right1.jpg", "b/right3.jpg"].iter().map(PathBuf::from).collect();
+        let l: Vec<PathBuf> = ["a/left2.jpg", "a/left10.jpg", "a/left1.jpg"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        let r: Vec<PathBuf> = ["b/right10.jpg", "b/right1.jpg", "b/right3.jpg"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
         let (pairs, unmatched) = pair_files(&l, &r).unwrap();
         assert_eq!(pairs.len(), 2);
         assert_eq!(pairs[0].left, PathBuf::from("a/left1.jpg"));
@@ -159,8 +185,14 @@ mod tests {
 
     #[test]
     fn pairs_by_equal_name() {
-        let l: Vec<PathBuf> = ["l/000001.png", "l/000000.png"].iter().map(PathBuf::from).collect();
-        let r: Vec<PathBuf> = ["r/000000.png", "r/000001.png"].iter().map(PathBuf::from).collect();
+        let l: Vec<PathBuf> = ["l/000001.png", "l/000000.png"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        let r: Vec<PathBuf> = ["r/000000.png", "r/000001.png"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
         let (pairs, unmatched) = pair_files(&l, &r).unwrap();
         assert_eq!(pairs[0].name, "000000");
         assert_eq!(pairs[1].right, PathBuf::from("r/000001.png"));
