@@ -200,6 +200,85 @@ fn already_rectified(cal: &Calibration, r: &Rectification) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use camera_model::nalgebra::Vector3;
+    use camera_model::{CameraModel, Distortion, Intrinsics, StereoRig};
+    use opencv::core::{Scalar, CV_8UC3};
+
+    fn rig(angle_rad: f64, k1: f64, ty_mm: f64) -> StereoRig {
+        let size = ImageSize {
+            width: 320,
+            height: 240,
+        };
+        let k = Intrinsics::new(300.0, 300.0, 159.5, 119.5).unwrap();
+        let d = Distortion::new(vec![k1, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        let cam = CameraModel::new(size, k, d);
+        let (c, s) = (angle_rad.cos(), angle_rad.sin());
+        StereoRig {
+            left: cam.clone(),
+            right: cam,
+            r_right_left: Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+            t_right_left_mm: Vector3::new(-5.0, ty_mm, 0.0),
+        }
+    }
+
+    #[test]
+    fn remapping_only_the_strip_equals_the_strip_of_the_full_remap() {
+        let cal = Calibration {
+            rig: rig(0.02, -0.1, 0.1),
+            rectification: None,
+        };
+        let view = ImageSize {
+            width: 320,
+            height: 240,
+        };
+        let (r, model) = Rectifier::from_calibration(&cal, view, "test").unwrap();
+        assert!(r.remaps());
+        assert!(model.is_metric());
+        let mut raw = Mat::new_rows_cols_with_default(240, 320, CV_8UC3, Scalar::all(0.0)).unwrap();
+        for i in 0..40 {
+            let p = opencv::core::Point::new(37 * i % 320, 53 * i % 240);
+            let c = Scalar::new(f64::from(i * 6), f64::from(255 - i * 6), 128.0, 0.0);
+            imgproc::circle(&mut raw, p, 12, c, -1, imgproc::LINE_8, 0).unwrap();
+        }
+        let rect = Rect::new(40, 100, 150, 50);
+        let part = r.right_part(&raw, rect).unwrap();
+        let full = r.maps.as_ref().unwrap().rectify_right(&raw).unwrap();
+        let full_part = Mat::roi(&full, rect).unwrap().try_clone().unwrap();
+        let mut diff = Mat::default();
+        opencv::core::absdiff(&part, &full_part, &mut diff).unwrap();
+        let max = diff.data_bytes().unwrap().iter().copied().max().unwrap();
+        assert_eq!(max, 0, "strip remap differs from the full remap");
+    }
+
+    #[test]
+    fn a_rectified_calibration_is_not_remapped() {
+        let cal = Calibration {
+            rig: rig(0.0, 0.0, 0.0),
+            rectification: None,
+        };
+        let (r, model) = Rectifier::from_calibration(
+            &cal,
+            ImageSize {
+                width: 320,
+                height: 240,
+            },
+            "test",
+        )
+        .unwrap();
+        assert!(!r.remaps());
+        // Q gives Z = f B / d.
+        let p = model.point_mm(159.5, 119.5, 30.0).unwrap();
+        assert!((p.z - 300.0 * cal.rig.baseline_mm() / 30.0).abs() < 1e-6, "{p:?}");
+        assert!(Rectifier::from_calibration(
+            &cal,
+            ImageSize {
+                width: 640,
+                height: 480
+            },
+            "calib.toml"
+        )
+        .is_err());
+    }
 
     #[test]
     fn known_disparity_gives_known_depth() {

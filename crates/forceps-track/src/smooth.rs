@@ -12,7 +12,8 @@
 //! speed with **no steady-state lag** (the velocity term predicts the motion) while halving
 //! the noise of a still tip. It runs on disparity so that X, Y and Z stay consistent; it is
 //! reset when the track is lost or re-acquired, and a suspect frame is not fed to it (its
-//! output is the prediction).
+//! output is the prediction). The first measurement starts the filter, the second sets the
+//! velocity (their difference), so a tip already moving is followed from the start.
 
 /// Alpha-beta filter state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +21,7 @@ pub struct AlphaBeta {
     pub alpha: f64,
     pub beta: f64,
     state: Option<(f64, f64)>,
+    updates: usize,
 }
 
 impl Default for AlphaBeta {
@@ -35,14 +37,22 @@ impl AlphaBeta {
             alpha,
             beta: alpha * alpha / (2.0 - alpha),
             state: None,
+            updates: 0,
         }
     }
 
     /// Feed one measurement; returns the filtered value.
     pub fn update(&mut self, measured: f64) -> f64 {
+        self.updates += 1;
         match self.state {
             None => {
                 self.state = Some((measured, 0.0));
+                measured
+            }
+            // Second measurement: start with the observed velocity instead of zero, so that
+            // a tip already moving is not lagged while the velocity builds up.
+            Some((d, _)) if self.updates == 2 => {
+                self.state = Some((measured, measured - d));
                 measured
             }
             Some((d, v)) => {
@@ -65,6 +75,7 @@ impl AlphaBeta {
 
     pub fn reset(&mut self) {
         self.state = None;
+        self.updates = 0;
     }
 }
 

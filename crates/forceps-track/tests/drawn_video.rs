@@ -100,3 +100,71 @@ fn keep_outputs(dir: &std::path::Path) {
         }
     }
 }
+
+#[test]
+fn calibration_file_gives_metric_3d() {
+    use camera_model::nalgebra::{Matrix3, Vector3};
+    use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, StereoRig};
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 12, 0.5);
+    let size = ImageSize {
+        width: 600,
+        height: 375,
+    };
+    let k = Intrinsics::new(v.focal_px, v.focal_px, 299.5, 187.0).unwrap();
+    let cam = CameraModel::new(size, k, Distortion::none());
+    let rig = StereoRig {
+        left: cam.clone(),
+        right: cam,
+        r_right_left: Matrix3::identity(),
+        t_right_left_mm: Vector3::new(-BASELINE_MM, 0.0, 0.0),
+    };
+    let calib = dir.path().join("calib.toml");
+    std::fs::write(
+        &calib,
+        Calibration {
+            rig,
+            rectification: None,
+        }
+        .to_toml_string(),
+    )
+    .unwrap();
+    let csv = dir.path().join("c.csv");
+    let (ok, err) = run_tool(&[
+        "--video",
+        v.video.to_str().unwrap(),
+        "--layout",
+        v.layout.to_str().unwrap(),
+        "--bbox",
+        &v.bbox,
+        "--calib",
+        calib.to_str().unwrap(),
+        "--smooth",
+        "-o",
+        csv.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(ok, "{err}");
+    let (comments, rows) = read_csv(&csv);
+    assert!(
+        comments.iter().any(|c| c.contains("from the calibration")),
+        "{comments:?}"
+    );
+    assert!(comments.iter().any(|c| c.contains("alpha-beta")), "{comments:?}");
+    let errs: Vec<f64> = rows
+        .iter()
+        .zip(&v.truth)
+        .filter_map(|(r, t)| r.f("z_mm").map(|z| (z - t.depth_mm).abs() / t.depth_mm))
+        .collect();
+    assert!(errs.len() >= 11);
+    let med = median(errs);
+    assert!(
+        med <= MAX_MEDIAN_DEPTH_ERR,
+        "median depth error {med:.4}; {comments:?}"
+    );
+    // X from Q: (u - cx) * Z / f at the tip.
+    for r in &rows {
+        let (u, x, z) = (r.f("tip_x").unwrap(), r.f("x_mm").unwrap(), r.f("z_mm").unwrap());
+        assert!((x - (u - 299.5) * z / v.focal_px).abs() < 0.05, "{x} vs {u}, {z}");
+    }
+}
