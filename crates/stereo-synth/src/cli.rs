@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use serde::de::DeserializeOwned;
 
+use crate::chessboard::{render_chessboard, write_chessboard, ChessboardScene};
 use crate::pair::{render_pair, write_pair, PairScene};
 
 /// Render synthetic stereo scenes with exact ground truth.
@@ -67,6 +68,36 @@ pub enum Kind {
         /// Render a raw pair through a distorted, slightly rotated rig (no disparity.pfm).
         #[arg(long)]
         unrectified: bool,
+    },
+
+    /// A stereo chessboard calibration set (cameras and extrinsics via --config TOML).
+    Chessboard {
+        #[command(flatten)]
+        common: Common,
+        /// Inner corners per row.
+        #[arg(long)]
+        cols: Option<u32>,
+        /// Inner corners per column.
+        #[arg(long)]
+        rows: Option<u32>,
+        /// Square size, mm.
+        #[arg(long)]
+        square_mm: Option<f64>,
+        /// Number of views (stereo pairs).
+        #[arg(long)]
+        views: Option<usize>,
+        /// Image size WxH.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Keep views where part of the board leaves an image.
+        #[arg(long)]
+        keep_partial: bool,
+        /// Largest board tilt, degrees.
+        #[arg(long)]
+        max_tilt_deg: Option<f64>,
+        /// Samples per pixel side.
+        #[arg(long)]
+        supersample: Option<usize>,
     },
 }
 
@@ -138,6 +169,40 @@ pub fn run(args: Args) -> Result<()> {
             let pair = render_pair(&s, common.seed)?;
             write_pair(&common.out, &s, &pair)?;
             eprintln!("pair written to {}", common.out.display());
+        }
+        Kind::Chessboard {
+            common,
+            cols,
+            rows,
+            square_mm,
+            views,
+            size,
+            keep_partial,
+            max_tilt_deg,
+            supersample,
+        } => {
+            let mut s: ChessboardScene = load_config(common.config.as_deref())?;
+            set(&mut s.cols, cols);
+            set(&mut s.rows, rows);
+            set(&mut s.square_mm, square_mm);
+            set(&mut s.views, views);
+            if let Some((w, h)) = size {
+                s.width = w;
+                s.height = h;
+            }
+            s.keep_partial |= keep_partial;
+            set(&mut s.max_tilt_deg, max_tilt_deg);
+            set(&mut s.supersample, supersample);
+            apply_sensor(&mut s.sensor, &common);
+            s.check()?;
+            crate::render::ensure_dir(&common.out)?;
+            let set_ = render_chessboard(&s, common.seed)?;
+            write_chessboard(&common.out, &set_)?;
+            eprintln!(
+                "{} chessboard views written to {}",
+                set_.views.len(),
+                common.out.display()
+            );
         }
     }
     Ok(())

@@ -16,6 +16,7 @@
 //! frame unless the module says otherwise. Truth is evaluated at pixel centres; images are
 //! the mean of an `n x n` grid of samples per pixel.
 
+pub mod chessboard;
 pub mod cli;
 mod error;
 pub mod geom;

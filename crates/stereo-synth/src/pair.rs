@@ -266,7 +266,7 @@ pub fn render_pair(p: &PairScene, seed: u64) -> Result<RenderedPair, SynthError>
     } else {
         RayTable::new(&rig.right, p.supersample)?
     };
-    let shade = |ray: &crate::geom::Ray, _: usize, _: usize| scene.shade(ray);
+    let shade = |ray: &crate::geom::Ray, _: usize| scene.shade(ray);
     let left = render(&left_view, &left_rays, shade).to_bgr8(&p.sensor, seed ^ 0x1EF7)?;
     let right = render(&right_view, &right_rays, shade).to_bgr8(&p.sensor, seed ^ 0x6A17)?;
     let truth = pixel_truth(&scene, &rig, &left_view, &right_view)?;

@@ -1,9 +1,8 @@
 //! Per-pixel ray casting through a [`CameraModel`], supersampled antialiasing, and the
 //! image buffer / post-processing (blur, noise, 8-bit) shared by every scene kind.
 //!
-//! A sample at pixel `(u, v)` with sub-position `(i, j)` of an `n x n` grid looks through
-//! the distorted pixel `(u + (i + 0.5) / n - 0.5, v + (j + 0.5) / n - 0.5)`; its ray is
-//! the camera model's undistorted ray, so a rendered point lands exactly where
+//! A sample of pixel `(u, v)` looks through the distorted pixel `(u + dx, v + dy)` with
+//! `(dx, dy)` from [`sample_offsets`]; its ray is the camera model's undistorted ray, so a rendered point lands exactly where
 //! `CameraModel::project` (= OpenCV's `projectPoints`) puts it.
 
 use std::path::Path;
@@ -30,69 +29,108 @@ pub struct View {
     pub centre_world_mm: Vector3<f64>,
 }
 
-/// Camera-frame rays (`z = 1`) of every sample of an `n x n` supersampling grid. For a
-/// camera without distortion they are computed on the fly; with distortion they are
-/// undistorted once and cached (they do not change between frames).
+/// Camera-frame rays (`z = 1`) of every sample of every pixel. For a camera without
+/// distortion they are computed on the fly; with distortion they are undistorted once and
+/// cached (they do not change between frames).
 #[derive(Debug, Clone)]
 pub struct RayTable {
     width: usize,
     height: usize,
-    n: usize,
+    offsets: Vec<(f64, f64)>,
     cached: Option<Vec<[f32; 3]>>,
     model: CameraModel,
 }
 
-/// Offset of sub-sample `i` of `n` from the pixel centre, px.
-pub fn sub_offset(i: usize, n: usize) -> f64 {
-    (i as f64 + 0.5) / n as f64 - 0.5
+/// Sub-pixel sample offsets (from the pixel centre, px) of `n * n` samples: a rank-1 lattice
+/// `((k + 1/2) / N, ((k g) mod N + 1/2) / N)` whose generator `g` maximises the smallest
+/// distance between samples. Unlike a square grid, every sample has its own column and row,
+/// so near-horizontal and near-vertical edges get `N` coverage levels, not `n`.
+pub fn sample_offsets(n: usize) -> Vec<(f64, f64)> {
+    let count = n * n;
+    if count == 1 {
+        return vec![(0.0, 0.0)];
+    }
+    let gcd = |mut a: usize, mut b: usize| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let torus = |d: f64| d.abs().min(1.0 - d.abs());
+    let mut best = (1usize, -1.0f64);
+    for g in 1..count {
+        if gcd(g, count) != 1 {
+            continue;
+        }
+        let min_d = (1..count)
+            .map(|k| {
+                let dx = k as f64 / count as f64;
+                let dy = ((k * g) % count) as f64 / count as f64;
+                torus(dx).hypot(torus(dy))
+            })
+            .fold(f64::INFINITY, f64::min);
+        if min_d > best.1 + 1e-12 {
+            best = (g, min_d);
+        }
+    }
+    (0..count)
+        .map(|k| {
+            let x = (k as f64 + 0.5) / count as f64 - 0.5;
+            let y = (((k * best.0) % count) as f64 + 0.5) / count as f64 - 0.5;
+            (x, y)
+        })
+        .collect()
 }
 
 impl RayTable {
+    /// Rays for `n * n` samples per pixel.
     pub fn new(model: &CameraModel, n: usize) -> Result<Self, SynthError> {
         let (width, height) = (model.size.width as usize, model.size.height as usize);
+        let offsets = sample_offsets(n);
         let cached = if model.distortion.is_zero() {
             None
         } else {
-            let rows: Result<Vec<Vec<[f32; 3]>>, SynthError> = (0..height * n)
+            let rows: Result<Vec<Vec<[f32; 3]>>, SynthError> = (0..height)
                 .into_par_iter()
-                .map(|sv| {
-                    let v = (sv / n) as f64 + sub_offset(sv % n, n);
-                    (0..width * n)
-                        .map(|su| {
-                            let u = (su / n) as f64 + sub_offset(su % n, n);
-                            let r = model.unproject(Point2::new(u, v))?;
-                            Ok([r.x as f32, r.y as f32, 1.0])
-                        })
-                        .collect()
+                .map(|v| {
+                    let mut row = Vec::with_capacity(width * offsets.len());
+                    for u in 0..width {
+                        for (dx, dy) in &offsets {
+                            let r = model.unproject(Point2::new(u as f64 + dx, v as f64 + dy))?;
+                            row.push([r.x as f32, r.y as f32, 1.0]);
+                        }
+                    }
+                    Ok(row)
                 })
                 .collect();
-            Some(rows?.into_iter().flatten().collect())
+            Some(rows?.concat())
         };
         Ok(Self {
             width,
             height,
-            n,
+            offsets,
             cached,
             model: model.clone(),
         })
     }
 
-    pub fn samples_per_side(&self) -> usize {
-        self.n
+    /// Samples per pixel.
+    pub fn samples(&self) -> usize {
+        self.offsets.len()
     }
 
-    /// Camera-frame ray of sample `(su, sv)` (sample-grid coordinates).
-    pub fn ray(&self, su: usize, sv: usize) -> Vector3<f64> {
+    /// Camera-frame ray of sample `k` of pixel `(u, v)`.
+    pub fn ray(&self, u: usize, v: usize, k: usize) -> Vector3<f64> {
+        let n = self.offsets.len();
         match &self.cached {
             Some(c) => {
-                let r = c[sv * self.width * self.n + su];
+                let r = c[(v * self.width + u) * n + k];
                 Vector3::new(f64::from(r[0]), f64::from(r[1]), 1.0)
             }
             None => {
-                let k = &self.model.intrinsics;
-                let u = (su / self.n) as f64 + sub_offset(su % self.n, self.n);
-                let v = (sv / self.n) as f64 + sub_offset(sv % self.n, self.n);
-                Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0)
+                let i = &self.model.intrinsics;
+                let (dx, dy) = self.offsets[k];
+                Vector3::new((u as f64 + dx - i.cx) / i.fx, (v as f64 + dy - i.cy) / i.fy, 1.0)
             }
         }
     }
@@ -126,29 +164,27 @@ pub struct RgbImage {
     pub data: Vec<[f32; 3]>,
 }
 
-/// Render every pixel of `view` as the mean of its `n x n` samples; `shade` returns the
-/// colour seen along a world ray. Rows run in parallel.
+/// Render every pixel of `view` as the mean of its samples; `shade(ray, sample)` returns
+/// the colour seen along a world ray (`sample = (v * width + u) * samples + k`, for callers
+/// that cache per-sample results). Rows run in parallel.
 pub fn render<F>(view: &View, rays: &RayTable, shade: F) -> RgbImage
 where
-    F: Fn(&Ray, usize, usize) -> [f32; 3] + Sync,
+    F: Fn(&Ray, usize) -> [f32; 3] + Sync,
 {
-    let (w, h, n) = (rays.width, rays.height, rays.n);
-    let inv = 1.0 / (n * n) as f32;
+    let (w, h, n) = (rays.width, rays.height, rays.samples());
+    let inv = 1.0 / n as f32;
     let data: Vec<[f32; 3]> = (0..h)
         .into_par_iter()
         .flat_map_iter(|v| {
             let shade = &shade;
             (0..w).map(move |u| {
                 let mut acc = [0.0f32; 3];
-                for j in 0..n {
-                    for i in 0..n {
-                        let (su, sv) = (u * n + i, v * n + j);
-                        let ray = view.world_ray(&rays.ray(su, sv));
-                        let c = shade(&ray, su, sv);
-                        acc[0] += c[0];
-                        acc[1] += c[1];
-                        acc[2] += c[2];
-                    }
+                for k in 0..n {
+                    let ray = view.world_ray(&rays.ray(u, v, k));
+                    let c = shade(&ray, (v * w + u) * n + k);
+                    acc[0] += c[0];
+                    acc[1] += c[1];
+                    acc[2] += c[2];
                 }
                 [acc[0] * inv, acc[1] * inv, acc[2] * inv]
             })
@@ -282,4 +318,30 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_offsets_have_distinct_rows_and_columns_inside_the_pixel() {
+        for n in 1..=6 {
+            let o = sample_offsets(n);
+            assert_eq!(o.len(), n * n);
+            let mut xs: Vec<i64> = o.iter().map(|p| (p.0 * 1e9) as i64).collect();
+            let mut ys: Vec<i64> = o.iter().map(|p| (p.1 * 1e9) as i64).collect();
+            xs.sort_unstable();
+            xs.dedup();
+            ys.sort_unstable();
+            ys.dedup();
+            assert_eq!((xs.len(), ys.len()), (n * n, n * n));
+            assert!(o.iter().all(|p| p.0.abs() < 0.5 && p.1.abs() < 0.5));
+            let mean = o.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+            assert!(
+                mean.0.abs() < 1e-9 && mean.1.abs() < 1e-9,
+                "samples centred on the pixel"
+            );
+        }
+    }
 }

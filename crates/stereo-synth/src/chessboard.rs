@@ -1,0 +1,533 @@
+//! Stereo chessboard calibration sets: a board of any inner-corner count and square size at
+//! varied poses, seen by two cameras with given intrinsics, distortion and extrinsics.
+//!
+//! Board frame: origin at the first inner corner, `x` along the `cols` direction, `y` along
+//! the `rows` direction, `z = x cross y` pointing away from a camera that faces the board's
+//! printed side. Inner corner `(c, r)` (index `r * cols + c`, OpenCV's object-point order)
+//! is at `(c * square_mm, r * square_mm, 0)`. The checkered area spans one square beyond the
+//! inner corners on every side and is surrounded by a white margin (`margin_squares`),
+//! the quiet zone `findChessboardCorners` needs. Poses are `r_left_board`, `t_left_board_mm`:
+//! board-frame points into the left camera frame.
+
+use std::path::Path;
+
+use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, StereoRig};
+use nalgebra::{Matrix3, Point2, Point3, Rotation3, Vector3};
+use opencv::core::{FileStorage, FileStorage_WRITE, Mat};
+use opencv::prelude::*;
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::geom::{rotation, Ray, Shape};
+use crate::render::{ensure_dir, progress, render, write_png, RayTable, Sensor};
+use crate::rig::{check_size, rig_views};
+use crate::SynthError;
+
+/// Intrinsics and distortion of one camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraParams {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// OpenCV order `k1 k2 p1 p2 [k3 ...]` (0, 4, 5, 8, 12 or 14 coefficients).
+    pub distortion: Vec<f64>,
+}
+
+impl CameraParams {
+    fn model(&self, size: ImageSize, key: &str) -> Result<CameraModel, SynthError> {
+        let k = Intrinsics::new(self.fx, self.fy, self.cx, self.cy)
+            .map_err(|e| SynthError::param(key, e.to_string()))?;
+        let d =
+            Distortion::new(self.distortion.clone()).map_err(|e| SynthError::param(key, e.to_string()))?;
+        Ok(CameraModel::new(size, k, d))
+    }
+}
+
+/// Parameters of a chessboard calibration set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChessboardScene {
+    /// Inner corners per row (along the board's x axis).
+    pub cols: u32,
+    /// Inner corners per column (along the board's y axis).
+    pub rows: u32,
+    pub square_mm: f64,
+    /// Width of the white border around the checkered area, in squares.
+    pub margin_squares: f64,
+    pub views: usize,
+    pub width: u32,
+    pub height: u32,
+    pub left: CameraParams,
+    pub right: CameraParams,
+    /// Rotation vector (Rodrigues, degrees) of `r_right_left` (OpenCV's `R`).
+    pub rotation_deg: [f64; 3],
+    /// `t_right_left_mm` (OpenCV's `T`): the left camera's origin in the right frame.
+    pub translation_mm: [f64; 3],
+    /// Board distance range (left camera, board centre depth), mm.
+    pub min_distance_mm: f64,
+    pub max_distance_mm: f64,
+    /// Largest tilt of the board away from facing the camera, degrees.
+    pub max_tilt_deg: f64,
+    /// Keep views where part of the board lies outside an image (default: reject and draw
+    /// another pose).
+    pub keep_partial: bool,
+    /// Samples per pixel side.
+    pub supersample: usize,
+    pub sensor: Sensor,
+}
+
+impl Default for ChessboardScene {
+    fn default() -> Self {
+        Self {
+            cols: 9,
+            rows: 6,
+            square_mm: 25.0,
+            margin_squares: 1.0,
+            views: 15,
+            width: 640,
+            height: 480,
+            left: CameraParams {
+                fx: 520.0,
+                fy: 518.5,
+                cx: 322.3,
+                cy: 242.1,
+                distortion: vec![-0.22, 0.08, 0.0008, -0.0005, 0.0],
+            },
+            right: CameraParams {
+                fx: 515.2,
+                fy: 514.0,
+                cx: 316.8,
+                cy: 238.4,
+                distortion: vec![-0.18, 0.05, -0.0006, 0.0004, 0.0],
+            },
+            rotation_deg: [0.4, -1.1, 0.3],
+            translation_mm: [-60.0, 0.6, 0.9],
+            min_distance_mm: 300.0,
+            max_distance_mm: 700.0,
+            max_tilt_deg: 45.0,
+            keep_partial: false,
+            supersample: 4,
+            sensor: Sensor::default(),
+        }
+    }
+}
+
+impl ChessboardScene {
+    pub fn check(&self) -> Result<(), SynthError> {
+        check_size(self.width, self.height)?;
+        if self.cols < 2 || self.rows < 2 || self.cols > 100 || self.rows > 100 {
+            return Err(SynthError::param(
+                "cols/rows",
+                format!(
+                    "inner corners must be in 2..=100, got {}x{}",
+                    self.cols, self.rows
+                ),
+            ));
+        }
+        if !(self.square_mm.is_finite() && self.square_mm > 0.0) {
+            return Err(SynthError::param(
+                "square_mm",
+                format!("must be > 0, got {}", self.square_mm),
+            ));
+        }
+        if !(0.5..=10.0).contains(&self.margin_squares) {
+            return Err(SynthError::param(
+                "margin_squares",
+                format!("must be in 0.5..=10, got {}", self.margin_squares),
+            ));
+        }
+        if self.views == 0 || self.views > 999 {
+            return Err(SynthError::param(
+                "views",
+                format!("must be in 1..=999, got {}", self.views),
+            ));
+        }
+        if !(self.min_distance_mm > 0.0 && self.max_distance_mm > self.min_distance_mm) {
+            return Err(SynthError::param(
+                "min_distance_mm/max_distance_mm",
+                format!(
+                    "need 0 < min < max, got {}..{}",
+                    self.min_distance_mm, self.max_distance_mm
+                ),
+            ));
+        }
+        if !(0.0..=70.0).contains(&self.max_tilt_deg) {
+            return Err(SynthError::param(
+                "max_tilt_deg",
+                format!("must be in 0..=70, got {}", self.max_tilt_deg),
+            ));
+        }
+        if !(1..=8).contains(&self.supersample) {
+            return Err(SynthError::param(
+                "supersample",
+                format!("must be in 1..=8, got {}", self.supersample),
+            ));
+        }
+        self.sensor.check()
+    }
+
+    /// The stereo rig these parameters describe.
+    pub fn rig(&self) -> Result<StereoRig, SynthError> {
+        let size = check_size(self.width, self.height)?;
+        let rv = Vector3::from(self.rotation_deg).map(f64::to_radians);
+        Ok(StereoRig {
+            left: self.left.model(size, "left")?,
+            right: self.right.model(size, "right")?,
+            r_right_left: Rotation3::from_scaled_axis(rv).into_inner(),
+            t_right_left_mm: Vector3::from(self.translation_mm),
+        })
+    }
+
+    /// Board-frame positions of the inner corners, in OpenCV's order (row by row).
+    pub fn object_points(&self) -> Vec<Point3<f64>> {
+        (0..self.rows)
+            .flat_map(|r| {
+                (0..self.cols).map(move |c| {
+                    Point3::new(f64::from(c) * self.square_mm, f64::from(r) * self.square_mm, 0.0)
+                })
+            })
+            .collect()
+    }
+
+    /// Corners of the checkered area and of the white margin (board frame), x0, y0, x1, y1.
+    fn extents(&self) -> ([f64; 4], [f64; 4]) {
+        let s = self.square_mm;
+        let checker = [-s, -s, f64::from(self.cols) * s, f64::from(self.rows) * s];
+        let m = self.margin_squares * s;
+        (
+            checker,
+            [checker[0] - m, checker[1] - m, checker[2] + m, checker[3] + m],
+        )
+    }
+}
+
+/// One rendered view of the set.
+#[derive(Debug)]
+pub struct BoardView {
+    /// Board frame into left camera frame.
+    pub r_left_board: Matrix3<f64>,
+    pub t_left_board_mm: Vector3<f64>,
+    /// Grey 8-bit images.
+    pub left: Mat,
+    pub right: Mat,
+    /// True (distorted) pixel of every inner corner, OpenCV order; `None` when outside.
+    pub corners_left: Vec<Option<Point2<f64>>>,
+    pub corners_right: Vec<Option<Point2<f64>>>,
+    /// True when part of the board (margin included) leaves an image.
+    pub partial: bool,
+}
+
+/// A rendered calibration set and its truth.
+#[derive(Debug)]
+pub struct ChessboardSet {
+    pub scene: ChessboardScene,
+    pub rig: StereoRig,
+    pub views: Vec<BoardView>,
+}
+
+/// Projections of board points into a camera; `None` when behind or outside the image
+/// (`margin_px` from the border).
+fn project_all(cam: &CameraModel, pts_cam: &[Point3<f64>], margin_px: f64) -> Vec<Option<Point2<f64>>> {
+    pts_cam
+        .iter()
+        .map(|p| {
+            cam.project(p).ok().filter(|q| {
+                q.x >= margin_px - 0.5
+                    && q.y >= margin_px - 0.5
+                    && q.x <= f64::from(cam.size.width) - 0.5 - margin_px
+                    && q.y <= f64::from(cam.size.height) - 0.5 - margin_px
+            })
+        })
+        .collect()
+}
+
+fn outline(ext: &[f64; 4], per_side: usize) -> Vec<Point3<f64>> {
+    let mut pts = Vec::new();
+    for i in 0..per_side {
+        let t = i as f64 / per_side as f64;
+        let x = ext[0] + (ext[2] - ext[0]) * t;
+        let y = ext[1] + (ext[3] - ext[1]) * t;
+        pts.extend([
+            Point3::new(x, ext[1], 0.0),
+            Point3::new(ext[2] - (x - ext[0]), ext[3], 0.0),
+            Point3::new(ext[0], ext[3] - (y - ext[1]), 0.0),
+            Point3::new(ext[2], y, 0.0),
+        ]);
+    }
+    pts
+}
+
+/// Draw a board pose; returns it with whether it is partial, or `None` when it must be
+/// rejected.
+fn draw_pose(
+    s: &ChessboardScene,
+    rig: &StereoRig,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Matrix3<f64>, Vector3<f64>, bool)> {
+    let (checker, margin) = s.extents();
+    let tilt = s.max_tilt_deg.to_radians();
+    let dir = rng.gen_range(0.0..std::f64::consts::TAU);
+    let amount = tilt * rng.gen_range(0.0f64..1.0).sqrt();
+    let r = rotation(&Vector3::new(dir.cos(), dir.sin(), 0.0), amount)
+        * rotation(&Vector3::z(), rng.gen_range(-20.0f64..20.0).to_radians());
+    let z = rng.gen_range(s.min_distance_mm..s.max_distance_mm);
+    let k = &rig.left.intrinsics;
+    let spread = if s.keep_partial { 0.65 } else { 0.4 };
+    let u = k.cx + rng.gen_range(-spread..spread) * f64::from(s.width);
+    let v = k.cy + rng.gen_range(-spread..spread) * f64::from(s.height);
+    let centre_cam = Vector3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+    let centre_board = Vector3::new(
+        (checker[0] + checker[2]) / 2.0,
+        (checker[1] + checker[3]) / 2.0,
+        0.0,
+    );
+    let t = centre_cam - r * centre_board;
+    let mut boundary = outline(&margin, 24);
+    boundary.extend(outline(&checker, 24));
+    let to_left = |pts: &[Point3<f64>]| -> Vec<Point3<f64>> {
+        pts.iter().map(|p| Point3::from(r * p.coords + t)).collect()
+    };
+    let boundary_left = to_left(&boundary);
+    let corners_left = to_left(&s.object_points());
+    let mut partial = false;
+    let mut any_corner = true;
+    for right in [false, true] {
+        let cam = if right { &rig.right } else { &rig.left };
+        let to_cam = |p: &Point3<f64>| if right { rig.left_to_right(p) } else { *p };
+        let cam_pts: Vec<Point3<f64>> = boundary_left.iter().map(to_cam).collect();
+        if cam_pts.iter().any(|p| p.z <= 1.0) {
+            return None;
+        }
+        partial |= project_all(cam, &cam_pts, 2.0).iter().any(Option::is_none);
+        let corners: Vec<Point3<f64>> = corners_left.iter().map(to_cam).collect();
+        any_corner &= project_all(cam, &corners, 2.0).iter().any(Option::is_some);
+    }
+    if partial && !s.keep_partial {
+        return None;
+    }
+    any_corner.then_some((r, t, partial))
+}
+
+const WHITE: f32 = 0.92;
+const BLACK: f32 = 0.06;
+
+/// Render a calibration set from `seed` (bit-for-bit reproducible).
+pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet, SynthError> {
+    s.check()?;
+    let rig = s.rig()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (left_view, right_view) = rig_views(&rig);
+    let bar = progress(s.views as u64 + 2, "rays");
+    let left_rays = RayTable::new(&rig.left, s.supersample)?;
+    bar.inc(1);
+    let right_rays = RayTable::new(&rig.right, s.supersample)?;
+    bar.inc(1);
+    bar.set_message("views");
+    let (checker, margin) = s.extents();
+    let phase: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+    let wall = Shape::Plane {
+        point: Vector3::new(0.0, 0.0, 3.0 * s.max_distance_mm),
+        normal: Vector3::new(0.0, 0.0, -1.0),
+    };
+    let light = Vector3::new(-0.2, -0.3, -1.0).normalize();
+    let mut views = Vec::with_capacity(s.views);
+    const ATTEMPTS: usize = 5000;
+    for index in 0..s.views {
+        let mut pose = None;
+        for _ in 0..ATTEMPTS {
+            pose = draw_pose(s, &rig, &mut rng);
+            if pose.is_some() {
+                break;
+            }
+        }
+        let (r, t, partial) = pose.ok_or_else(|| SynthError::Placement {
+            what: format!("board view {}", index + 1),
+            attempts: ATTEMPTS,
+            hint: "the board does not fit in both images at these distances; raise min_distance_mm or use keep_partial"
+                .into(),
+        })?;
+        let board_normal = r * Vector3::z();
+        let board = Shape::Plane {
+            point: t,
+            normal: board_normal,
+        };
+        let shade = |ray: &Ray, _: usize| -> [f32; 3] {
+            if let Some(h) = board.intersect(ray, f64::INFINITY) {
+                let p = r.transpose() * (ray.origin + ray.dir * h.t - t);
+                if p.x >= margin[0] && p.x <= margin[2] && p.y >= margin[1] && p.y <= margin[3] {
+                    let in_checker =
+                        p.x >= checker[0] && p.x < checker[2] && p.y >= checker[1] && p.y < checker[3];
+                    let albedo = if in_checker {
+                        let i = ((p.x - checker[0]) / s.square_mm).floor() as i64;
+                        let j = ((p.y - checker[1]) / s.square_mm).floor() as i64;
+                        if (i + j) % 2 == 0 {
+                            BLACK
+                        } else {
+                            WHITE
+                        }
+                    } else {
+                        WHITE
+                    };
+                    let k = 0.75 + 0.25 * (board_normal.dot(&light)).abs() as f32;
+                    let g = albedo * k;
+                    return [g, g, g];
+                }
+            }
+            match wall.intersect(ray, f64::INFINITY) {
+                Some(h) => {
+                    let p = ray.origin + ray.dir * h.t;
+                    // A smooth, low-contrast wall (no texture that could look like corners).
+                    let g = 0.42 + (0.06 * (p.x / 310.0 + phase).sin() * (p.y / 270.0).cos()) as f32;
+                    [g, g * 0.97, g * 0.93]
+                }
+                None => [0.4, 0.4, 0.4],
+            }
+        };
+        let grey = |img: Mat| -> Result<Mat, SynthError> {
+            let mut g = Mat::default();
+            opencv::imgproc::cvt_color_def(&img, &mut g, opencv::imgproc::COLOR_BGR2GRAY)?;
+            Ok(g)
+        };
+        let view_seed = seed.wrapping_mul(1000).wrapping_add(index as u64);
+        let left = grey(render(&left_view, &left_rays, shade).to_bgr8(&s.sensor, view_seed ^ 0x1EF7)?)?;
+        let right = grey(render(&right_view, &right_rays, shade).to_bgr8(&s.sensor, view_seed ^ 0x6A17)?)?;
+        let obj = s.object_points();
+        let in_left: Vec<Point3<f64>> = obj.iter().map(|p| Point3::from(r * p.coords + t)).collect();
+        let in_right: Vec<Point3<f64>> = in_left.iter().map(|p| rig.left_to_right(p)).collect();
+        views.push(BoardView {
+            r_left_board: r,
+            t_left_board_mm: t,
+            left,
+            right,
+            corners_left: project_all(&rig.left, &in_left, 0.0),
+            corners_right: project_all(&rig.right, &in_right, 0.0),
+            partial,
+        });
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(ChessboardSet {
+        scene: s.clone(),
+        rig,
+        views,
+    })
+}
+
+/// Rotation vector (OpenCV's Rodrigues form) of a rotation matrix.
+pub fn rvec(r: &Matrix3<f64>) -> Vector3<f64> {
+    Rotation3::from_matrix_unchecked(*r).scaled_axis()
+}
+
+/// Write a set: `left_NN.png`, `right_NN.png` (NN from 01), `truth.toml` (native
+/// calibration with OpenCV's rectification, alpha 0), `truth.yml` (OpenCV FileStorage: M1
+/// D1 M2 D2 R T, board_cols, board_rows, square_mm, image_width, image_height, and
+/// board_poses: one row `rx ry rz tx ty tz` per view, board frame -> left camera frame, mm),
+/// `board_poses.csv`, `corners.csv` (true pixel of every inner corner) and `scene.toml`.
+pub fn write_chessboard(dir: &Path, set: &ChessboardSet) -> Result<(), SynthError> {
+    ensure_dir(dir)?;
+    let digits = if set.views.len() >= 100 { 3 } else { 2 };
+    for (i, v) in set.views.iter().enumerate() {
+        write_png(&dir.join(format!("left_{:0digits$}.png", i + 1)), &v.left)?;
+        write_png(&dir.join(format!("right_{:0digits$}.png", i + 1)), &v.right)?;
+    }
+    let rectification = stereo_cv::rectify::stereo_rectify(&set.rig, 0.0)?;
+    let cal = Calibration {
+        rig: set.rig.clone(),
+        rectification: Some(rectification),
+    };
+    stereo_cv::io::write_atomic(&dir.join("truth.toml"), cal.to_toml_string().as_bytes())?;
+    write_truth_yml(&dir.join("truth.yml"), set)?;
+    let mut csv = String::from("view,file_left,file_right,rx,ry,rz,tx_mm,ty_mm,tz_mm,partial\n");
+    let mut corners = String::from("view,corner,col,row,u_left,v_left,u_right,v_right\n");
+    let fmt = |p: &Option<Point2<f64>>| {
+        p.map_or((String::new(), String::new()), |q| {
+            (format!("{:.6}", q.x), format!("{:.6}", q.y))
+        })
+    };
+    for (i, v) in set.views.iter().enumerate() {
+        let rv = rvec(&v.r_left_board);
+        let t = v.t_left_board_mm;
+        csv.push_str(&format!(
+            "{n},left_{n:0digits$}.png,right_{n:0digits$}.png,{:.12},{:.12},{:.12},{:.9},{:.9},{:.9},{}\n",
+            rv.x,
+            rv.y,
+            rv.z,
+            t.x,
+            t.y,
+            t.z,
+            u8::from(v.partial),
+            n = i + 1
+        ));
+        for (k, (l, r)) in v.corners_left.iter().zip(&v.corners_right).enumerate() {
+            let (lu, lv) = fmt(l);
+            let (ru, rv) = fmt(r);
+            let cols = set.scene.cols as usize;
+            corners.push_str(&format!(
+                "{},{k},{},{},{lu},{lv},{ru},{rv}\n",
+                i + 1,
+                k % cols,
+                k / cols
+            ));
+        }
+    }
+    stereo_cv::io::write_atomic(&dir.join("board_poses.csv"), csv.as_bytes())?;
+    stereo_cv::io::write_atomic(&dir.join("corners.csv"), corners.as_bytes())?;
+    let params = toml::to_string(&set.scene).map_err(|e| SynthError::param("scene", e.to_string()))?;
+    stereo_cv::io::write_atomic(&dir.join("scene.toml"), params.as_bytes())?;
+    Ok(())
+}
+
+fn write_truth_yml(path: &Path, set: &ChessboardSet) -> Result<(), SynthError> {
+    use opencv::core::{write_f64, write_i32, write_mat};
+    use stereo_cv::mat::{row_to_mat, to_mat};
+    let tmp = stereo_cv::io::temp_path_for(path);
+    let result = (|| -> Result<(), SynthError> {
+        let mut fs = FileStorage::new(&tmp, FileStorage_WRITE, "")?;
+        if !fs.is_opened()? {
+            return Err(
+                stereo_cv::CvError::file(&tmp, "OpenCV FileStorage could not open it for writing").into(),
+            );
+        }
+        let rig = &set.rig;
+        write_mat(&mut fs, "M1", &to_mat(&rig.left.intrinsics.matrix())?)?;
+        write_mat(&mut fs, "D1", &row_to_mat(rig.left.distortion.coeffs())?)?;
+        write_mat(&mut fs, "M2", &to_mat(&rig.right.intrinsics.matrix())?)?;
+        write_mat(&mut fs, "D2", &row_to_mat(rig.right.distortion.coeffs())?)?;
+        write_mat(&mut fs, "R", &to_mat(&rig.r_right_left)?)?;
+        write_mat(&mut fs, "T", &to_mat(&rig.t_right_left_mm)?)?;
+        write_i32(&mut fs, "board_cols", set.scene.cols as i32)?;
+        write_i32(&mut fs, "board_rows", set.scene.rows as i32)?;
+        write_f64(&mut fs, "square_mm", set.scene.square_mm)?;
+        write_i32(&mut fs, "image_width", set.scene.width as i32)?;
+        write_i32(&mut fs, "image_height", set.scene.height as i32)?;
+        let poses = nalgebra::DMatrix::from_fn(set.views.len(), 6, |i, c| {
+            let v = &set.views[i];
+            if c < 3 {
+                rvec(&v.r_left_board)[c]
+            } else {
+                v.t_left_board_mm[c - 3]
+            }
+        });
+        let rows: Vec<f64> = (0..poses.nrows())
+            .flat_map(|i| (0..6).map(move |c| (i, c)))
+            .map(|(i, c)| poses[(i, c)])
+            .collect();
+        let m = Mat::from_slice(&rows)?
+            .reshape(1, set.views.len() as i32)?
+            .try_clone()?;
+        write_mat(&mut fs, "board_poses", &m)?;
+        fs.release()?;
+        Ok(())
+    })();
+    match result {
+        Ok(()) => Ok(stereo_cv::io::finish_temp_path(&tmp, path)?),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
