@@ -114,6 +114,20 @@ impl Matcher {
             l = pad_left(&l, pad)?;
             r = pad_left(&r, pad)?;
         }
+        // The WLS filter is guided by the left image in colour when there is colour.
+        let guide = match (&self.wls, left.channels()) {
+            (Some(_), 3) if l.channels() == 1 => {
+                let mut g = left.try_clone().ctx("cloning the WLS guide")?;
+                if scaled {
+                    g = resize(&g, l.cols() - pad, l.rows(), imgproc::INTER_AREA)?;
+                }
+                if pad > 0 {
+                    g = pad_left(&g, pad)?;
+                }
+                Some(g)
+            }
+            _ => None,
+        };
         let t1 = Instant::now();
         times.prefilter_ms = ms(t1 - t0);
 
@@ -139,8 +153,15 @@ impl Matcher {
         let mut disp = match (self.wls.as_mut(), raw_right.as_ref()) {
             (Some(wls), Some(rr)) => {
                 let mut filtered = Mat::default();
-                wls.filter(&raw_left, &l, &mut filtered, rr, Rect::default(), &Mat::default())
-                    .ctx("DisparityWLSFilter::filter")?;
+                wls.filter(
+                    &raw_left,
+                    guide.as_ref().unwrap_or(&l),
+                    &mut filtered,
+                    rr,
+                    Rect::default(),
+                    &Mat::default(),
+                )
+                .ctx("DisparityWLSFilter::filter")?;
                 let mut d = fixed_to_px(&filtered, min_d)?;
                 if p.post.wls_min_confidence > 0.0 {
                     let conf = FloatImage::from_mat(&wls.get_confidence_map().ctx("WLS confidence map")?)?;
