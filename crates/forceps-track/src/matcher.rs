@@ -24,16 +24,37 @@ pub fn load_params(path: Option<&Path>) -> Result<DepthParams, TrackError> {
     })
 }
 
-/// A matcher built once per run (it keeps OpenCV's buffers between calls).
+/// A matcher built once per run (it keeps OpenCV's buffers between calls), rebuilt only
+/// when the search range must change.
+///
+/// Two settings of the parameter set are changed for strips, and the run's CSV header says
+/// so: `prefilter.pad_left` is off (the strip already holds the search range left of the
+/// box, padding would double the work), and `post.fill_holes` is off (filled holes are not
+/// measurements; the tip rule uses valid disparities only).
+///
+/// The search range adapts: the first frame is matched with a wide range (a quarter of the
+/// view width), then the range is `max(num_disparities of the set, 1.5 x the tip
+/// disparity)` rounded up to 16, and it grows again whenever the tip disparity passes 80 %
+/// of it (an instrument close to the lens has a large disparity).
 #[derive(Debug)]
 pub struct StripMatcher {
     inner: Matcher,
+    /// `num_disparities` of the parameter set as given (the smallest range used).
+    base_num: i32,
+}
+
+fn round_up_16(v: f64) -> i32 {
+    ((v.max(16.0) / 16.0).ceil() as i32) * 16
 }
 
 impl StripMatcher {
     pub fn new(params: &DepthParams) -> Result<Self, TrackError> {
+        let mut p = params.clone();
+        p.prefilter.pad_left = false;
+        p.post.fill_holes = false;
         Ok(Self {
-            inner: Matcher::new(params)?,
+            base_num: p.matcher.num_disparities,
+            inner: Matcher::new(&p)?,
         })
     }
 
@@ -45,6 +66,31 @@ impl StripMatcher {
     pub fn search_range_px(&self) -> i32 {
         let m = &self.inner.params().matcher;
         (m.min_disparity + m.num_disparities).max(0)
+    }
+
+    fn set_num(&mut self, num: i32) -> Result<(), TrackError> {
+        if num != self.inner.params().matcher.num_disparities {
+            let mut p = self.inner.params().clone();
+            p.matcher.num_disparities = num;
+            self.inner = Matcher::new(&p)?;
+        }
+        Ok(())
+    }
+
+    /// A wide first search: a quarter of the view width (at least the set's range).
+    pub fn widen_for_first_frame(&mut self, view_width_px: u32) -> Result<(), TrackError> {
+        self.set_num(round_up_16(f64::from(view_width_px) / 4.0).max(self.base_num))
+    }
+
+    /// Fit the range to a measured tip disparity (see the type's docs).
+    pub fn fit_to(&mut self, tip_disparity_px: f64, first: bool) -> Result<(), TrackError> {
+        let min = f64::from(self.inner.params().matcher.min_disparity);
+        let needed = round_up_16(1.5 * tip_disparity_px - min).max(self.base_num);
+        let range = f64::from(self.search_range_px());
+        if first || tip_disparity_px > 0.8 * range {
+            self.set_num(needed)?;
+        }
+        Ok(())
     }
 
     /// Rows/columns of context the matcher needs around the box (half block, the median
@@ -85,6 +131,23 @@ pub fn values_in(mat: &Mat, rect: opencv::core::Rect) -> Result<Vec<f32>, TrackE
 mod tests {
     use super::*;
     use opencv::core::{Rect, Scalar, CV_32F};
+
+    #[test]
+    fn search_range_grows_with_the_tip_disparity() {
+        let p = DepthParams::preset(DEFAULT_PRESET).unwrap();
+        let base = p.matcher.num_disparities;
+        let mut m = StripMatcher::new(&p).unwrap();
+        assert!(!m.params().prefilter.pad_left && !m.params().post.fill_holes);
+        m.widen_for_first_frame(1200).unwrap();
+        assert_eq!(m.search_range_px(), 304.max(base) + p.matcher.min_disparity);
+        m.fit_to(90.0, true).unwrap();
+        assert_eq!(m.params().matcher.num_disparities, 144.max(base));
+        // Small changes keep the matcher; passing 80 % of the range grows it.
+        m.fit_to(100.0, false).unwrap();
+        assert_eq!(m.params().matcher.num_disparities, 144.max(base));
+        m.fit_to(130.0, false).unwrap();
+        assert_eq!(m.params().matcher.num_disparities, 208.max(base));
+    }
 
     #[test]
     fn values_are_read_row_by_row_not_as_x_y() {

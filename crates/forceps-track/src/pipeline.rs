@@ -168,6 +168,8 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     }
     let map = ScaleMap::for_width(view, s.track_width_px)?;
     let fps = source.fps().or(s.fps);
+    let announced = source.announced_len();
+    let mut source = crate::source::Prefetch::start(source, 3);
     let mut session = Session {
         s,
         view,
@@ -197,7 +199,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         )?),
         None => None,
     };
-    let bar = progress_bar(s.progress, s.max_frames.or(source.announced_len()));
+    let bar = progress_bar(s.progress, s.max_frames.or(announced));
     let mut rows = Vec::new();
     let mut frame = Some(first);
     let result: Result<(), TrackError> = (|| {
@@ -287,7 +289,7 @@ fn header_comments(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec
         "forceps-track: one row per frame; box in left-view pixel edges (box_x..box_x+box_w), tip in pixel centres".into(),
         session.depth.describe(),
         format!(
-            "tracker {:?} on a {} tracking image; disparity: stereo-depth matcher, {} disparities from {}, block {}; time_s from {}",
+            "tracker {:?} on a {} tracking image; disparity: stereo-depth matcher on the box's strip (pad_left and fill_holes off), at least {} disparities from {} (the range adapts to the tip), block {}; time_s from {}",
             s.tracker,
             session.map.small,
             s.matcher.matcher.num_disparities,
@@ -381,10 +383,16 @@ impl Session<'_> {
             _ => None,
         };
         self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
+        if f.index == 0 {
+            self.matcher.widen_for_first_frame(self.view.width)?;
+        }
         let mut measured = match box_small.filter(|_| ok) {
             Some(b) => self.measure(&left, &f.right, self.map.to_full(b))?,
             None => None,
         };
+        if let Some((est, _, _)) = &measured {
+            self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
+        }
         let t = Instant::now();
         let obs = Observation {
             tracker_ok: ok,

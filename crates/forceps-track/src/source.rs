@@ -260,6 +260,41 @@ impl FrameSource {
     }
 }
 
+/// Decodes frames on a second thread, a few frames ahead of the caller (decoding a
+/// 2600x1000 frame costs about as much as the disparity of the box).
+#[derive(Debug)]
+pub struct Prefetch {
+    rx: std::sync::mpsc::Receiver<Result<Option<StereoFrame>, TrackError>>,
+    done: bool,
+}
+
+impl Prefetch {
+    /// Start reading `source` ahead, keeping at most `depth` decoded frames.
+    pub fn start(mut source: FrameSource, depth: usize) -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel(depth.max(1));
+        std::thread::spawn(move || loop {
+            let next = source.next_frame();
+            let stop = !matches!(next, Ok(Some(_)));
+            if tx.send(next).is_err() || stop {
+                break;
+            }
+        });
+        Self { rx, done: false }
+    }
+
+    /// The next frame, `None` at the end.
+    pub fn next_frame(&mut self) -> Result<Option<StereoFrame>, TrackError> {
+        if self.done {
+            return Ok(None);
+        }
+        let next = self.rx.recv().unwrap_or(Ok(None));
+        if !matches!(next, Ok(Some(_))) {
+            self.done = true;
+        }
+        next
+    }
+}
+
 /// Size of a `Mat` as an [`ImageSize`].
 pub fn mat_size(m: &Mat) -> ImageSize {
     ImageSize {
