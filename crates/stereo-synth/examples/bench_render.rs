@@ -37,5 +37,12 @@ fn main() -> Result<(), stereo_synth::SynthError> {
     };
     let t = time(3, || render_pair(&s, 1));
     println!("| pair --unrectified 640x480, 2x2 (ray cache built each time) | {threads} | {t:.3} |");
+    let v = stereo_synth::video::VideoScene::default();
+    let t0 = Instant::now();
+    let r = stereo_synth::video::VideoRenderer::new(&v, 1)?;
+    let setup = t0.elapsed().as_secs_f64();
+    println!("| video setup (tissue, 2 views 1200x750, 2x2) | {threads} | {setup:.3} |");
+    let t = time(3, || r.render_frame(5));
+    println!("| video frame 2600x1000 (2 views 1200x750, 2x2) | {threads} | {t:.3} |");
     Ok(())
 }

@@ -9,6 +9,7 @@ use serde::de::DeserializeOwned;
 
 use crate::chessboard::{render_chessboard, write_chessboard, ChessboardScene};
 use crate::pair::{render_pair, write_pair, PairScene};
+use crate::video::{write_video, VideoScene};
 
 /// Render synthetic stereo scenes with exact ground truth.
 #[derive(Debug, Parser)]
@@ -95,6 +96,33 @@ pub enum Kind {
         /// Largest board tilt, degrees.
         #[arg(long)]
         max_tilt_deg: Option<f64>,
+        /// Samples per pixel side.
+        #[arg(long)]
+        supersample: Option<usize>,
+    },
+    /// A side-by-side laparoscope video of a moving forceps over tissue, with tip truth.
+    Video {
+        #[command(flatten)]
+        common: Common,
+        /// Number of frames.
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Frames per second.
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Scale of the frame, layout and focal length (0.5 renders a 1300x500 frame).
+        #[arg(long)]
+        scale: Option<f64>,
+        /// Side-by-side layout file ([left] and [right] tables with x, y, width, height), at
+        /// scale 1 (default: the forceps paper's crop table, configs/layout-laparoscope.toml).
+        #[arg(long)]
+        layout: Option<PathBuf>,
+        /// Frame size WxH at scale 1 (default 2600x1000).
+        #[arg(long, value_parser = parse_size)]
+        frame_size: Option<(u32, u32)>,
+        /// Largest jaw opening, degrees.
+        #[arg(long)]
+        max_jaw_opening_deg: Option<f64>,
         /// Samples per pixel side.
         #[arg(long)]
         supersample: Option<usize>,
@@ -203,6 +231,35 @@ pub fn run(args: Args) -> Result<()> {
                 set_.views.len(),
                 common.out.display()
             );
+        }
+        Kind::Video {
+            common,
+            frames,
+            fps,
+            scale,
+            layout,
+            frame_size,
+            max_jaw_opening_deg,
+            supersample,
+        } => {
+            let mut s: VideoScene = load_config(common.config.as_deref())?;
+            set(&mut s.frames, frames);
+            set(&mut s.fps, fps);
+            set(&mut s.scale, scale);
+            if let Some(path) = layout {
+                s.layout = camera_model::SbsLayout::load(&path)?;
+            }
+            if let Some((w, h)) = frame_size {
+                s.frame_width = w;
+                s.frame_height = h;
+            }
+            set(&mut s.max_jaw_opening_deg, max_jaw_opening_deg);
+            set(&mut s.supersample, supersample);
+            apply_sensor(&mut s.sensor, &common);
+            s.check()?;
+            crate::render::ensure_dir(&common.out)?;
+            let truth = write_video(&common.out, &s, common.seed)?;
+            eprintln!("{} frames written to {}", truth.len(), common.out.display());
         }
     }
     Ok(())

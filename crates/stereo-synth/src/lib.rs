@@ -19,11 +19,14 @@
 pub mod chessboard;
 pub mod cli;
 mod error;
+pub mod forceps;
 pub mod geom;
 pub mod noise;
 pub mod pair;
 pub mod render;
 pub mod rig;
 pub mod scene;
+pub mod tissue;
+pub mod video;
 
 pub use error::SynthError;

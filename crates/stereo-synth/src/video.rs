@@ -1,0 +1,461 @@
+//! Side-by-side laparoscope video: a forceps moving in 3D over a tissue-like surface, seen by
+//! a rectified pinhole pair (f about 1000 px, baseline 5 mm), the two views placed in one
+//! wide black frame by a [`SbsLayout`] and written as MP4 (OpenCV `VideoWriter`, `mp4v`).
+//!
+//! Truth per frame (`ground_truth.csv`): the tip (see [`crate::forceps`]) as a pixel of the
+//! left view (after the crop, i.e. view coordinates), its position in the left camera frame
+//! (mm), and the box around both jaws in left-view pixels (`x, y, w, h`: the pixels
+//! `x..x+w-1`, `y..y+h-1`, clipped to the view).
+
+use std::path::Path;
+
+use camera_model::{Calibration, SbsLayout, StereoRig};
+use nalgebra::{Point2, Point3, Vector3};
+use opencv::core::{Mat, Rect, Scalar, Size, CV_8UC3};
+use opencv::prelude::*;
+use opencv::videoio::{VideoWriter, VideoWriterTrait, VideoWriterTraitConst};
+use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::forceps::Forceps;
+use crate::geom::Ray;
+use crate::render::{ensure_dir, progress, render, RayTable, Sensor, View};
+use crate::rig::{rectified_calibration, rectified_rig, rig_views};
+use crate::tissue::Tissue;
+use crate::SynthError;
+
+/// The layout of the forceps paper's crop table: left x 60..1260, right x 1340..2540, both
+/// y 160..910, in a 2600x1000 frame.
+pub fn default_layout() -> SbsLayout {
+    use camera_model::CropRect;
+    SbsLayout {
+        left: CropRect {
+            x: 60,
+            y: 160,
+            width: 1200,
+            height: 750,
+        },
+        right: CropRect {
+            x: 1340,
+            y: 160,
+            width: 1200,
+            height: 750,
+        },
+    }
+}
+
+/// Parameters of a laparoscope video.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VideoScene {
+    pub frames: usize,
+    pub fps: f64,
+    /// Size of the side-by-side frame at scale 1, px.
+    pub frame_width: u32,
+    pub frame_height: u32,
+    /// Where the views sit in the frame, at scale 1.
+    pub layout: SbsLayout,
+    /// Scale applied to the frame, the layout and the focal length (0.5 renders 1300x500).
+    pub scale: f64,
+    /// Focal length at scale 1, px.
+    pub focal_px: f64,
+    pub baseline_mm: f64,
+    /// Depth of the tissue surface's centre, mm.
+    pub tissue_depth_mm: f64,
+    /// Largest jaw opening, degrees (0 keeps the jaws closed).
+    pub max_jaw_opening_deg: f64,
+    /// Samples per pixel side.
+    pub supersample: usize,
+    pub sensor: Sensor,
+}
+
+impl Default for VideoScene {
+    fn default() -> Self {
+        Self {
+            frames: 100,
+            fps: 20.0,
+            frame_width: 2600,
+            frame_height: 1000,
+            layout: default_layout(),
+            scale: 1.0,
+            focal_px: 1000.0,
+            baseline_mm: 5.0,
+            tissue_depth_mm: 95.0,
+            max_jaw_opening_deg: 30.0,
+            supersample: 2,
+            sensor: Sensor::default(),
+        }
+    }
+}
+
+fn scaled(v: u32, s: f64) -> u32 {
+    (f64::from(v) * s).round() as u32
+}
+
+impl VideoScene {
+    /// The layout and frame size after scaling (frame sides rounded to even numbers, as
+    /// video codecs want).
+    pub fn scaled_layout(&self) -> (SbsLayout, u32, u32) {
+        let s = self.scale;
+        let r = |c: &camera_model::CropRect| camera_model::CropRect {
+            x: scaled(c.x, s),
+            y: scaled(c.y, s),
+            width: scaled(c.width, s),
+            height: scaled(c.height, s),
+        };
+        let even = |v: u32| v + (v & 1);
+        (
+            SbsLayout {
+                left: r(&self.layout.left),
+                right: r(&self.layout.right),
+            },
+            even(scaled(self.frame_width, s)),
+            even(scaled(self.frame_height, s)),
+        )
+    }
+
+    pub fn check(&self) -> Result<(), SynthError> {
+        if self.frames == 0 || self.frames > 100_000 {
+            return Err(SynthError::param(
+                "frames",
+                format!("must be in 1..=100000, got {}", self.frames),
+            ));
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(SynthError::param("fps", format!("must be > 0, got {}", self.fps)));
+        }
+        if !(self.scale.is_finite() && (0.05..=4.0).contains(&self.scale)) {
+            return Err(SynthError::param(
+                "scale",
+                format!("must be in 0.05..=4, got {}", self.scale),
+            ));
+        }
+        if !(self.focal_px.is_finite() && self.focal_px > 10.0) {
+            return Err(SynthError::param(
+                "focal_px",
+                format!("must be > 10, got {}", self.focal_px),
+            ));
+        }
+        if !(self.baseline_mm.is_finite() && self.baseline_mm > 0.0) {
+            return Err(SynthError::param(
+                "baseline_mm",
+                format!("must be > 0, got {}", self.baseline_mm),
+            ));
+        }
+        if !(60.0..=400.0).contains(&self.tissue_depth_mm) {
+            return Err(SynthError::param(
+                "tissue_depth_mm",
+                format!(
+                    "must be in 60..=400 (the forceps moves at 45..70 mm), got {}",
+                    self.tissue_depth_mm
+                ),
+            ));
+        }
+        if !(0.0..=90.0).contains(&self.max_jaw_opening_deg) {
+            return Err(SynthError::param(
+                "max_jaw_opening_deg",
+                format!("must be in 0..=90, got {}", self.max_jaw_opening_deg),
+            ));
+        }
+        if !(1..=8).contains(&self.supersample) {
+            return Err(SynthError::param(
+                "supersample",
+                format!("must be in 1..=8, got {}", self.supersample),
+            ));
+        }
+        let (layout, w, h) = self.scaled_layout();
+        let frame =
+            camera_model::ImageSize::new(w, h).map_err(|e| SynthError::param("scale", e.to_string()))?;
+        layout
+            .check_frame(frame)
+            .map_err(|m| SynthError::param("layout", format!("{m} (at scale {})", self.scale)))?;
+        if layout.left.width < 16 || layout.left.height < 16 {
+            return Err(SynthError::param(
+                "scale",
+                format!("views of {} are too small", layout.view_size()),
+            ));
+        }
+        self.sensor.check()
+    }
+}
+
+/// Truth of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTruth {
+    pub frame: usize,
+    /// Tip pixel in the left view.
+    pub tip_px: Point2<f64>,
+    /// Tip in the left camera frame, mm.
+    pub tip_mm: Vector3<f64>,
+    /// Box around the jaws in left-view pixels `[x, y, w, h]`.
+    pub jaw_box: [i32; 4],
+}
+
+/// One rendered frame.
+#[derive(Debug)]
+pub struct VideoFrame {
+    /// The side-by-side frame, 8-bit BGR.
+    pub sbs: Mat,
+    pub truth: FrameTruth,
+}
+
+/// Smooth seeded motion of the hinge (normalised image position and depth) and the jaws.
+#[derive(Debug, Clone)]
+struct Motion {
+    freq_hz: [f64; 4],
+    phase: [f64; 4],
+}
+
+impl Motion {
+    fn random(rng: &mut ChaCha8Rng) -> Self {
+        Self {
+            freq_hz: [
+                rng.gen_range(0.08..0.16),
+                rng.gen_range(0.1..0.2),
+                rng.gen_range(0.06..0.14),
+                rng.gen_range(0.3..0.6),
+            ],
+            phase: [
+                rng.gen_range(0.0..6.3),
+                rng.gen_range(0.0..6.3),
+                rng.gen_range(0.0..6.3),
+                rng.gen_range(0.0..6.3),
+            ],
+        }
+    }
+
+    fn wave(&self, k: usize, t: f64) -> f64 {
+        (std::f64::consts::TAU * self.freq_hz[k] * t + self.phase[k]).sin()
+    }
+}
+
+/// Ray parameter (= depth, mm) and colour of the tissue seen at a pixel centre.
+type TissueSample = (f32, [f32; 3]);
+
+/// Renders the frames of a video (the tissue is traced once; each frame traces the forceps).
+#[derive(Debug)]
+pub struct VideoRenderer {
+    pub scene: VideoScene,
+    pub layout: SbsLayout,
+    pub frame_size: (u32, u32),
+    /// The rectified rig of the two views.
+    pub rig: StereoRig,
+    views: (View, View),
+    rays: RayTable,
+    /// Per pixel of each view: ray parameter (= depth, mm) and colour of the tissue.
+    tissue_left: Vec<TissueSample>,
+    tissue_right: Vec<TissueSample>,
+    trocar: Vector3<f64>,
+    motion: Motion,
+    seed: u64,
+}
+
+impl VideoRenderer {
+    pub fn new(scene: &VideoScene, seed: u64) -> Result<Self, SynthError> {
+        scene.check()?;
+        let (layout, fw, fh) = scene.scaled_layout();
+        let rig = rectified_rig(
+            layout.view_size(),
+            scene.focal_px * scene.scale,
+            scene.baseline_mm,
+        )?;
+        let views = rig_views(&rig);
+        let rays = RayTable::new(&rig.left, scene.supersample)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let tissue = Tissue::random(scene.tissue_depth_mm, &mut rng);
+        let light = Vector3::new(scene.baseline_mm / 2.0, 0.0, 0.0);
+        // The tissue is smooth at the pixel scale (its finest texture spans several pixels
+        // and it has no edges), so it is traced once per pixel centre; the forceps, with its
+        // sharp outline, gets every sample.
+        let trace = |view: &View| -> Result<Vec<TissueSample>, SynthError> {
+            let (w, h) = (rig.left.size.width as usize, rig.left.size.height as usize);
+            let rows: Result<Vec<Vec<TissueSample>>, SynthError> = (0..h)
+                .into_par_iter()
+                .map(|v| {
+                    (0..w)
+                        .map(|u| {
+                            let ray = view.pixel_ray(u as f64, v as f64)?;
+                            Ok(match tissue.intersect(&ray) {
+                                Some(t) => (t as f32, shade_tissue(&tissue, &ray, t, &light)),
+                                None => (f32::INFINITY, [0.0; 3]),
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            Ok(rows?.concat())
+        };
+        let tissue_left = trace(&views.0)?;
+        let tissue_right = trace(&views.1)?;
+        // Trocar: up and to the right, near the lens plane, well outside the view.
+        let side = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        let trocar = Vector3::new(side * rng.gen_range(45.0..65.0), rng.gen_range(-55.0..-35.0), 5.0);
+        let motion = Motion::random(&mut rng);
+        Ok(Self {
+            scene: scene.clone(),
+            layout,
+            frame_size: (fw, fh),
+            rig,
+            views,
+            rays,
+            tissue_left,
+            tissue_right,
+            trocar,
+            motion,
+            seed,
+        })
+    }
+
+    /// The forceps at frame `index`.
+    pub fn forceps(&self, index: usize) -> Forceps {
+        let t = index as f64 / self.scene.fps;
+        let m = &self.motion;
+        let z = 57.0 + 11.0 * m.wave(2, t);
+        let nx = 0.3 * m.wave(0, t);
+        let ny = 0.16 * m.wave(1, t);
+        let hinge = Vector3::new(nx * z, ny * z, z);
+        let opening = self.scene.max_jaw_opening_deg.to_radians() * (0.5 + 0.5 * m.wave(3, t));
+        Forceps::new(hinge, self.trocar, opening)
+    }
+
+    /// Render frame `index` (0-based).
+    pub fn render_frame(&self, index: usize) -> Result<VideoFrame, SynthError> {
+        let forceps = self.forceps(index);
+        let light = Vector3::new(self.scene.baseline_mm / 2.0, 0.0, 0.0);
+        let samples = self.rays.samples();
+        let view_image = |view: &View, tissue: &[TissueSample], salt: u64| -> Result<Mat, SynthError> {
+            let shade = |ray: &Ray, sample: usize| {
+                let (t_tissue, c_tissue) = tissue[sample / samples];
+                match forceps.trace(ray, f64::from(t_tissue)) {
+                    Some((part, hit)) => forceps.shade(part, ray, &hit, &light),
+                    None => c_tissue,
+                }
+            };
+            let seed = self.seed.wrapping_mul(0x9E37_79B9).wrapping_add(index as u64) ^ salt;
+            render(view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed)
+        };
+        let left = view_image(&self.views.0, &self.tissue_left, 0x1EF7)?;
+        let right = view_image(&self.views.1, &self.tissue_right, 0x6A17)?;
+        let (fw, fh) = self.frame_size;
+        let mut sbs = Mat::new_rows_cols_with_default(fh as i32, fw as i32, CV_8UC3, Scalar::all(0.0))?;
+        for (img, r) in [(&left, self.layout.left), (&right, self.layout.right)] {
+            let rect = Rect::new(r.x as i32, r.y as i32, r.width as i32, r.height as i32);
+            let mut roi = Mat::roi_mut(&mut sbs, rect)?;
+            img.copy_to(&mut roi)?;
+        }
+        let tip = forceps.tip();
+        let cam = &self.rig.left;
+        let tip_px = cam.project(&Point3::from(tip))?;
+        let size = cam.size;
+        let jaw_box = forceps
+            .jaw_box(|p| cam.project(p).ok(), size.width, size.height)
+            .unwrap_or([0, 0, 0, 0]);
+        Ok(VideoFrame {
+            sbs,
+            truth: FrameTruth {
+                frame: index,
+                tip_px,
+                tip_mm: tip,
+                jaw_box,
+            },
+        })
+    }
+
+    /// The native calibration of the views (rectified, identity rectification).
+    pub fn calibration(&self) -> Calibration {
+        rectified_calibration(&self.rig)
+    }
+}
+
+fn shade_tissue(tissue: &Tissue, ray: &Ray, t: f64, light: &Vector3<f64>) -> [f32; 3] {
+    let p = ray.origin + ray.dir * t;
+    let albedo = tissue.albedo(&p);
+    let n = tissue.normal(p.x, p.y);
+    let to_light = light - p;
+    let dist = to_light.norm();
+    let l = to_light / dist;
+    let v = (ray.origin - p).normalize();
+    let h = (l + v).normalize();
+    let diffuse = n.dot(&l).max(0.0) as f32;
+    // Wet tissue: a soft specular sheen; light falls off with distance from the scope.
+    let spec = 0.18 * (n.dot(&h).max(0.0) as f32).powi(30);
+    let falloff = ((90.0 / dist).powi(2) as f32).clamp(0.3, 1.6);
+    let k = (0.15 + 0.85 * diffuse) * falloff;
+    [albedo[0] * k + spec, albedo[1] * k + spec, albedo[2] * k + spec]
+}
+
+/// Render and write a video: `video.mp4` (mp4v, `fps` frames/s), `layout.toml`,
+/// `calib.toml`, `ground_truth.csv`, `init_bbox.txt` (the first frame's jaw box, `X,Y,W,H`
+/// in left-view pixels) and `scene.toml`. Returns the truth of every frame.
+pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<FrameTruth>, SynthError> {
+    ensure_dir(dir)?;
+    let bar = progress(scene.frames as u64, "frames");
+    bar.set_message("tissue");
+    let renderer = VideoRenderer::new(scene, seed)?;
+    bar.set_message("frames");
+    let path = dir.join("video.mp4");
+    let tmp = stereo_cv::io::temp_path_for(&path);
+    let (fw, fh) = renderer.frame_size;
+    let result = (|| -> Result<Vec<FrameTruth>, SynthError> {
+        let fourcc = VideoWriter::fourcc('m', 'p', '4', 'v')?;
+        let mut writer = VideoWriter::new(&tmp, fourcc, scene.fps, Size::new(fw as i32, fh as i32), true)?;
+        if !writer.is_opened()? {
+            return Err(stereo_cv::CvError::file(
+                &tmp,
+                "OpenCV's VideoWriter could not open an mp4v MP4 for writing",
+            )
+            .into());
+        }
+        let mut truth = Vec::with_capacity(scene.frames);
+        for i in 0..scene.frames {
+            let f = renderer.render_frame(i)?;
+            writer.write(&f.sbs)?;
+            truth.push(f.truth);
+            bar.inc(1);
+        }
+        writer.release()?;
+        Ok(truth)
+    })();
+    bar.finish_and_clear();
+    let truth = match result {
+        Ok(t) => t,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    stereo_cv::io::finish_temp_path(&tmp, &path)?;
+    let write = |name: &str, text: String| stereo_cv::io::write_atomic(&dir.join(name), text.as_bytes());
+    write("layout.toml", renderer.layout.to_toml())?;
+    write("calib.toml", renderer.calibration().to_toml_string())?;
+    write("ground_truth.csv", truth_csv(&truth))?;
+    let b = truth.first().map_or([0; 4], |t| t.jaw_box);
+    write("init_bbox.txt", format!("{},{},{},{}\n", b[0], b[1], b[2], b[3]))?;
+    let params = toml::to_string(scene).map_err(|e| SynthError::param("scene", e.to_string()))?;
+    write("scene.toml", params)?;
+    Ok(truth)
+}
+
+/// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h`.
+pub fn truth_csv(truth: &[FrameTruth]) -> String {
+    let mut s = String::from("frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h\n");
+    for t in truth {
+        s.push_str(&format!(
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{}\n",
+            t.frame,
+            t.tip_px.x,
+            t.tip_px.y,
+            t.tip_mm.z,
+            t.tip_mm.x,
+            t.tip_mm.y,
+            t.jaw_box[0],
+            t.jaw_box[1],
+            t.jaw_box[2],
+            t.jaw_box[3]
+        ));
+    }
+    s
+}

@@ -1,0 +1,136 @@
+//! A short rendered laparoscope video checked against its own truth, through the MP4.
+#![allow(clippy::unwrap_used)]
+
+use opencv::core::{Mat, Vec3b};
+use opencv::prelude::*;
+use opencv::videoio::{VideoCapture, CAP_ANY};
+use stereo_synth::video::{write_video, VideoRenderer, VideoScene};
+
+/// A pixel is metal (forceps) when its channels differ by less than this (tissue is pink).
+const GREY_SPREAD: i32 = 28;
+/// The tip pixel and the midpoint of the projected jaw ends differ only by perspective.
+const TIP_MID_TOL_PX: f64 = 0.5;
+
+fn is_metal(frame: &Mat, u: i32, v: i32) -> bool {
+    let p = *frame.at_2d::<Vec3b>(v, u).unwrap();
+    let (b, g, r) = (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]));
+    (r - g).abs() < GREY_SPREAD && (g - b).abs() < GREY_SPREAD
+}
+
+fn metal_near(frame: &Mat, u: f64, v: f64, radius: i32) -> bool {
+    let (u0, v0) = (u.round() as i32, v.round() as i32);
+    (-radius..=radius).any(|dv| (-radius..=radius).any(|du| is_metal(frame, u0 + du, v0 + dv)))
+}
+
+#[test]
+fn the_tip_in_the_video_lies_where_the_truth_says() {
+    let scene = VideoScene {
+        frames: 10,
+        scale: 0.25,
+        ..VideoScene::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let truth = write_video(dir.path(), &scene, 4).unwrap();
+    let renderer = VideoRenderer::new(&scene, 4).unwrap();
+    assert_eq!(truth.len(), 10);
+    for name in [
+        "layout.toml",
+        "calib.toml",
+        "ground_truth.csv",
+        "init_bbox.txt",
+        "scene.toml",
+    ] {
+        assert!(dir.path().join(name).is_file(), "{name} missing");
+    }
+    let layout = camera_model::SbsLayout::load(&dir.path().join("layout.toml")).unwrap();
+    let (expected_layout, fw, fh) = scene.scaled_layout();
+    assert_eq!(layout, expected_layout);
+    let cal = camera_model::Calibration::load(&dir.path().join("calib.toml")).unwrap();
+    let rect = cal.rectification.unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("ground_truth.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 11);
+    assert!(csv.starts_with("frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h\n"));
+
+    let mut cap = VideoCapture::from_file(dir.path().join("video.mp4").to_str().unwrap(), CAP_ANY).unwrap();
+    assert!(cap.is_opened().unwrap());
+    let mut frames = 0;
+    let mut frame = Mat::default();
+    while cap.read(&mut frame).unwrap() && !frame.empty() {
+        assert_eq!((frame.cols() as u32, frame.rows() as u32), (fw, fh));
+        let t = &truth[frames];
+        let (lx, ly) = (f64::from(layout.left.x), f64::from(layout.left.y));
+        let (rx, ry) = (f64::from(layout.right.x), f64::from(layout.right.y));
+        // The tip is in its box, on the forceps, at the end of the forceps.
+        let [bx, by, bw, bh] = t.jaw_box;
+        assert!(bw > 3 && bh > 3, "frame {frames}: box {:?}", t.jaw_box);
+        assert!(
+            t.tip_px.x >= f64::from(bx) - 0.5
+                && t.tip_px.x <= f64::from(bx + bw)
+                && t.tip_px.y >= f64::from(by) - 0.5
+                && t.tip_px.y <= f64::from(by + bh),
+            "frame {frames}: tip outside its box"
+        );
+        // The tip is the midpoint of the jaw ends, and each jaw end shows forceps in both
+        // views where the rig puts it (right view: u - f B / Z).
+        let forceps = renderer.forceps(frames);
+        let ends = forceps.jaw_ends();
+        let cam = &cal.rig.left;
+        let px = ends.map(|e| cam.project(&nalgebra::Point3::from(e)).unwrap());
+        let mid = nalgebra::center(&px[0], &px[1]);
+        assert!(
+            (mid - t.tip_px).norm() < TIP_MID_TOL_PX,
+            "frame {frames}: tip {} vs jaw ends' midpoint {mid}",
+            t.tip_px
+        );
+        assert!((forceps.tip() - t.tip_mm).norm() < 1e-9);
+        for (e, p) in ends.iter().zip(&px) {
+            assert!(
+                metal_near(&frame, p.x + lx, p.y + ly, 2),
+                "frame {frames}: no forceps at a jaw end"
+            );
+            let d = rect.focal_px() * rect.baseline_mm() / e.z;
+            assert!(
+                metal_near(&frame, p.x - d + rx, p.y + ry, 2),
+                "frame {frames}: no forceps at a jaw end in the right view"
+            );
+        }
+        // The box is mostly filled by the jaws.
+        let mut metal = 0;
+        for v in by..by + bh {
+            for u in bx..bx + bw {
+                metal += i32::from(is_metal(
+                    &frame,
+                    u + layout.left.x as i32,
+                    v + layout.left.y as i32,
+                ));
+            }
+        }
+        assert!(
+            f64::from(metal) > 0.2 * f64::from(bw * bh),
+            "frame {frames}: box holds {metal} metal pixels"
+        );
+        // The black border stays black.
+        let corner = *frame.at_2d::<Vec3b>(1, 1).unwrap();
+        assert!(corner.0.iter().all(|&c| c < 16), "border pixel {corner:?}");
+        frames += 1;
+    }
+    assert_eq!(frames, 10);
+}
+
+#[test]
+fn a_layout_that_does_not_fit_the_frame_is_refused() {
+    let mut scene = VideoScene::default();
+    scene.layout.right.x = 2000;
+    let e = scene.check().unwrap_err().to_string();
+    assert!(e.contains("layout") && e.contains("right"), "{e}");
+}
+
+#[test]
+fn the_shipped_layout_file_is_the_default_layout() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/layout-laparoscope.toml");
+    let layout = camera_model::SbsLayout::load(&path).unwrap();
+    assert_eq!(layout, stereo_synth::video::default_layout());
+    layout
+        .check_frame(camera_model::ImageSize::new(2600, 1000).unwrap())
+        .unwrap();
+}
