@@ -6,8 +6,8 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum DepthError {
     /// A parameter file could not be read.
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: {cause}", path.display())]
+    Io { path: PathBuf, cause: std::io::Error },
     /// A parameter file is not valid TOML or has an unknown key / wrong type.
     #[error("{origin}: {message}")]
     ParamsSyntax { origin: String, message: String },

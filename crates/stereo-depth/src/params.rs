@@ -203,9 +203,9 @@ impl DepthParams {
     /// Read a file, apply `key=value` overrides (`matcher.num_disparities=128`; values in
     /// TOML syntax), then validate.
     pub fn load_with_overrides(path: &Path, overrides: &[String]) -> Result<Self, DepthError> {
-        let text = std::fs::read_to_string(path).map_err(|source| DepthError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| DepthError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, &path.display().to_string(), overrides)
     }

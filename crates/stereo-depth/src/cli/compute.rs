@@ -41,11 +41,6 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             bail!("--threads must be at least 1");
         }
     }
-    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
-    stereo_cv::io::write_atomic(
-        &args.output.join("params.toml"),
-        params.to_toml_string().as_bytes(),
-    )?;
     if let Some(sbs) = &args.sbs {
         let layout_path = args
             .layout
@@ -175,6 +170,11 @@ fn make_setup(
     if setup.ply && setup.geometry.is_none() {
         bail!("--ply needs depth: give --calib, or --focal-px and --baseline-mm");
     }
+    // The exact parameter set used, next to the outputs.
+    stereo_cv::io::write_atomic(
+        &args.output.join("params.toml"),
+        setup.params.to_toml_string().as_bytes(),
+    )?;
     Ok(setup)
 }
 
@@ -402,6 +402,9 @@ fn process(
     times_ms.insert("rectify".into(), ms(t1 - t0));
     if let serde_json::Value::Object(stages) = serde_json::to_value(&times)? {
         for (k, v) in stages {
+            let v = v
+                .as_f64()
+                .map_or(v, |x| serde_json::json!((x * 10.0).round() / 10.0));
             times_ms.insert(format!("match.{}", k.trim_end_matches("_ms")), v);
         }
     }
