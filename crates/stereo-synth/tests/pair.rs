@@ -134,3 +134,64 @@ fn bad_parameters_are_refused_with_their_name() {
     .to_string();
     assert!(e.contains("supersample"), "{e}");
 }
+
+/// Bilinear grey value of a BGR image at a (pixel-centre convention) position.
+fn grey_at(img: &Mat, u: f64, v: f64) -> f64 {
+    let (u0, v0) = (u.floor() as i32, v.floor() as i32);
+    let (fu, fv) = (u - f64::from(u0), v - f64::from(v0));
+    let g = |x: i32, y: i32| {
+        let p = *img.at_2d::<opencv::core::Vec3b>(y, x).unwrap();
+        (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0
+    };
+    g(u0, v0) * (1.0 - fu) * (1.0 - fv)
+        + g(u0 + 1, v0) * fu * (1.0 - fv)
+        + g(u0, v0 + 1) * (1.0 - fu) * fv
+        + g(u0 + 1, v0 + 1) * fu * fv
+}
+
+#[test]
+fn unrectified_pair_is_photo_consistent_with_its_depth_and_rig() {
+    let scene = PairScene {
+        unrectified: true,
+        ..PairScene::default()
+    };
+    let pair = render_pair(&scene, 5).unwrap();
+    assert!(pair.disparity.is_none() && pair.calibration.rectification.is_none());
+    let rig = &pair.calibration.rig;
+    assert!(!rig.left.distortion.is_zero() && !rig.right.distortion.is_zero());
+    let angle = rig.rotation_angle_deg();
+    assert!((1.0..=2.0).contains(&angle), "relative rotation {angle} deg");
+    let (w, h) = (pair.depth_mm.width, pair.depth_mm.height);
+    // Every visible left pixel, moved to its true 3D point and projected into the right
+    // camera, lands on the same surface colour; a 3 px error would not.
+    let (mut err_true, mut err_shifted, mut n) = (0.0, 0.0, 0usize);
+    for v in (4..h - 4).step_by(3) {
+        for u in (4..w - 4).step_by(3) {
+            if pair.occlusion[v * w + u] != 0 {
+                continue;
+            }
+            let z = f64::from(pair.depth_mm.get(u, v));
+            let p = rig
+                .left
+                .unproject_at_depth(nalgebra::Point2::new(u as f64, v as f64), z)
+                .unwrap();
+            let q = rig.right.project(&rig.left_to_right(&p)).unwrap();
+            if q.x < 4.0 || q.y < 4.0 || q.x > (w - 5) as f64 || q.y > (h - 5) as f64 {
+                continue;
+            }
+            let left = grey_at(&pair.left, u as f64, v as f64);
+            err_true += (grey_at(&pair.right, q.x, q.y) - left).abs();
+            err_shifted += (grey_at(&pair.right, q.x + 3.0, q.y) - left).abs();
+            n += 1;
+        }
+    }
+    let (mean_true, mean_shifted) = (err_true / n as f64, err_shifted / n as f64);
+    eprintln!("photo-consistency over {n} pixels: {mean_true:.2} grey levels (3 px off: {mean_shifted:.2})");
+    assert!(n > 5000);
+    assert!(mean_true < PHOTO_TOL_GREY, "mean difference {mean_true}");
+    assert!(mean_shifted > 3.0 * mean_true);
+}
+
+/// Mean |left - right| grey difference at truly corresponding points (antialiasing and the
+/// bilinear lookup keep it above zero).
+const PHOTO_TOL_GREY: f64 = 6.0;
