@@ -9,7 +9,8 @@ Set up the venv once (from the repository root):
 Run:
     .venv/bin/python crates/stereo-calib/bench/peer.py DIR COLSxROWS SQUARE_MM
 Prints one JSON line: pairs_total, pairs_used, rms_px, left_rms_px, right_rms_px,
-baseline_mm, fx_px, rectified_y_error_mean_px, seconds (detection + calibration).
+baseline_mm, fx_px, rectified_y_error_mean_px, seconds (detection + calibration),
+detection_s, calibration_s.
 """
 import glob
 import json
@@ -55,6 +56,7 @@ def main():
             obj.append(objp)
             pts_l.append(found[0])
             pts_r.append(found[1])
+    t_detect = time.perf_counter() - t0
     rms_l, k1, d1, _, _ = cv.calibrateCamera(obj, pts_l, size, None, None)
     rms_r, k2, d2, _, _ = cv.calibrateCamera(obj, pts_r, size, None, None)
     rms, k1, d1, k2, d2, r, t, _, _ = cv.stereoCalibrate(
@@ -77,6 +79,8 @@ def main():
         "fx_px": float(k1[0, 0]),
         "rectified_y_error_mean_px": float(np.mean(dy)),
         "seconds": seconds,
+        "detection_s": t_detect,
+        "calibration_s": seconds - t_detect,
     }))
 
 

@@ -9,9 +9,11 @@
 //!    otherwise: a small board at a slant), corners mapped back to full-size pixels (and
 //!    refined at the larger of the two sizes).
 //!
-//! `classic` is `findChessboardCorners` (adaptive threshold + normalisation) followed by
-//! `cornerSubPix`; `sb` is `findChessboardCornersSB` (exhaustive, accuracy), whose corners
-//! are already sub-pixel. `auto` tries classic then SB at each step.
+//! `classic` is `findChessboardCorners` (adaptive threshold + normalisation), `sb` is
+//! `findChessboardCornersSB` (normalisation, exhaustive search); the corners of both are
+//! refined with `cornerSubPix`. (SB's own `CALIB_CB_ACCURACY` costs five times the time in
+//! OpenCV 4.6 and gave a larger reprojection error on the real sets than `cornerSubPix`:
+//! 0.273 against 0.206 px on opencv-9x6.) `auto` tries classic then SB at each step.
 
 use std::fmt;
 
@@ -249,7 +251,7 @@ fn find(image: &Mat, board: &Board, method: Method) -> Result<Option<Vector<Poin
             image,
             board.pattern(),
             &mut corners,
-            calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_EXHAUSTIVE | calib3d::CALIB_CB_ACCURACY,
+            calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_EXHAUSTIVE,
         )
         .cv_context(|| "findChessboardCornersSB".into())?,
     };
@@ -286,11 +288,13 @@ pub fn detect(
         };
         let name = label(method, prep, scale);
         if let Some(mut corners) = find(image, board, method)? {
-            // Refine where the squares are largest: classic corners in the image they were
-            // found in (full size, or the enlarged copy); corners found at half size are
-            // refined at full size. SB corners at full or double size are already sub-pixel.
-            let upscaled = prep == Prep::Scaled && scale > 1.0;
-            if method == Method::Classic {
+            // Refine where the squares are largest: in the image the corners were found in
+            // (full size, or the enlarged copy); corners found at half size are refined at
+            // full size. SB's corners on the enlarged copy are kept as found: refining them
+            // on the interpolated image moved them away from the truth in our tests.
+            let downscaled = prep == Prep::Scaled && scale < 1.0;
+            let sb_upscaled = method == Method::Sb && prep == Prep::Scaled && scale > 1.0;
+            if !downscaled && !sb_upscaled {
                 refine(image, &mut corners, board, window)?;
             }
             if prep == Prep::Scaled {
@@ -300,7 +304,7 @@ pub fn detect(
                     .iter()
                     .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
                     .collect();
-                if !upscaled {
+                if downscaled {
                     refine(grey, &mut corners, board, window)?;
                 }
             }

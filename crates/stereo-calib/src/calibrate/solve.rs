@@ -25,6 +25,17 @@ pub const OUTLIER_MAX_FRACTION: f64 = 0.2;
 /// Number of drop-and-recalibrate rounds.
 pub const OUTLIER_MAX_ROUNDS: usize = 2;
 
+/// Levenberg-Marquardt stop of `calibrateCamera`: OpenCV's default is 30 iterations or a
+/// relative change below `DBL_EPSILON`, which in practice always runs all 30 (and OpenCV
+/// 4.6 takes ~15 ms per iteration for 29 views). A relative change below 1e-6 (the stop
+/// `stereoCalibrate` uses by default) moves fx by ~1e-6 px on the real sets, a millionth
+/// of its standard deviation, at a third of the time.
+pub const MONO_MAX_ITER: i32 = 30;
+pub const MONO_EPS: f64 = 1e-6;
+/// `stereoCalibrate`'s stop (OpenCV's default criteria).
+pub const STEREO_MAX_ITER: i32 = 30;
+pub const STEREO_EPS: f64 = 1e-6;
+
 /// Corners of one used pair.
 #[derive(Debug, Clone)]
 pub struct PairCorners {
@@ -147,7 +158,7 @@ pub fn calibrate_mono(
         &mut std_ex,
         &mut per_view,
         flags,
-        criteria(30, f64::EPSILON)?,
+        criteria(MONO_MAX_ITER, MONO_EPS)?,
     )
     .cv_context(|| format!("calibrateCamera ({what})"))?;
     let std = to_vec(&std_in)?;
@@ -179,8 +190,12 @@ pub fn calibrate_stereo(
     let object: Vector<Vector<Point3f>> = pairs.iter().map(|_| object_points.clone()).collect();
     let img_l: Vector<Vector<Point2f>> = pairs.iter().map(|p| p.left.clone()).collect();
     let img_r: Vector<Vector<Point2f>> = pairs.iter().map(|p| p.right.clone()).collect();
-    let mut left = calibrate_mono(&object, &img_l, size, opts.rational, "left")?;
-    let mut right = calibrate_mono(&object, &img_r, size, opts.rational, "right")?;
+    // The two cameras are independent: one core each.
+    let (left, right) = rayon::join(
+        || calibrate_mono(&object, &img_l, size, opts.rational, "left"),
+        || calibrate_mono(&object, &img_r, size, opts.rational, "right"),
+    );
+    let (mut left, mut right) = (left?, right?);
     let mut k1 = to_mat(&left.camera.intrinsics.matrix())?;
     let mut k2 = to_mat(&right.camera.intrinsics.matrix())?;
     let mut d1 = stereo_cv::mat::row_to_mat(left.camera.distortion.coeffs())?;
@@ -215,7 +230,7 @@ pub fn calibrate_stereo(
         &mut f,
         &mut per_view,
         flags,
-        criteria(100, 1e-6)?,
+        criteria(STEREO_MAX_ITER, STEREO_EPS)?,
     )
     .cv_context(|| "stereoCalibrate".into())?;
     let rms = finite_or("stereo RMS", rms)?;
