@@ -9,6 +9,7 @@ use serde::de::DeserializeOwned;
 
 use crate::chessboard::{render_chessboard, write_chessboard, ChessboardScene};
 use crate::pair::{render_pair, write_pair, PairScene};
+use crate::sequence::{write_sequence, SequenceScene};
 use crate::video::{write_video, VideoScene};
 
 /// Render synthetic stereo scenes with exact ground truth.
@@ -123,6 +124,33 @@ pub enum Kind {
         /// Largest jaw opening, degrees.
         #[arg(long)]
         max_jaw_opening_deg: Option<f64>,
+        /// Samples per pixel side.
+        #[arg(long)]
+        supersample: Option<usize>,
+    },
+    /// A stereo sequence through a textured room, with KITTI and TUM pose files.
+    Sequence {
+        #[command(flatten)]
+        common: Common,
+        /// Number of frames.
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Image size WxH.
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        #[arg(long)]
+        focal_px: Option<f64>,
+        #[arg(long)]
+        baseline_mm: Option<f64>,
+        /// Frame rate, Hz.
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Camera speed, mm/s.
+        #[arg(long)]
+        speed_mm_s: Option<f64>,
+        /// Number of boxes in the room.
+        #[arg(long)]
+        boxes: Option<usize>,
         /// Samples per pixel side.
         #[arg(long)]
         supersample: Option<usize>,
@@ -260,6 +288,35 @@ pub fn run(args: Args) -> Result<()> {
             crate::render::ensure_dir(&common.out)?;
             let truth = write_video(&common.out, &s, common.seed)?;
             eprintln!("{} frames written to {}", truth.len(), common.out.display());
+        }
+        Kind::Sequence {
+            common,
+            frames,
+            size,
+            focal_px,
+            baseline_mm,
+            fps,
+            speed_mm_s,
+            boxes,
+            supersample,
+        } => {
+            let mut s: SequenceScene = load_config(common.config.as_deref())?;
+            set(&mut s.frames, frames);
+            if let Some((w, h)) = size {
+                s.width = w;
+                s.height = h;
+            }
+            set(&mut s.focal_px, focal_px);
+            set(&mut s.baseline_mm, baseline_mm);
+            set(&mut s.fps, fps);
+            set(&mut s.speed_mm_s, speed_mm_s);
+            set(&mut s.boxes, boxes);
+            set(&mut s.supersample, supersample);
+            apply_sensor(&mut s.sensor, &common);
+            s.check()?;
+            crate::render::ensure_dir(&common.out)?;
+            let poses = write_sequence(&common.out, &s, common.seed)?;
+            eprintln!("{} frames written to {}", poses.len(), common.out.display());
         }
     }
     Ok(())

@@ -26,6 +26,7 @@ pub mod pair;
 pub mod render;
 pub mod rig;
 pub mod scene;
+pub mod sequence;
 pub mod tissue;
 pub mod video;
 
