@@ -49,7 +49,7 @@ impl SynthError {
 impl From<opencv::Error> for SynthError {
     fn from(source: opencv::Error) -> Self {
         SynthError::Cv(stereo_cv::CvError::OpenCv {
-            context: "stereo-synth".into(),
+            context: "rendering or writing a synthetic scene".into(),
             source,
         })
     }

@@ -255,13 +255,15 @@ impl RgbImage {
         if sensor.noise_sigma > 0.0 {
             let normal = Normal::new(0.0f32, sensor.noise_sigma as f32)
                 .map_err(|e| SynthError::param("noise_sigma", e.to_string()))?;
-            let row_len = self.width * 3;
-            let data = img.data_typed_mut::<f32>()?;
-            data.par_chunks_mut(row_len).enumerate().for_each(|(v, row)| {
+            let width = self.width;
+            let data = img.data_typed_mut::<opencv::core::Vec3f>()?;
+            data.par_chunks_mut(width).enumerate().for_each(|(v, row)| {
                 let mut rng =
                     ChaCha8Rng::seed_from_u64(seed ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                for x in row.iter_mut() {
-                    *x += normal.sample(&mut rng);
+                for px in row.iter_mut() {
+                    for c in px.0.iter_mut() {
+                        *c += normal.sample(&mut rng);
+                    }
                 }
             });
         }
@@ -323,6 +325,49 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sensor_noise_is_seeded_and_blur_smooths() {
+        let img = RgbImage {
+            width: 64,
+            height: 48,
+            data: (0..64 * 48)
+                .map(|i| {
+                    if (i / 64 + i % 64) % 2 == 0 {
+                        [0.2; 3]
+                    } else {
+                        [0.8; 3]
+                    }
+                })
+                .collect(),
+        };
+        let noisy = Sensor {
+            blur_px: 0.0,
+            noise_sigma: 4.0,
+        };
+        let a = img.to_bgr8(&noisy, 1).unwrap();
+        let b = img.to_bgr8(&noisy, 1).unwrap();
+        let c = img.to_bgr8(&noisy, 2).unwrap();
+        let clean = img.to_bgr8(&Sensor::default(), 1).unwrap();
+        assert_eq!(a.data_bytes().unwrap(), b.data_bytes().unwrap());
+        assert_ne!(a.data_bytes().unwrap(), c.data_bytes().unwrap());
+        assert_ne!(a.data_bytes().unwrap(), clean.data_bytes().unwrap());
+        let blurred = img
+            .to_bgr8(
+                &Sensor {
+                    blur_px: 1.5,
+                    noise_sigma: 0.0,
+                },
+                1,
+            )
+            .unwrap();
+        let spread = |m: &Mat| {
+            let d = m.data_bytes().unwrap();
+            let (lo, hi) = d.iter().fold((255u8, 0u8), |(l, h), &x| (l.min(x), h.max(x)));
+            i32::from(hi) - i32::from(lo)
+        };
+        assert!(spread(&blurred) < spread(&clean) / 2);
+    }
 
     #[test]
     fn sample_offsets_have_distinct_rows_and_columns_inside_the_pixel() {
