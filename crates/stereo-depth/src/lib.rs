@@ -22,6 +22,7 @@ pub mod matcher;
 pub mod output;
 pub mod params;
 pub mod post;
+pub mod refine;
 
 pub use error::DepthError;
 pub use matcher::{Matcher, StageTimes};

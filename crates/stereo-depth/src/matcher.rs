@@ -14,6 +14,7 @@ use stereo_cv::io::FloatImage;
 use crate::error::{CvResultExt, DepthError};
 use crate::params::{Algorithm, BmPreFilter, ColorInput, DepthParams};
 use crate::post;
+use crate::refine::{refine_subpixel, RefineOptions};
 
 /// Milliseconds spent in each stage of one [`Matcher::compute_timed`] call.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -197,6 +198,15 @@ impl Matcher {
         if scaled {
             disp = upscale(&disp, w, h, p.prefilter.scale)?;
         }
+        if p.post.subpixel_refine {
+            let opts = RefineOptions {
+                radius: p.post.subpixel_radius,
+                iterations: 4,
+                max_change_px: p.post.subpixel_max_change_px as f32,
+                min_gradient_sq: 4.0,
+            };
+            disp = refine_subpixel(&disp, &grey_f32(left)?, &grey_f32(right)?, opts);
+        }
         times.post_ms = ms(t4.elapsed());
         times.total_ms = ms(t0.elapsed());
         Ok((disp, times))
@@ -318,6 +328,17 @@ fn prepare(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
         out = smooth;
     }
     Ok(out)
+}
+
+/// An 8-bit image as one grey float channel (grey levels 0..=255).
+fn grey_f32(m: &Mat) -> Result<FloatImage, DepthError> {
+    if m.channels() == 3 {
+        let mut g = Mat::default();
+        imgproc::cvt_color_def(m, &mut g, imgproc::COLOR_BGR2GRAY).ctx("cvtColor BGR2GRAY")?;
+        Ok(FloatImage::from_mat(&g)?)
+    } else {
+        Ok(FloatImage::from_mat(m)?)
+    }
 }
 
 fn resize(m: &Mat, w: i32, h: i32, interpolation: i32) -> Result<Mat, DepthError> {

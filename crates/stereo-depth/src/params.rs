@@ -175,6 +175,23 @@ pub struct PostParams {
     pub fill_interpolate_max_step_px: f64,
     /// Median filter on the final disparity: 0 (off), 3 or 5.
     pub median_size: i32,
+    /// Last step: sub-pixel refinement of every valid disparity against the grey images
+    /// (Gauss-Newton on the window SSD), see [`crate::refine`].
+    #[serde(default)]
+    pub subpixel_refine: bool,
+    /// Window half-size of the refinement, px (1..=7).
+    #[serde(default = "default_refine_radius")]
+    pub subpixel_radius: usize,
+    /// Largest change the refinement may make, px (> 0); beyond it a pixel keeps its value.
+    #[serde(default = "default_refine_change")]
+    pub subpixel_max_change_px: f64,
+}
+
+fn default_refine_radius() -> usize {
+    2
+}
+fn default_refine_change() -> f64 {
+    1.0
 }
 
 /// A complete parameter set (one `configs/*.toml` file).
@@ -389,6 +406,20 @@ impl DepthParams {
                 "post.fill_interpolate_max_step_px",
                 p.fill_interpolate_max_step_px.to_string(),
                 "must be >= 0",
+            );
+        }
+        if !(1..=7).contains(&p.subpixel_radius) {
+            return bad(
+                "post.subpixel_radius",
+                p.subpixel_radius.to_string(),
+                "must lie in 1..=7",
+            );
+        }
+        if p.subpixel_max_change_px.is_nan() || p.subpixel_max_change_px <= 0.0 {
+            return bad(
+                "post.subpixel_max_change_px",
+                p.subpixel_max_change_px.to_string(),
+                "must be > 0",
             );
         }
         if ![0, 3, 5].contains(&p.median_size) {

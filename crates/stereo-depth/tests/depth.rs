@@ -322,8 +322,9 @@ fn missing_input_fails_with_its_name_and_writes_nothing() {
     assert!(stderr(&o).contains("matcher.block_size"), "{}", stderr(&o));
 }
 
-#[test]
-fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
+/// Relative depth errors, on textured, non-occluded pixels away from depth edges, of the
+/// whole path (rectify with the true calibration, match, depth) on a rendered raw pair.
+fn synthetic_depth_errors(extra: &[&str]) -> (usize, f64, f64) {
     use stereo_synth::pair::{render_pair, PairScene};
     let scene = PairScene {
         width: 480,
@@ -350,7 +351,9 @@ fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
         .arg(dir.path().join("right.png"))
         .arg("--calib")
         .arg(dir.path().join("calib.toml"))
-        .args(["--num-disparities", "96", "-o"])
+        .args(["--num-disparities", "96"])
+        .args(extra)
+        .arg("-o")
         .arg(&out));
     assert!(o.status.success(), "{}", stderr(&o));
     let depth = read_pfm(&out.join("depth.pfm")).unwrap();
@@ -360,7 +363,6 @@ fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
     let (w, h) = (scene.width as usize, scene.height as usize);
     let truth = &pair.depth_mm;
     let mut rel = Vec::new();
-    let mut signed = Vec::new();
     for v in 0..depth.height {
         for u in 0..depth.width {
             let z = f64::from(depth.get(u, v));
@@ -392,27 +394,25 @@ fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
             if !smooth {
                 continue;
             }
-            signed.push((x_left.z - zt) / zt);
             rel.push((x_left.z - zt).abs() / zt);
         }
     }
-    assert!(rel.len() > w * h / 4, "too few comparable pixels: {}", rel.len());
     rel.sort_by(f64::total_cmp);
-    let within = rel.iter().filter(|&&r| r <= 0.01).count() as f64 / rel.len() as f64;
-    let median = rel[rel.len() / 2];
-    signed.sort_by(f64::total_cmp);
+    let within = rel.iter().filter(|&&r| r <= 0.01).count() as f64 / rel.len().max(1) as f64;
+    let median = rel.get(rel.len() / 2).copied().unwrap_or(f64::INFINITY);
     eprintln!(
-        "signed rel error p10 {:.4} p50 {:.4} p90 {:.4}",
-        signed[signed.len() / 10],
-        signed[signed.len() / 2],
-        signed[signed.len() * 9 / 10]
-    );
-    eprintln!(
-        "synthetic whole path: {} px, {:.1} % within 1 %, median {:.3} %",
+        "synthetic whole path {extra:?}: {} px, {:.1} % within 1 %, median {:.3} %",
         rel.len(),
         100.0 * within,
         100.0 * median
     );
+    (rel.len(), within, median)
+}
+
+#[test]
+fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
+    let (n, within, median) = synthetic_depth_errors(&[]);
+    assert!(n > 480 * 360 / 4, "too few comparable pixels: {n}");
     assert!(
         median < 0.01,
         "median relative depth error {:.3} %",
@@ -422,5 +422,18 @@ fn whole_path_on_a_synthetic_unrectified_pair_is_within_one_percent() {
         within > 0.9,
         "only {:.1} % of textured pixels within 1 %",
         100.0 * within
+    );
+}
+
+#[test]
+fn subpixel_refinement_tightens_depth_on_textured_synthetic_surfaces() {
+    let (_, _, plain) = synthetic_depth_errors(&[]);
+    let (_, within, refined) = synthetic_depth_errors(&["--set", "post.subpixel_refine=true"]);
+    assert!(within > 0.9);
+    assert!(
+        refined < 0.5 * plain,
+        "median {:.3} % refined vs {:.3} % without",
+        100.0 * refined,
+        100.0 * plain
     );
 }
