@@ -84,6 +84,10 @@ pub struct Args {
     /// Frame rate for image sequences (videos give their own).
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
+    /// Report the tip rule's point as is, instead of moving it by the frame-0 offset
+    /// between that point and the centre of --bbox.
+    #[arg(long)]
+    pub no_tip_offset: bool,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -180,6 +184,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         progress: !a.quiet,
         health: HealthParams::default(),
         tip: TipParams::default(),
+        tip_offset: !a.no_tip_offset,
     })
 }
 

@@ -4,7 +4,8 @@
 //! - the tracker's own flag (`update` returned false) → **lost**;
 //! - the appearance: normalised cross-correlation between the box's patch and the patch of
 //!   the last good frame (both resized to 32x32 grey) below
-//!   [`HealthParams::min_appearance_ncc`] → **lost**;
+//!   [`HealthParams::min_appearance_ncc`] → **suspect** on the first such frame (a single
+//!   odd frame is common: jaws snapping, a specular flash), **lost** on the second in a row;
 //! - a disparity jump: the tip disparity differs from the last accepted one by more than
 //!   `max(jump_px, jump_frac * last)` → **suspect** (box kept, the jump is reported but
 //!   not used as the new reference); after [`HealthParams::accept_after`] suspect frames in
@@ -95,6 +96,7 @@ pub struct HealthMonitor {
     pub params: HealthParams,
     reference_px: Option<f64>,
     suspect_run: usize,
+    appearance_run: usize,
 }
 
 impl HealthMonitor {
@@ -103,16 +105,27 @@ impl HealthMonitor {
             params,
             reference_px: None,
             suspect_run: 0,
+            appearance_run: 0,
         }
     }
 
     /// Judge one frame and update the reference.
     pub fn judge(&mut self, obs: &Observation) -> Verdict {
         let p = &self.params;
-        if !obs.tracker_ok || obs.appearance_ncc.is_some_and(|c| c < p.min_appearance_ncc) {
+        if !obs.tracker_ok {
             self.suspect_run = 0;
+            self.appearance_run = 0;
             return Verdict::Lost;
         }
+        if obs.appearance_ncc.is_some_and(|c| c < p.min_appearance_ncc) {
+            self.appearance_run += 1;
+            return if self.appearance_run >= 2 {
+                Verdict::Lost
+            } else {
+                Verdict::Suspect
+            };
+        }
+        self.appearance_run = 0;
         let Some(d) = obs.disparity_px else {
             return Verdict::Good;
         };
@@ -139,6 +152,7 @@ impl HealthMonitor {
     pub fn reset(&mut self) {
         self.reference_px = None;
         self.suspect_run = 0;
+        self.appearance_run = 0;
     }
 }
 
@@ -159,8 +173,11 @@ mod tests {
         let mut h = HealthMonitor::new(HealthParams::default());
         assert_eq!(h.judge(&obs(true, 0.9, 30.0)), Verdict::Good);
         assert_eq!(h.judge(&obs(false, 0.9, 30.0)), Verdict::Lost);
-        assert_eq!(h.judge(&obs(true, 0.1, 30.0)), Verdict::Lost);
+        // One odd frame is suspect, two in a row are a loss.
+        assert_eq!(h.judge(&obs(true, 0.1, 30.0)), Verdict::Suspect);
         assert_eq!(h.judge(&obs(true, 0.8, 30.5)), Verdict::Good);
+        assert_eq!(h.judge(&obs(true, 0.1, 30.0)), Verdict::Suspect);
+        assert_eq!(h.judge(&obs(true, 0.15, 30.0)), Verdict::Lost);
     }
 
     #[test]

@@ -25,6 +25,7 @@ pub mod matcher;
 pub mod output;
 pub mod pipeline;
 pub mod plot;
+mod session;
 pub mod smooth;
 pub mod source;
 pub mod tip;

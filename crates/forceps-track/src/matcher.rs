@@ -127,6 +127,27 @@ pub fn values_in(mat: &Mat, rect: opencv::core::Rect) -> Result<Vec<f32>, TrackE
     Ok(out)
 }
 
+/// Chroma `max(B,G,R) - min(B,G,R)` of an 8-bit BGR image inside `rect`, row-major.
+pub fn chroma_in(bgr: &Mat, rect: opencv::core::Rect) -> Result<Vec<u8>, TrackError> {
+    use opencv::core::Vec3b;
+    let mut out = Vec::with_capacity((rect.width * rect.height).max(0) as usize);
+    for v in rect.y..rect.y + rect.height {
+        let row = cv(bgr.at_row::<Vec3b>(v), || format!("colour row {v}"))?;
+        let (a, b) = (rect.x as usize, (rect.x + rect.width) as usize);
+        let slice = row.get(a..b).ok_or_else(|| {
+            TrackError::invalid(
+                "colour box",
+                format!("columns {a}..{b} outside a {} wide image", bgr.cols()),
+            )
+        })?;
+        out.extend(slice.iter().map(|p| {
+            let (mx, mn) = (p[0].max(p[1]).max(p[2]), p[0].min(p[1]).min(p[2]));
+            mx - mn
+        }));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

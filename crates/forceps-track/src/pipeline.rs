@@ -4,23 +4,25 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use camera_model::{Calibration, ImageSize};
+use camera_model::Calibration;
 use opencv::core::{Mat, Size};
-use opencv::imgproc;
-use opencv::prelude::*;
 
 use crate::annotate::Annotator;
 use crate::depth::{DepthModel, Rectifier};
 use crate::error::{cv, TrackError};
-use crate::geometry::{BoxPx, ScaleMap, Strip};
-use crate::health::{HealthMonitor, HealthParams, Observation, Status, Verdict};
-use crate::matcher::{values_in, StripMatcher};
+use crate::geometry::{BoxPx, ScaleMap};
+use crate::health::{HealthMonitor, HealthParams, Status};
+use crate::matcher::StripMatcher;
 use crate::output::{CsvWriter, Row, Summary, Timing};
+use crate::session::Session;
 use crate::smooth::AlphaBeta;
-use crate::source::{mat_size, FrameSource, SourceSpec, StereoFrame};
-use crate::tip::{estimate_tip, TipEstimate, TipParams};
-use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d, TrackerKind};
+use crate::source::{mat_size, FrameSource, SourceSpec};
+use crate::tip::TipParams;
+use crate::tracker::TrackerKind;
 use stereo_depth::DepthParams;
+
+/// The tip is looked for in the tracker's box grown by this factor.
+pub const MEASURE_GROWTH: f64 = 1.25;
 
 /// Where metric depth comes from.
 #[derive(Debug, Clone)]
@@ -69,6 +71,9 @@ pub struct Settings {
     pub progress: bool,
     pub health: HealthParams,
     pub tip: TipParams,
+    /// Keep the frame-0 offset between the tip rule's point and the centre of the user's box
+    /// (the user's box is centred on the tip; see docs/forceps-track.md).
+    pub tip_offset: bool,
 }
 
 /// What a finished run returns.
@@ -107,25 +112,6 @@ impl From<PartialRun> for RunError {
     fn from(e: PartialRun) -> Self {
         RunError::Partial(Box::new(e))
     }
-}
-
-struct Session<'a> {
-    s: &'a Settings,
-    view: ImageSize,
-    map: ScaleMap,
-    rectifier: Rectifier,
-    depth: DepthModel,
-    matcher: StripMatcher,
-    tracker: Option<Tracker2d>,
-    health: HealthMonitor,
-    smoother: Option<AlphaBeta>,
-    /// Grey patch (tracking scale) of the last good box, for the search.
-    template: Option<Mat>,
-    /// 32x32 patch of the last good box, for the appearance check.
-    reference_patch: Option<Mat>,
-    last_good_small: Option<BoxPx>,
-    lost_run: usize,
-    timing: Timing,
 }
 
 /// Track through the whole input. Errors before the first row are [`RunError::Setup`]
@@ -184,6 +170,8 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         reference_patch: None,
         last_good_small: None,
         lost_run: 0,
+        tip_offset: (0.0, 0.0),
+        box_offset: (0.0, 0.0),
         timing: Timing {
             decode: decode0 * 1e3,
             ..Timing::default()
@@ -338,213 +326,4 @@ fn select_box(left: &Mat) -> Result<BoxPx, TrackError> {
         return Err(TrackError::invalid("--bbox", "no box was drawn"));
     }
     Ok(BoxPx::from_rect(r))
-}
-
-impl Session<'_> {
-    /// Process one frame into a row (everything but `time_s`).
-    fn step(&mut self, f: &StereoFrame, initial: BoxPx) -> Result<Row, TrackError> {
-        let t = Instant::now();
-        let left = self.rectifier.left(&f.left)?;
-        let mut small = Mat::default();
-        let (sw, sh) = (self.map.small.width as i32, self.map.small.height as i32);
-        cv(
-            imgproc::resize(
-                &*left,
-                &mut small,
-                Size::new(sw, sh),
-                0.0,
-                0.0,
-                imgproc::INTER_AREA,
-            ),
-            || format!("frame {}: downscaling for the tracker", f.index),
-        )?;
-        let grey = to_grey(&small)?;
-        self.timing.rectify_and_resize += t.elapsed().as_secs_f64() * 1e3;
-
-        let t = Instant::now();
-        let (mut ok, mut box_small) = (false, None);
-        if f.index == 0 {
-            let r = self.map.to_small(initial).to_rect_round();
-            self.tracker = Some(Tracker2d::start(self.s.tracker, &small, r)?);
-            (ok, box_small) = (true, Some(BoxPx::from_rect(r)));
-        } else if let Some(tr) = self.tracker.as_mut() {
-            let (o, r) = tr.update(&small)?;
-            (ok, box_small) = (o, Some(BoxPx::from_rect(r)));
-        }
-        self.timing.track += t.elapsed().as_secs_f64() * 1e3;
-
-        let t = Instant::now();
-        let patch = match box_small.filter(|_| ok) {
-            Some(b) => appearance_patch(&grey, b)?,
-            None => None,
-        };
-        let ncc = match (&patch, &self.reference_patch) {
-            (Some(a), Some(b)) => Some(appearance_ncc(a, b)?),
-            _ => None,
-        };
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        if f.index == 0 {
-            self.matcher.widen_for_first_frame(self.view.width)?;
-        }
-        let mut measured = match box_small.filter(|_| ok) {
-            Some(b) => self.measure(&left, &f.right, self.map.to_full(b))?,
-            None => None,
-        };
-        if let Some((est, _, _)) = &measured {
-            self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
-        }
-        let t = Instant::now();
-        let obs = Observation {
-            tracker_ok: ok,
-            appearance_ncc: ncc,
-            disparity_px: measured.map(|m| f64::from(m.0.disparity_px)),
-        };
-        let mut status = match self.health.judge(&obs) {
-            Verdict::Good if f.index == 0 => Status::Init,
-            Verdict::Good => Status::Tracked,
-            Verdict::Suspect => Status::Suspect,
-            Verdict::Lost => Status::Lost,
-        };
-        if status == Status::Lost {
-            box_small = None;
-            measured = None;
-            self.tracker = None;
-            self.lost_run += 1;
-            if let (Some(tpl), Some(last)) = (&self.template, self.last_good_small) {
-                let factor = self.s.health.search_factor * (1.0 + 0.5 * (self.lost_run - 1) as f64).min(2.0);
-                if let Some((found, score)) = search_around(&grey, tpl, last, factor)? {
-                    if score >= self.s.health.reacquire_min_score {
-                        self.tracker = Some(Tracker2d::start(self.s.tracker, &small, found.to_rect_round())?);
-                        self.health.reset();
-                        if let Some(sm) = self.smoother.as_mut() {
-                            sm.reset();
-                        }
-                        status = Status::Reacquired;
-                        box_small = Some(found);
-                        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-                        measured = self.measure(&left, &f.right, self.map.to_full(found))?;
-                    }
-                }
-            }
-        }
-        let t = Instant::now();
-        if matches!(status, Status::Init | Status::Tracked | Status::Reacquired) {
-            if let Some(b) = box_small {
-                self.lost_run = 0;
-                self.last_good_small = Some(b);
-                self.reference_patch = appearance_patch(&grey, b)?;
-                let r = b.clipped(self.map.small).to_rect_round();
-                self.template = Some(cv(Mat::roi(&grey, r).and_then(|m| m.try_clone()), || {
-                    "search template".into()
-                })?);
-            }
-        }
-        let mut row = Row {
-            frame: f.index,
-            status: Some(status),
-            ..Row::default()
-        };
-        if let Some(b) = box_small {
-            let full = self.map.to_full(b);
-            row.bbox = Some([full.x, full.y, full.w, full.h]);
-        }
-        if let Some((est, u, v)) = measured {
-            let raw = f64::from(est.disparity_px);
-            let d = match (self.smoother.as_mut(), status) {
-                (Some(sm), Status::Suspect) => {
-                    sm.predict();
-                    raw
-                }
-                (Some(sm), _) => sm.update(raw),
-                (None, _) => raw,
-            };
-            row.tip = Some([u, v]);
-            row.disparity_px = Some(d);
-            if let Some(p) = self.depth.point_mm(u, v, d) {
-                row.depth_mm = Some(p.z);
-                row.xyz_mm = Some([p.x, p.y, p.z]);
-            }
-        } else if status == Status::Lost {
-            if let Some(sm) = self.smoother.as_mut() {
-                sm.reset();
-            }
-        }
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        Ok(row)
-    }
-
-    /// Disparity of the strip around the full-resolution box, then the tip rule: the tip
-    /// estimate and the tip in view pixels.
-    fn measure(
-        &mut self,
-        left: &Mat,
-        right_raw: &Mat,
-        b: BoxPx,
-    ) -> Result<Option<(TipEstimate, f64, f64)>, TrackError> {
-        let t = Instant::now();
-        let Some(strip) = Strip::plan(
-            b,
-            self.view,
-            self.matcher.search_range_px(),
-            self.matcher.margin_px(),
-        ) else {
-            return Ok(None);
-        };
-        let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
-            "left strip".into()
-        })?;
-        let r = self.rectifier.right_part(right_raw, strip.rect)?;
-        let disp = self.matcher.compute(&l, &r)?;
-        self.timing.disparity += t.elapsed().as_secs_f64() * 1e3;
-        let t = Instant::now();
-        let bis = strip.box_in_strip;
-        let values = values_in(&disp, bis)?;
-        let est = estimate_tip(&values, bis.width as usize, bis.height as usize, &self.s.tip);
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        Ok(est.map(|e| {
-            let u = f64::from(strip.rect.x + bis.x) + e.tip_u;
-            let v = f64::from(strip.rect.y + bis.y) + e.tip_v;
-            (e, u, v)
-        }))
-    }
-
-    fn summary(&self, rows: &[Row], seconds: f64, s: &Settings) -> Summary {
-        let count = |st: Status| rows.iter().filter(|r| r.status == Some(st)).count();
-        let n = rows.len().max(1) as f64;
-        let t = &self.timing;
-        Summary {
-            frames: rows.len(),
-            tracked: count(Status::Tracked) + count(Status::Init),
-            suspect: count(Status::Suspect),
-            reacquired: count(Status::Reacquired),
-            lost: count(Status::Lost),
-            frames_per_s: if seconds > 0.0 {
-                rows.len() as f64 / seconds
-            } else {
-                0.0
-            },
-            seconds,
-            depth_units: if self.depth.is_metric() {
-                "mm".into()
-            } else {
-                "relative".into()
-            },
-            tracker: format!("{:?}", s.tracker).to_lowercase(),
-            track_width_px: self.map.small.width,
-            rectified_by_tool: self.rectifier.remaps(),
-            smoothing: s
-                .smooth
-                .then(|| "alpha-beta (alpha 0.5, beta 1/6) on the tip disparity".into()),
-            csv: s.csv.display().to_string(),
-            error: None,
-            timing_ms_per_frame: Timing {
-                decode: t.decode / n,
-                rectify_and_resize: t.rectify_and_resize / n,
-                track: t.track / n,
-                disparity: t.disparity / n,
-                tip_and_health: t.tip_and_health / n,
-                output: t.output / n,
-            },
-        }
-    }
 }

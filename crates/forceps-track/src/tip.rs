@@ -1,19 +1,30 @@
-//! The tip's disparity and position from the disparities inside the tracked box.
+//! The tip's disparity and position from the disparities (and colours) inside the tracked box.
 //!
 //! 1. Only valid (finite, positive) disparities count; invalid ones are never averaged in.
 //! 2. The instrument is in front of the tissue, so it has the larger disparities: the valid
 //!    values are split in two by Otsu's threshold on their histogram (0.25 px bins). When
 //!    the two classes are not clearly apart (means closer than [`TipParams::min_gap_px`]),
 //!    the box is taken to show one surface and every valid pixel counts.
-//! 3. The instrument's pixels (near class) form a mask. The shaft enters the box through
-//!    its border: the *entry* is the mean of the mask pixels on the border, the *axis* runs
-//!    from the entry to the mask's centroid, and the **tip** is the mean of the mask pixels
-//!    farthest along that axis (the last [`TipParams::tip_quantile`] of the projections).
-//!    When the mask does not touch the border, the axis is the mask's principal axis,
-//!    pointed away from the border nearest to the centroid.
-//! 4. The tip disparity is the median of the instrument pixels within
-//!    [`TipParams::tip_radius_frac`] of the box size around the tip (all instrument pixels
-//!    when fewer than 8 are that close).
+//! 3. The instrument's outline: semi-global matching spreads the instrument's disparity a
+//!    few pixels onto the tissue around it and fills the gap between open jaws. When the
+//!    box's colours split clearly into a grey (metal, low chroma `max(B,G,R) - min(B,G,R)`)
+//!    and a coloured (tissue) class (Otsu on the chroma, class means at least
+//!    [`TipParams::min_chroma_gap`] apart), only the grey pixels of the near class are kept.
+//! 4. The shaft enters the box through its border: the *entry* is the mean of the mask
+//!    pixels on the border, the *axis* runs from the entry to the mask's centroid (when the
+//!    mask does not touch the border: the mask's principal axis, pointed away from the border
+//!    nearest to the centroid). Along the axis, the distal half of the mask is split across
+//!    the axis at the widest empty gap (at least [`TipParams::min_jaw_gap_px`]): two parts
+//!    are two open jaws, and the **tip** is the midpoint of their ends; otherwise the tip is
+//!    the end of the mask. An *end* is the mean of the pixels farthest along the axis (the
+//!    last [`TipParams::tip_quantile`] of the projections, at least 3).
+//! 5. The tip disparity is the value at the tip of an affine fit `d = a + b u + c v` over the
+//!    instrument's pixels (exact for a planar object, and the jaws open in a plane that holds
+//!    the tip), refitted once without the pixels more than 1.5 px off; when the fit is
+//!    ill-posed it is the median of the instrument pixels within
+//!    [`TipParams::tip_radius_frac`] of the box size around the tip.
+
+use camera_model::nalgebra::{Matrix3, Vector3};
 
 /// Tuning of the tip rule.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,6 +37,10 @@ pub struct TipParams {
     pub tip_quantile: f32,
     /// Radius around the tip for its disparity, as a share of the box's smaller side.
     pub tip_radius_frac: f32,
+    /// Grey and coloured classes must have mean chromas this far apart (0..255).
+    pub min_chroma_gap: f64,
+    /// Smallest empty gap across the axis that separates two jaws, px.
+    pub min_jaw_gap_px: f64,
 }
 
 impl Default for TipParams {
@@ -35,6 +50,8 @@ impl Default for TipParams {
             min_valid_frac: 0.05,
             tip_quantile: 0.03,
             tip_radius_frac: 0.2,
+            min_chroma_gap: 25.0,
+            min_jaw_gap_px: 2.0,
         }
     }
 }
@@ -52,11 +69,37 @@ pub struct TipEstimate {
     pub threshold_px: Option<f32>,
     pub instrument_px: usize,
     pub valid_px: usize,
+    /// The colour split was used (step 3).
+    pub colour_outline: bool,
+    /// Two jaws were found (step 4).
+    pub two_jaws: bool,
+    /// Unit shaft axis `(du, dv)`, pointing from the shaft towards the tip.
+    pub axis: (f64, f64),
+    /// Affine disparity fit around the tip: `d(u, v) = a + b (u - tip_u) + c (v - tip_v)`
+    /// (`None` when the fit was ill-posed).
+    pub plane: Option<[f64; 3]>,
+}
+
+impl TipEstimate {
+    /// Disparity at box pixel `(u, v)`: from the affine fit when there is one, else the tip's.
+    pub fn disparity_at(&self, u: f64, v: f64) -> f64 {
+        match self.plane {
+            Some([a, b, c]) => a + b * (u - self.tip_u) + c * (v - self.tip_v),
+            None => f64::from(self.disparity_px),
+        }
+    }
 }
 
 /// Estimate the tip from a `width x height` box of disparities, row-major
-/// (`values[v * width + u]`), NaN/inf/non-positive = invalid.
-pub fn estimate_tip(values: &[f32], width: usize, height: usize, p: &TipParams) -> Option<TipEstimate> {
+/// (`values[v * width + u]`), NaN/inf/non-positive = invalid, and optionally the chroma of
+/// the same pixels (`max(B,G,R) - min(B,G,R)` of the left view).
+pub fn estimate_tip(
+    values: &[f32],
+    chroma: Option<&[u8]>,
+    width: usize,
+    height: usize,
+    p: &TipParams,
+) -> Option<TipEstimate> {
     if width == 0 || height == 0 || values.len() != width * height {
         return None;
     }
@@ -78,19 +121,39 @@ pub fn estimate_tip(values: &[f32], width: usize, height: usize, p: &TipParams) 
     if pts.is_empty() {
         return None;
     }
+    let mut colour_outline = false;
+    if let Some(c) = chroma.filter(|c| c.len() == values.len()) {
+        if let Some(t) = otsu_u8(c, p.min_chroma_gap) {
+            let grey: Vec<_> = pts
+                .iter()
+                .copied()
+                .filter(|q| c[q.1 as usize * width + q.0 as usize] < t)
+                .collect();
+            if grey.len() >= 16 && grey.len() * 5 >= pts.len() {
+                pts = grey;
+                colour_outline = true;
+            }
+        }
+    }
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
-    let (tip_u, tip_v) = tip_point(&pts, width, height, p.tip_quantile);
-    let r = f64::from(p.tip_radius_frac) * width.min(height) as f64;
-    let mut near: Vec<f32> = pts
-        .iter()
-        .filter(|(u, v, _)| (u - tip_u).powi(2) + (v - tip_v).powi(2) <= r * r)
-        .map(|p| p.2)
-        .collect();
-    let disparity_px = if near.len() >= 8 {
-        median(&mut near)?
-    } else {
-        instrument_disparity_px
+    let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
+    let plane = affine_at(&pts, tip_u, tip_v).filter(|f| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
+    let disparity_px = match plane {
+        Some(f) => f[0] as f32,
+        _ => {
+            let r = f64::from(p.tip_radius_frac) * width.min(height) as f64;
+            let mut near: Vec<f32> = pts
+                .iter()
+                .filter(|(u, v, _)| (u - tip_u).powi(2) + (v - tip_v).powi(2) <= r * r)
+                .map(|p| p.2)
+                .collect();
+            if near.len() >= 8 {
+                median(&mut near)?
+            } else {
+                instrument_disparity_px
+            }
+        }
     };
     Some(TipEstimate {
         disparity_px,
@@ -100,7 +163,64 @@ pub fn estimate_tip(values: &[f32], width: usize, height: usize, p: &TipParams) 
         threshold_px: threshold,
         instrument_px: pts.len(),
         valid_px: valid.len(),
+        colour_outline,
+        two_jaws,
+        axis,
+        plane,
     })
+}
+
+/// Otsu threshold of 8-bit values: the first value of the upper class, or `None` when the
+/// class means are less than `min_gap` apart.
+pub fn otsu_u8(values: &[u8], min_gap: f64) -> Option<u8> {
+    let mut hist = [0u64; 256];
+    for &v in values {
+        hist[v as usize] += 1;
+    }
+    let total = values.len() as f64;
+    let sum_all: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let (mut w0, mut s0) = (0.0, 0.0);
+    let mut best = (f64::NEG_INFINITY, 0usize, 0.0);
+    for (i, &c) in hist.iter().enumerate().take(255) {
+        w0 += c as f64;
+        s0 += i as f64 * c as f64;
+        let w1 = total - w0;
+        if w0 == 0.0 || w1 == 0.0 {
+            continue;
+        }
+        let (m0, m1) = (s0 / w0, (sum_all - s0) / w1);
+        let between = w0 * w1 * (m1 - m0).powi(2);
+        if between > best.0 {
+            best = (between, i, m1 - m0);
+        }
+    }
+    (best.0.is_finite() && best.2 >= min_gap).then(|| (best.1 + 1) as u8)
+}
+
+/// `[a, b, c]` of the least-squares affine fit `d = a + b (u - u0) + c (v - v0)`, refitted
+/// once without residuals above 1.5 px; `None` when ill-posed.
+fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64) -> Option<[f64; 3]> {
+    const OUTLIER_PX: f64 = 1.5;
+    let fit = |keep: &dyn Fn(&(f64, f64, f32)) -> bool| -> Option<Vector3<f64>> {
+        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        let mut n = 0usize;
+        for q in pts.iter().filter(|q| keep(q)) {
+            let x = Vector3::new(1.0, q.0 - u0, q.1 - v0);
+            a += x * x.transpose();
+            b += x * f64::from(q.2);
+            n += 1;
+        }
+        if n < 30 || a.determinant().abs() < 1e-6 * (n as f64).powi(3) {
+            return None;
+        }
+        a.lu().solve(&b)
+    };
+    let first = fit(&|_| true)?;
+    let resid = |q: &(f64, f64, f32)| {
+        (f64::from(q.2) - (first[0] + first[1] * (q.0 - u0) + first[2] * (q.1 - v0))).abs()
+    };
+    let second = fit(&|q| resid(q) <= OUTLIER_PX).unwrap_or(first);
+    Some([second[0], second[1], second[2]])
 }
 
 /// A usable disparity: finite and positive.
@@ -154,7 +274,12 @@ pub fn split_near_far(valid: &[f32], min_gap_px: f32) -> Option<f32> {
     (best.0.is_finite() && m1 - m0 >= f64::from(min_gap_px)).then(|| lo + (i + 1) as f32 * BIN_PX)
 }
 
-fn tip_point(pts: &[(f64, f64, f32)], width: usize, height: usize, quantile: f32) -> (f64, f64) {
+fn tip_point(
+    pts: &[(f64, f64, f32)],
+    width: usize,
+    height: usize,
+    p: &TipParams,
+) -> (f64, f64, bool, (f64, f64)) {
     let n = pts.len() as f64;
     let cx = pts.iter().map(|p| p.0).sum::<f64>() / n;
     let cy = pts.iter().map(|p| p.1).sum::<f64>() / n;
@@ -198,17 +323,105 @@ fn tip_point(pts: &[(f64, f64, f32)], width: usize, height: usize, quantile: f32
     }
     let norm = dir.0.hypot(dir.1);
     let dir = (dir.0 / norm, dir.1 / norm);
-    let mut proj: Vec<(f64, usize)> = pts
+    let perp = (-dir.1, dir.0);
+    let along: Vec<f64> = pts.iter().map(|q| q.0 * dir.0 + q.1 * dir.1).collect();
+    let across: Vec<f64> = pts.iter().map(|q| q.0 * perp.0 + q.1 * perp.1).collect();
+    let end = |idx: &[usize]| -> (f64, f64) {
+        let mut order: Vec<usize> = idx.to_vec();
+        order.sort_by(|a, b| along[*b].total_cmp(&along[*a]));
+        let k = ((f64::from(p.tip_quantile) * idx.len() as f64).ceil() as usize)
+            .clamp(3.min(idx.len()), idx.len());
+        let (sx, sy) = order[..k]
+            .iter()
+            .fold((0.0, 0.0), |acc, &i| (acc.0 + pts[i].0, acc.1 + pts[i].1));
+        (sx / k as f64, sy / k as f64)
+    };
+    let all: Vec<usize> = (0..pts.len()).collect();
+    // Distal half along the axis, split across it at the widest empty gap.
+    let mut sorted_along = along.clone();
+    sorted_along.sort_by(f64::total_cmp);
+    let mid = sorted_along[sorted_along.len() / 2];
+    let distal: Vec<usize> = all.iter().copied().filter(|&i| along[i] >= mid).collect();
+    if let Some(split) = widest_gap(
+        &distal.iter().map(|&i| across[i]).collect::<Vec<_>>(),
+        p.min_jaw_gap_px,
+    ) {
+        let (a, b): (Vec<usize>, Vec<usize>) = distal.iter().partition(|&&i| across[i] < split);
+        let min_part = distal.len() / 10;
+        if a.len() >= min_part.max(5) && b.len() >= min_part.max(5) {
+            let (ea, eb) = (
+                jaw_end(pts, &a, dir, p.tip_quantile),
+                jaw_end(pts, &b, dir, p.tip_quantile),
+            );
+            return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, true, dir);
+        }
+    }
+    let e = end(&all);
+    (e.0, e.1, false, dir)
+}
+
+/// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
+/// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face.
+fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), quantile: f32) -> (f64, f64) {
+    let n = idx.len() as f64;
+    let cx = idx.iter().map(|&i| pts[i].0).sum::<f64>() / n;
+    let cy = idx.iter().map(|&i| pts[i].1).sum::<f64>() / n;
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for &i in idx {
+        let (dx, dy) = (pts[i].0 - cx, pts[i].1 - cy);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let mut axis = (angle.cos(), angle.sin());
+    if axis.0 * dir.0 + axis.1 * dir.1 < 0.0 {
+        axis = (-axis.0, -axis.1);
+    }
+    let mut order: Vec<(f64, usize)> = idx
         .iter()
-        .enumerate()
-        .map(|(i, p)| (p.0 * dir.0 + p.1 * dir.1, i))
+        .map(|&i| (pts[i].0 * axis.0 + pts[i].1 * axis.1, i))
         .collect();
-    proj.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let k = ((quantile as f64 * n).ceil() as usize).clamp(3.min(pts.len()), pts.len());
-    let (sx, sy) = proj[..k]
+    order.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let k = ((f64::from(quantile) * n).ceil() as usize).clamp(3.min(idx.len()), idx.len());
+    let (sx, sy) = order[..k]
         .iter()
         .fold((0.0, 0.0), |acc, &(_, i)| (acc.0 + pts[i].0, acc.1 + pts[i].1));
     (sx / k as f64, sy / k as f64)
+}
+
+/// Centre of the widest run of empty 1 px bins (at least `min_gap` wide) between the 5 %
+/// and 95 % quantiles of `values`.
+fn widest_gap(values: &[f64], min_gap: f64) -> Option<f64> {
+    if values.len() < 10 {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let (lo, hi) = (v[v.len() / 20], v[v.len() * 19 / 20]);
+    let bins = (hi - lo).ceil() as usize + 1;
+    if bins < 3 {
+        return None;
+    }
+    let mut hist = vec![0usize; bins];
+    for &x in values.iter().filter(|x| **x >= lo && **x <= hi) {
+        hist[((x - lo) as usize).min(bins - 1)] += 1;
+    }
+    let (mut best, mut start) = (None::<(usize, usize)>, None::<usize>);
+    for (i, &c) in hist.iter().enumerate() {
+        match (c == 0, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s0)) => {
+                if best.is_none_or(|(a, b)| i - s0 > b - a) {
+                    best = Some((s0, i));
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let (a, b) = best?;
+    ((b - a) as f64 >= min_gap).then(|| lo + (a + b) as f64 / 2.0)
 }
 
 #[cfg(test)]
@@ -236,7 +449,7 @@ mod tests {
 
     #[test]
     fn instrument_disparity_ignores_tissue_and_invalid_pixels() {
-        let est = estimate_tip(&scene(40), 60, 40, &TipParams::default()).unwrap();
+        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default()).unwrap();
         assert_eq!(est.disparity_px, 35.0);
         assert_eq!(est.instrument_disparity_px, 35.0);
         let t = est.threshold_px.unwrap();
@@ -246,7 +459,7 @@ mod tests {
     #[test]
     fn tip_is_the_far_end_of_the_shaft() {
         const TIP_TOL_PX: f64 = 1.0;
-        let est = estimate_tip(&scene(40), 60, 40, &TipParams::default()).unwrap();
+        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default()).unwrap();
         assert!((est.tip_u - 40.0).abs() <= TIP_TOL_PX, "{est:?}");
         assert!((est.tip_v - 19.5).abs() <= 2.0, "{est:?}");
     }
@@ -255,7 +468,7 @@ mod tests {
     fn a_single_surface_uses_every_valid_pixel() {
         let mut v: Vec<f32> = (0..400).map(|i| 30.0 + (i % 5) as f32 * 0.1).collect();
         v[7] = f32::NAN;
-        let est = estimate_tip(&v, 20, 20, &TipParams::default()).unwrap();
+        let est = estimate_tip(&v, None, 20, 20, &TipParams::default()).unwrap();
         assert!(est.threshold_px.is_none());
         assert!((est.instrument_disparity_px - 30.2).abs() < 1e-4);
     }
@@ -263,7 +476,7 @@ mod tests {
     #[test]
     fn too_few_valid_pixels_give_no_estimate() {
         let v = vec![f32::NAN; 400];
-        assert!(estimate_tip(&v, 20, 20, &TipParams::default()).is_none());
+        assert!(estimate_tip(&v, None, 20, 20, &TipParams::default()).is_none());
     }
 
     #[test]
