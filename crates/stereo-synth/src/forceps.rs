@@ -153,6 +153,86 @@ impl Forceps {
         [albedo * k + spec, albedo * k + spec, albedo * 1.03 * k + spec]
     }
 
+    /// Conservative mask of the pixels of `view` the forceps may cover (row-major, `true` =
+    /// trace the forceps there): discs along the shaft a little wider than its projection,
+    /// and the jaws' projected box, with a 2 px margin. Pixels outside cannot see it.
+    pub fn coverage_mask(&self, view: &crate::render::View) -> Vec<bool> {
+        let cam = &view.model;
+        let (w, h) = (cam.size.width as i64, cam.size.height as i64);
+        let mut mask = vec![false; (w * h) as usize];
+        let focal = cam.intrinsics.fx.max(cam.intrinsics.fy);
+        let mut fill = |u: f64, v: f64, r: f64| {
+            let (u0, u1) = (
+                ((u - r).floor() as i64).max(0),
+                ((u + r).ceil() as i64).min(w - 1),
+            );
+            let (v0, v1) = (
+                ((v - r).floor() as i64).max(0),
+                ((v + r).ceil() as i64).min(h - 1),
+            );
+            for y in v0..=v1 {
+                for x in u0..=u1 {
+                    let (dx, dy) = (x as f64 - u, y as f64 - v);
+                    if dx * dx + dy * dy <= r * r {
+                        mask[(y * w + x) as usize] = true;
+                    }
+                }
+            }
+        };
+        if let Shape::Cylinder {
+            base,
+            axis,
+            length_mm,
+            radius_mm,
+        } = &self.shaft
+        {
+            // Steps of half a radius: consecutive discs overlap at any depth.
+            let step = radius_mm / 2.0;
+            let count = (length_mm / step).ceil() as usize;
+            for i in 0..=count {
+                let p = view.to_cam(&(base + axis * (i as f64 * step).min(*length_mm)));
+                if p.z < 1.0 {
+                    continue;
+                }
+                if let Ok(q) = cam.project(&Point3::from(p)) {
+                    fill(q.x, q.y, radius_mm * 1.5 * focal / p.z + 2.0);
+                }
+            }
+        }
+        let (mut lo, mut hi) = (Point2::new(f64::MAX, f64::MAX), Point2::new(f64::MIN, f64::MIN));
+        for jaw in &self.jaws {
+            if let Shape::Cuboid {
+                centre,
+                axes,
+                half_mm,
+            } = jaw
+            {
+                for k in 0..8 {
+                    let corner = centre + axes * half_mm.component_mul(&corner_sign(k));
+                    let p = view.to_cam(&corner);
+                    if let Ok(q) = cam.project(&Point3::from(p)) {
+                        lo = Point2::new(lo.x.min(q.x), lo.y.min(q.y));
+                        hi = Point2::new(hi.x.max(q.x), hi.y.max(q.y));
+                    }
+                }
+            }
+        }
+        let (x0, x1) = (
+            ((lo.x - 2.0).floor() as i64).max(0),
+            ((hi.x + 2.0).ceil() as i64).min(w - 1),
+        );
+        let (y0, y1) = (
+            ((lo.y - 2.0).floor() as i64).max(0),
+            ((hi.y + 2.0).ceil() as i64).min(h - 1),
+        );
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                mask[(y * w + x) as usize] = true;
+            }
+        }
+        mask
+    }
+
     /// Pixel box `(x, y, w, h)` around both jaws in a pinhole camera (`project` maps a point
     /// in that camera's frame to a pixel), clipped to `width x height`; `None` when empty.
     pub fn jaw_box(
@@ -170,12 +250,7 @@ impl Forceps {
             } = jaw
             {
                 for k in 0..8 {
-                    let sign = Vector3::new(
-                        if k & 1 == 0 { -1.0 } else { 1.0 },
-                        if k & 2 == 0 { -1.0 } else { 1.0 },
-                        if k & 4 == 0 { -1.0 } else { 1.0 },
-                    );
-                    let corner = centre + axes * half_mm.component_mul(&sign);
+                    let corner = centre + axes * half_mm.component_mul(&corner_sign(k));
                     let q = project(&Point3::from(corner))?;
                     lo = Point2::new(lo.x.min(q.x), lo.y.min(q.y));
                     hi = Point2::new(hi.x.max(q.x), hi.y.max(q.y));
@@ -188,4 +263,10 @@ impl Forceps {
         let y1 = ((hi.y + 0.5).ceil() as i32).min(height as i32);
         (x1 > x0 && y1 > y0).then_some([x0, y0, x1 - x0, y1 - y0])
     }
+}
+
+/// Signs of corner `k` (0..8) of a box.
+fn corner_sign(k: usize) -> Vector3<f64> {
+    let s = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+    Vector3::new(s(1), s(2), s(4))
 }

@@ -327,8 +327,12 @@ impl VideoRenderer {
         let light = Vector3::new(self.scene.baseline_mm / 2.0, 0.0, 0.0);
         let samples = self.rays.samples();
         let view_image = |view: &View, tissue: &[TissueSample], salt: u64| -> Result<Mat, SynthError> {
+            let mask = forceps.coverage_mask(view);
             let shade = |ray: &Ray, sample: usize| {
                 let (t_tissue, c_tissue) = tissue[sample / samples];
+                if !mask[sample / samples] {
+                    return c_tissue;
+                }
                 match forceps.trace(ray, f64::from(t_tissue)) {
                     Some((part, hit)) => forceps.shade(part, ray, &hit, &light),
                     None => c_tissue,

@@ -134,3 +134,38 @@ fn the_shipped_layout_file_is_the_default_layout() {
         .check_frame(camera_model::ImageSize::new(2600, 1000).unwrap())
         .unwrap();
 }
+
+#[test]
+fn the_coverage_mask_holds_every_forceps_sample() {
+    let scene = VideoScene {
+        frames: 12,
+        scale: 0.25,
+        ..VideoScene::default()
+    };
+    let renderer = VideoRenderer::new(&scene, 8).unwrap();
+    let (left, right) = stereo_synth::rig::rig_views(&renderer.rig);
+    let offsets = stereo_synth::render::sample_offsets(3);
+    for i in 0..scene.frames {
+        let forceps = renderer.forceps(i);
+        for view in [&left, &right] {
+            let mask = forceps.coverage_mask(view);
+            let (w, h) = (view.model.size.width as usize, view.model.size.height as usize);
+            let mut hits = 0;
+            for v in 0..h {
+                for u in 0..w {
+                    for (dx, dy) in &offsets {
+                        let ray = view.pixel_ray(u as f64 + dx, v as f64 + dy).unwrap();
+                        if forceps.trace(&ray, f64::INFINITY).is_some() {
+                            hits += 1;
+                            assert!(
+                                mask[v * w + u],
+                                "frame {i}: forceps at ({u}, {v}) outside the mask"
+                            );
+                        }
+                    }
+                }
+            }
+            assert!(hits > 100, "frame {i}: the forceps is in view");
+        }
+    }
+}
