@@ -7,6 +7,7 @@
 use std::path::Path;
 
 use stereo_calib::calibrate::detect::SubPixWindow;
+use stereo_calib::calibrate::solve::DistortionModel;
 use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
 use stereo_cv::testdata::require;
 
@@ -30,8 +31,8 @@ fn settings(dir: &Path) -> Settings {
         subpix_window: SubPixWindow::Auto,
         alpha: 0.0,
         solve: SolveOptions {
-            refine_intrinsics: false,
-            rational: false,
+            refine_intrinsics: true,
+            distortion: DistortionModel::Radtan5,
             min_pairs: 5,
             reject_outliers: true,
         },

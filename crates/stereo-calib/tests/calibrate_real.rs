@@ -9,6 +9,7 @@ use std::process::Command;
 
 use camera_model::Calibration;
 use stereo_calib::calibrate::detect::SubPixWindow;
+use stereo_calib::calibrate::solve::DistortionModel;
 use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
 use stereo_cv::testdata::require;
 
@@ -37,8 +38,8 @@ fn settings(dir: &Path, square_mm: f64, window: SubPixWindow, reject_outliers: b
         subpix_window: window,
         alpha: 0.0,
         solve: SolveOptions {
-            refine_intrinsics: false,
-            rational: false,
+            refine_intrinsics: true,
+            distortion: DistortionModel::Radtan5,
             min_pairs: 5,
             reject_outliers,
         },
@@ -85,9 +86,12 @@ fn opencv_sample_with_the_peers_window_reproduces_the_peer() {
     };
     // The peer's 11 x 11 window spans neighbouring corners on this set; pair 02 then fits
     // at 1.2 px, more than 3x the median, and the outlier rule drops it ...
-    let r = calibrate(&settings(&dir, 1.0, SubPixWindow::Fixed(11), true))
-        .unwrap()
-        .report;
+    let peer = |reject_outliers| {
+        let mut s = settings(&dir, 1.0, SubPixWindow::Fixed(11), reject_outliers);
+        s.solve.refine_intrinsics = false; // the peer keeps the per-camera intrinsics
+        calibrate(&s).unwrap().report
+    };
+    let r = peer(true);
     assert_eq!(r.pairs_used, 12);
     assert_eq!(r.rejected.len(), 1);
     assert_eq!(r.rejected[0].pair, "02");
@@ -98,9 +102,7 @@ fn opencv_sample_with_the_peers_window_reproduces_the_peer() {
     );
     assert!(r.rms_px < PEER_9X6_RMS_PX);
     // ... and with every pair kept the peer's figure comes back.
-    let r = calibrate(&settings(&dir, 1.0, SubPixWindow::Fixed(11), false))
-        .unwrap()
-        .report;
+    let r = peer(false);
     assert_eq!(r.pairs_used, 13);
     let rel = (r.rms_px - PEER_9X6_RMS_PX).abs() / PEER_9X6_RMS_PX;
     assert!(

@@ -10,6 +10,7 @@ use opencv::core::{Mat, Rect, Scalar, Size, Vector, CV_8UC3};
 use opencv::prelude::*;
 use opencv::{imgcodecs, videoio};
 use stereo_calib::calibrate::detect::SubPixWindow;
+use stereo_calib::calibrate::solve::DistortionModel;
 use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
 use stereo_cv::testdata::require;
 
@@ -36,8 +37,8 @@ fn settings(source: Source) -> Settings {
         subpix_window: SubPixWindow::Auto,
         alpha: 0.0,
         solve: SolveOptions {
-            refine_intrinsics: false,
-            rational: false,
+            refine_intrinsics: true,
+            distortion: DistortionModel::Radtan5,
             min_pairs: 5,
             reject_outliers: true,
         },

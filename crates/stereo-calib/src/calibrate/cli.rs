@@ -13,7 +13,7 @@ use stereo_cv::io::write_atomic;
 use super::detect::{Board, Detector, SubPixWindow};
 use super::pipeline::{self, Outcome, Settings, Source};
 use super::quality::Level;
-use super::solve::SolveOptions;
+use super::solve::{DistortionModel, SolveOptions};
 use crate::formats::{opencv_yaml, ros};
 
 /// Arguments of `stereo-calib calibrate`.
@@ -46,12 +46,15 @@ pub struct CalibrateArgs {
     /// Use every detected pair: no outlier rejection.
     #[arg(long)]
     pub keep_outliers: bool,
-    /// Refine the intrinsics jointly in the stereo step (default: fixed at the per-camera fits).
+    /// Keep the intrinsics at the per-camera fits in the stereo step (OpenCV's stereo_calib
+    /// sample). By default they are refined jointly with the rig, which recovers the rig
+    /// rotation about 3x more accurately on rendered sets with known truth.
     #[arg(long)]
-    pub refine_intrinsics: bool,
-    /// OpenCV's rational distortion model (8 coefficients, wide-angle lenses).
-    #[arg(long)]
-    pub rational: bool,
+    pub fix_intrinsics: bool,
+    /// Distortion coefficients to estimate: radtan5 (k1 k2 p1 p2 k3), radtan4 (k3 = 0),
+    /// rational8 (wide-angle lenses).
+    #[arg(long, value_enum, default_value_t = DistortionModel::Radtan5)]
+    pub distortion: DistortionModel,
     #[command(flatten)]
     pub output: Box<OutputArgs>,
     /// How many pairs get corner and rectified previews.
@@ -173,8 +176,8 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
         },
         alpha: args.alpha,
         solve: SolveOptions {
-            refine_intrinsics: args.refine_intrinsics,
-            rational: args.rational,
+            refine_intrinsics: !args.fix_intrinsics,
+            distortion: args.distortion,
             min_pairs: args.min_pairs,
             reject_outliers: !args.keep_outliers,
         },

@@ -2,7 +2,8 @@
 //!
 //! # Outlier rule
 //! After each stereo calibration every pair gets an error `e = max(left RMS, right RMS)`
-//! (per-view RMS reprojection error from `stereoCalibrateExtended`). A pair is an outlier
+//! (per-view RMS reprojection error from `stereoCalibrateExtended` with the intrinsics
+//! fixed at the per-camera fits, even when they are refined jointly afterwards). A pair is an outlier
 //! when `e > 3 x median(e)` **and** `e > 1 px`. At most 20 % of the pairs in use are
 //! dropped in one round (the worst first), never going below the minimum pair count; then
 //! both cameras and the rig are calibrated again. At most two rounds.
@@ -67,6 +68,10 @@ pub struct StereoFit {
     pub rms_px: f64,
     /// Per-view (left, right) RMS from the stereo calibration, pixels.
     pub per_view_px: Vec<(f64, f64)>,
+    /// Per-view (left, right) RMS with the intrinsics fixed at the per-camera fits: what
+    /// the outlier rule looks at (a joint refinement lets one bad view bend the intrinsics
+    /// and spread its error over every view).
+    pub outlier_errors_px: Vec<(f64, f64)>,
 }
 
 /// A pair dropped by the outlier rule.
@@ -84,14 +89,38 @@ pub struct Solution {
     pub dropped: Vec<Dropped>,
 }
 
+/// The distortion coefficients estimated (`--distortion`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DistortionModel {
+    /// k1 k2 p1 p2 k3 (OpenCV's default).
+    Radtan5,
+    /// k1 k2 p1 p2, k3 fixed at 0: ordinary lenses, fewer views needed.
+    Radtan4,
+    /// k1 k2 p1 p2 k3 k4 k5 k6 (OpenCV's rational model): wide-angle lenses.
+    Rational8,
+}
+
+impl DistortionModel {
+    /// The `calib3d::CALIB_*` flags that select it.
+    pub fn flags(self) -> i32 {
+        match self {
+            DistortionModel::Radtan5 => 0,
+            DistortionModel::Radtan4 => calib3d::CALIB_FIX_K3,
+            DistortionModel::Rational8 => calib3d::CALIB_RATIONAL_MODEL,
+        }
+    }
+}
+
 /// Options of the solver.
 #[derive(Debug, Clone, Copy)]
 pub struct SolveOptions {
-    /// Refine the intrinsics in the stereo step too (otherwise they stay fixed at the
-    /// per-camera results, as OpenCV's sample does).
+    /// Refine the intrinsics in the stereo step too, starting from the per-camera fits
+    /// (`CALIB_USE_INTRINSIC_GUESS`); otherwise they stay fixed at the per-camera results
+    /// (`CALIB_FIX_INTRINSIC`, as OpenCV's stereo_calib sample does).
     pub refine_intrinsics: bool,
-    /// OpenCV's rational distortion model (8 coefficients) instead of 5.
-    pub rational: bool,
+    /// Which distortion coefficients are estimated.
+    pub distortion: DistortionModel,
     /// Never drop views below this count.
     pub min_pairs: usize,
     /// Apply the outlier rule (off: every detected pair is used, `--keep-outliers`).
@@ -135,17 +164,13 @@ pub fn calibrate_mono(
     object: &Vector<Vector<Point3f>>,
     image: &Vector<Vector<Point2f>>,
     size: ImageSize,
-    rational: bool,
+    model: DistortionModel,
     what: &str,
 ) -> Result<MonoFit, CalibError> {
     let (mut k, mut d) = (Mat::default(), Mat::default());
     let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
     let (mut std_in, mut std_ex, mut per_view) = (Mat::default(), Mat::default(), Mat::default());
-    let flags = if rational {
-        calib3d::CALIB_RATIONAL_MODEL
-    } else {
-        0
-    };
+    let flags = model.flags();
     let rms = calib3d::calibrate_camera_extended(
         object,
         image,
@@ -192,14 +217,80 @@ pub fn calibrate_stereo(
     let img_r: Vector<Vector<Point2f>> = pairs.iter().map(|p| p.right.clone()).collect();
     // The two cameras are independent: one core each.
     let (left, right) = rayon::join(
-        || calibrate_mono(&object, &img_l, size, opts.rational, "left"),
-        || calibrate_mono(&object, &img_r, size, opts.rational, "right"),
+        || calibrate_mono(&object, &img_l, size, opts.distortion, "left"),
+        || calibrate_mono(&object, &img_r, size, opts.distortion, "right"),
     );
     let (mut left, mut right) = (left?, right?);
-    let mut k1 = to_mat(&left.camera.intrinsics.matrix())?;
-    let mut k2 = to_mat(&right.camera.intrinsics.matrix())?;
-    let mut d1 = stereo_cv::mat::row_to_mat(left.camera.distortion.coeffs())?;
-    let mut d2 = stereo_cv::mat::row_to_mat(right.camera.distortion.coeffs())?;
+    let fixed = stereo_step(
+        &object,
+        &img_l,
+        &img_r,
+        &left.camera,
+        &right.camera,
+        size,
+        opts,
+        false,
+    )?;
+    let outlier_errors_px = fixed.per_view_px.clone();
+    let step = if opts.refine_intrinsics {
+        let joint = stereo_step(
+            &object,
+            &img_l,
+            &img_r,
+            &left.camera,
+            &right.camera,
+            size,
+            opts,
+            true,
+        )?;
+        left.camera = joint.left.clone();
+        right.camera = joint.right.clone();
+        joint
+    } else {
+        fixed
+    };
+    let rig = StereoRig {
+        left: left.camera.clone(),
+        right: right.camera.clone(),
+        r_right_left: step.r_right_left,
+        t_right_left_mm: step.t_right_left_mm,
+    };
+    Ok(StereoFit {
+        left,
+        right,
+        rig,
+        rms_px: step.rms_px,
+        per_view_px: step.per_view_px,
+        outlier_errors_px,
+    })
+}
+
+struct StereoStep {
+    left: CameraModel,
+    right: CameraModel,
+    r_right_left: Matrix3<f64>,
+    t_right_left_mm: Vector3<f64>,
+    rms_px: f64,
+    per_view_px: Vec<(f64, f64)>,
+}
+
+/// One `stereoCalibrateExtended` from the given cameras: intrinsics fixed, or refined
+/// jointly with the rig (`refine`).
+#[allow(clippy::too_many_arguments)]
+fn stereo_step(
+    object: &Vector<Vector<Point3f>>,
+    img_l: &Vector<Vector<Point2f>>,
+    img_r: &Vector<Vector<Point2f>>,
+    left: &CameraModel,
+    right: &CameraModel,
+    size: ImageSize,
+    opts: &SolveOptions,
+    refine: bool,
+) -> Result<StereoStep, CalibError> {
+    let mut k1 = to_mat(&left.intrinsics.matrix())?;
+    let mut k2 = to_mat(&right.intrinsics.matrix())?;
+    let mut d1 = stereo_cv::mat::row_to_mat(left.distortion.coeffs())?;
+    let mut d2 = stereo_cv::mat::row_to_mat(right.distortion.coeffs())?;
     let (mut r, mut t, mut e, mut f, mut per_view) = (
         Mat::default(),
         Mat::default(),
@@ -207,18 +298,16 @@ pub fn calibrate_stereo(
         Mat::default(),
         Mat::default(),
     );
-    let mut flags = if opts.refine_intrinsics {
-        calib3d::CALIB_USE_INTRINSIC_GUESS
-    } else {
-        calib3d::CALIB_FIX_INTRINSIC
-    };
-    if opts.rational {
-        flags |= calib3d::CALIB_RATIONAL_MODEL;
-    }
+    let flags = opts.distortion.flags()
+        | if refine {
+            calib3d::CALIB_USE_INTRINSIC_GUESS
+        } else {
+            calib3d::CALIB_FIX_INTRINSIC
+        };
     let rms = calib3d::stereo_calibrate_extended(
-        &object,
-        &img_l,
-        &img_r,
+        object,
+        img_l,
+        img_r,
         &mut k1,
         &mut d1,
         &mut k2,
@@ -233,25 +322,14 @@ pub fn calibrate_stereo(
         criteria(STEREO_MAX_ITER, STEREO_EPS)?,
     )
     .cv_context(|| "stereoCalibrate".into())?;
-    let rms = finite_or("stereo RMS", rms)?;
-    if opts.refine_intrinsics {
-        left.camera = camera_from(&k1, &d1, size, "left")?;
-        right.camera = camera_from(&k2, &d2, size, "right")?;
-    }
     let pv = stereo_cv::mat::to_dmatrix(&per_view)?;
-    let per_view_px = (0..pv.nrows()).map(|i| (pv[(i, 0)], pv[(i, 1)])).collect();
-    let rig = StereoRig {
-        left: left.camera.clone(),
-        right: right.camera.clone(),
+    Ok(StereoStep {
+        left: camera_from(&k1, &d1, size, "left")?,
+        right: camera_from(&k2, &d2, size, "right")?,
         r_right_left: to_smatrix(&r)?,
         t_right_left_mm: to_smatrix(&t)?,
-    };
-    Ok(StereoFit {
-        left,
-        right,
-        rig,
-        rms_px: rms,
-        per_view_px,
+        rms_px: finite_or("stereo RMS", rms)?,
+        per_view_px: (0..pv.nrows()).map(|i| (pv[(i, 0)], pv[(i, 1)])).collect(),
     })
 }
 
@@ -312,7 +390,7 @@ pub fn solve(
         0
     };
     for round in 1..=rounds {
-        let out = outliers(&fit.per_view_px, opts.min_pairs, round);
+        let out = outliers(&fit.outlier_errors_px, opts.min_pairs, round);
         if out.is_empty() {
             break;
         }
