@@ -12,7 +12,7 @@ use serde::Serialize;
 use stereo_cv::io::FloatImage;
 
 use crate::error::{CvResultExt, DepthError};
-use crate::params::{Algorithm, BmPreFilter, ColorInput, DepthParams};
+use crate::params::{Algorithm, BmPreFilter, DepthParams};
 use crate::post;
 use crate::refine::{refine_subpixel, RefineOptions};
 
@@ -312,7 +312,6 @@ fn prepare(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
         }
         _ => out = image.try_clone().ctx("cloning input")?,
     }
-    let _ = ColorInput::Grey;
     let f = &p.prefilter;
     if f.bilateral_diameter > 0 {
         let mut smooth = Mat::default();
