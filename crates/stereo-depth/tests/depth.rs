@@ -2,6 +2,9 @@
 //! evaluation counts, output conventions, point clouds, and the whole path on a synthetic
 //! unrectified pair.
 
+// Test helpers unwrap like the tests themselves (clippy only exempts `#[test]` bodies).
+#![allow(clippy::unwrap_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -24,8 +27,7 @@ fn tool() -> Command {
 }
 
 fn run(cmd: &mut Command) -> Output {
-    let out = cmd.output().unwrap();
-    out
+    cmd.output().unwrap()
 }
 
 fn stderr(o: &Output) -> String {
