@@ -50,12 +50,16 @@ pub enum Kind {
         /// Image size WxH.
         #[arg(long, value_parser = parse_size)]
         size: Option<(u32, u32)>,
+        /// Focal length of both cameras, px [default: 500].
         #[arg(long)]
         focal_px: Option<f64>,
+        /// Baseline, mm [default: 60].
         #[arg(long)]
         baseline_mm: Option<f64>,
+        /// Disparity of the far background, px [default: 5].
         #[arg(long)]
         min_disparity_px: Option<f64>,
+        /// Disparity of the nearest surface, px [default: 100].
         #[arg(long)]
         max_disparity_px: Option<f64>,
         /// Number of foreground objects.
@@ -138,8 +142,10 @@ pub enum Kind {
         /// Image size WxH.
         #[arg(long, value_parser = parse_size)]
         size: Option<(u32, u32)>,
+        /// Focal length of both cameras, px [default: 500].
         #[arg(long)]
         focal_px: Option<f64>,
+        /// Baseline, mm [default: 150].
         #[arg(long)]
         baseline_mm: Option<f64>,
         /// Frame rate, Hz.
