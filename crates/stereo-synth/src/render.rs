@@ -87,6 +87,20 @@ impl RayTable {
     pub fn new(model: &CameraModel, n: usize) -> Result<Self, SynthError> {
         let (width, height) = (model.size.width as usize, model.size.height as usize);
         let offsets = sample_offsets(n);
+        const MAX_TABLE_BYTES: usize = 1 << 30;
+        let bytes = width * height * offsets.len() * std::mem::size_of::<[f32; 3]>();
+        if !model.distortion.is_zero() && bytes > MAX_TABLE_BYTES {
+            return Err(SynthError::param(
+                "supersample",
+                format!(
+                    "{n}x{n} samples of a distorted {}x{} camera need a {} MB ray table (limit {} MB)",
+                    width,
+                    height,
+                    bytes >> 20,
+                    MAX_TABLE_BYTES >> 20
+                ),
+            ));
+        }
         let cached = if model.distortion.is_zero() {
             None
         } else {

@@ -449,3 +449,40 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
     write_atomic(&dir.join("scene.toml"), params.as_bytes())?;
     Ok(poses)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kitti_numbers_have_a_signed_two_digit_exponent() {
+        assert_eq!(kitti_number(718.856), "7.188560000000e+02");
+        assert_eq!(kitti_number(-0.0015), "-1.500000000000e-03");
+        assert_eq!(kitti_number(0.0), "0.000000000000e+00");
+        assert_eq!(kitti_number(1.0).parse::<f64>().unwrap(), 1.0);
+    }
+
+    #[test]
+    fn relative_pose_of_frame_zero_is_the_identity_and_composes() {
+        let r = SequenceRenderer::new(
+            &SequenceScene {
+                width: 64,
+                height: 48,
+                focal_px: 50.0,
+                frames: 3,
+                ..SequenceScene::default()
+            },
+            1,
+        )
+        .unwrap();
+        let (p0, p1) = (r.pose(0), r.pose(1));
+        let id = p0.relative_to(&p0);
+        assert!((id.r_0_i - Matrix3::identity()).norm() < 1e-12 && id.t_0_i_mm.norm() < 1e-9);
+        // A point seen by camera 1 maps to the same world point through either route.
+        let x1 = Vector3::new(100.0, -50.0, 2000.0);
+        let rel = p1.relative_to(&p0);
+        let world_direct = p1.r_world_cam * x1 + p1.centre_world_mm;
+        let world_via_0 = p0.r_world_cam * (rel.r_0_i * x1 + rel.t_0_i_mm) + p0.centre_world_mm;
+        assert!((world_direct - world_via_0).norm() < 1e-9);
+    }
+}

@@ -120,15 +120,16 @@ fn partial_views_are_kept_on_request_and_files_are_written() {
         set.views.iter().any(|v| v.partial),
         "with keep_partial some views should be partial"
     );
-    // A partial view has corners outside an image.
-    for v in set.views.iter().filter(|v| v.partial) {
-        let _ = v
-            .corners_left
+    // Partial views really lose corners, and full views keep them all.
+    let missing = |v: &stereo_synth::chessboard::BoardView| {
+        v.corners_left
             .iter()
             .chain(&v.corners_right)
             .filter(|c| c.is_none())
-            .count();
-    }
+            .count()
+    };
+    assert!(set.views.iter().filter(|v| v.partial).any(|v| missing(v) > 0));
+    assert!(set.views.iter().filter(|v| !v.partial).all(|v| missing(v) == 0));
     let dir = tempfile::tempdir().unwrap();
     write_chessboard(dir.path(), &set).unwrap();
     for name in [
