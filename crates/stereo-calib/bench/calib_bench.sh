@@ -37,14 +37,19 @@ for spec in "opencv-9x6:1" "webcam-9x6-24mm:24.23"; do
     square="${spec##*:}"
     dir="$DATA/calib/$set_name"
     : > "$TMP/ours.txt"
+    : > "$TMP/ours1.txt"
     : > "$TMP/peer.txt"
     for _ in $(seq "$REPEAT"); do
-        start=$(now)
-        "$BIN" --left "$dir/left*.jpg" --right "$dir/right*.jpg" --board 9x6 --square-mm "$square" \
-            -q --report "$TMP/report.json"
-        end=$(now)
-        echo "$(json "$TMP/report.json" "timing['detection_s']") $(json "$TMP/report.json" "timing['calibration_s']") \
-$(json "$TMP/report.json" "timing['total_s']") $(echo "$end - $start" | bc -l)" >> "$TMP/ours.txt"
+        for threads in 0 1; do
+            out="$TMP/ours.txt"
+            [[ $threads == 1 ]] && out="$TMP/ours1.txt"
+            start=$(now)
+            "$BIN" --left "$dir/left*.jpg" --right "$dir/right*.jpg" --board 9x6 --square-mm "$square" \
+                -q --report "$TMP/report$threads.json" --threads "$threads"
+            end=$(now)
+            echo "$(json "$TMP/report$threads.json" "timing['detection_s']") $(json "$TMP/report$threads.json" "timing['calibration_s']") \
+$(json "$TMP/report$threads.json" "timing['total_s']") $(echo "$end - $start" | bc -l)" >> "$out"
+        done
         start=$(now)
         "$PY" crates/stereo-calib/bench/peer.py "$dir" 9x6 "$square" > "$TMP/peer.json"
         end=$(now)
@@ -52,12 +57,12 @@ $(json "$TMP/report.json" "timing['total_s']") $(echo "$end - $start" | bc -l)" 
 $(json "$TMP/peer.json" seconds) $(echo "$end - $start" | bc -l)" >> "$TMP/peer.txt"
     done
     col() { awk -v c="$2" '{print $c}' "$1" | median; }
-    for who in ours peer; do
-        if [[ $who == ours ]]; then
-            f="$TMP/report.json"; name="stereo-calib"
-        else
-            f="$TMP/peer.json"; name="OpenCV Python peer"
-        fi
+    for who in ours ours1 peer; do
+        case $who in
+            ours) f="$TMP/report0.json"; name="stereo-calib (2 threads)" ;;
+            ours1) f="$TMP/report1.json"; name="stereo-calib --threads 1" ;;
+            peer) f="$TMP/peer.json"; name="OpenCV Python peer" ;;
+        esac
         printf "| %s | %s | %s/%s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n" "$set_name" "$name" \
             "$(json "$f" pairs_used)" "$(json "$f" pairs_total)" "$(json "$f" rms_px)" "$(json "$f" baseline_mm)" \
             "$(json "$f" rectified_y_error_mean_px)" "$(col "$TMP/$who.txt" 1)" "$(col "$TMP/$who.txt" 2)" \
@@ -66,7 +71,9 @@ $(json "$TMP/peer.json" seconds) $(echo "$end - $start" | bc -l)" >> "$TMP/peer.
     for c in 1 2 3 4; do
         r[$c]=$(echo "$(col "$TMP/peer.txt" $c) / $(col "$TMP/ours.txt" $c)" | bc -l)
     done
-    printf "| %s | **peer / ours** | | | | | %.2f | %.2f | %.2f | %.2f |\n" "$set_name" "${r[1]}" "${r[2]}" "${r[3]}" "${r[4]}"
+    printf "| %s | **peer / ours** (2 threads) | | | | | %.2f | %.2f | %.2f | %.2f |\n" "$set_name" "${r[1]}" "${r[2]}" "${r[3]}" "${r[4]}"
+    printf "| %s | **1 thread / 2 threads** (ours) | | | | | %.2f | | | |\n" "$set_name" \
+        "$(echo "$(col "$TMP/ours1.txt" 1) / $(col "$TMP/ours.txt" 1)" | bc -l)"
 done
 echo
 echo "cores: $(nproc); load average before: $(cut -d' ' -f1-3 /proc/loadavg); OpenCV (Rust, system): $(pkg-config --modversion opencv4 2>/dev/null || echo '?'); OpenCV (Python): $("$PY" -c 'import cv2; print(cv2.__version__)')"

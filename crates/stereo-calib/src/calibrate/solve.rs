@@ -229,7 +229,7 @@ pub fn calibrate_stereo(
         &right.camera,
         size,
         opts,
-        false,
+        None,
     )?;
     let outlier_errors_px = fixed.per_view_px.clone();
     let step = if opts.refine_intrinsics {
@@ -241,7 +241,7 @@ pub fn calibrate_stereo(
             &right.camera,
             size,
             opts,
-            true,
+            Some((&fixed.r_right_left, &fixed.t_right_left_mm)),
         )?;
         left.camera = joint.left.clone();
         right.camera = joint.right.clone();
@@ -275,7 +275,7 @@ struct StereoStep {
 }
 
 /// One `stereoCalibrateExtended` from the given cameras: intrinsics fixed, or refined
-/// jointly with the rig (`refine`).
+/// jointly with the rig starting from the rig `refine_from` (`R`, `T` of a fixed step).
 #[allow(clippy::too_many_arguments)]
 fn stereo_step(
     object: &Vector<Vector<Point3f>>,
@@ -285,22 +285,20 @@ fn stereo_step(
     right: &CameraModel,
     size: ImageSize,
     opts: &SolveOptions,
-    refine: bool,
+    refine_from: Option<(&Matrix3<f64>, &Vector3<f64>)>,
 ) -> Result<StereoStep, CalibError> {
     let mut k1 = to_mat(&left.intrinsics.matrix())?;
     let mut k2 = to_mat(&right.intrinsics.matrix())?;
     let mut d1 = stereo_cv::mat::row_to_mat(left.distortion.coeffs())?;
     let mut d2 = stereo_cv::mat::row_to_mat(right.distortion.coeffs())?;
-    let (mut r, mut t, mut e, mut f, mut per_view) = (
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-        Mat::default(),
-    );
+    let (mut r, mut t) = match refine_from {
+        Some((r, t)) => (to_mat(r)?, to_mat(t)?),
+        None => (Mat::default(), Mat::default()),
+    };
+    let (mut e, mut f, mut per_view) = (Mat::default(), Mat::default(), Mat::default());
     let flags = opts.distortion.flags()
-        | if refine {
-            calib3d::CALIB_USE_INTRINSIC_GUESS
+        | if refine_from.is_some() {
+            calib3d::CALIB_USE_INTRINSIC_GUESS | calib3d::CALIB_USE_EXTRINSIC_GUESS
         } else {
             calib3d::CALIB_FIX_INTRINSIC
         };
