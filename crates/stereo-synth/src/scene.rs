@@ -18,6 +18,16 @@ pub enum Material {
         dark: [f32; 3],
         bright: [f32; 3],
     },
+    /// Like `Noise`, with the noise's contrast multiplied by `gain` before clipping: blotches
+    /// with sharp borders (corners for feature detectors).
+    Blotches {
+        noise: Noise3,
+        scale_mm: f64,
+        octaves: u32,
+        gain: f64,
+        dark: [f32; 3],
+        bright: [f32; 3],
+    },
     /// One colour (a flat, textureless region).
     Flat([f32; 3]),
 }
@@ -35,6 +45,17 @@ impl Material {
                 bright,
             } => {
                 let t = (0.5 + 0.9 * noise.fbm(p_local, *scale_mm, *octaves)).clamp(0.0, 1.0) as f32;
+                mix(dark, bright, t)
+            }
+            Material::Blotches {
+                noise,
+                scale_mm,
+                octaves,
+                gain,
+                dark,
+                bright,
+            } => {
+                let t = (0.5 + 0.9 * gain * noise.fbm(p_local, *scale_mm, *octaves)).clamp(0.0, 1.0) as f32;
                 mix(dark, bright, t)
             }
         }

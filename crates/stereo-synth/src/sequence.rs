@@ -181,11 +181,13 @@ pub struct SequenceRenderer {
     seed: u64,
 }
 
-fn noise_material(rng: &mut ChaCha8Rng, scale_mm: f64, octaves: u32, bright: [f32; 3]) -> Material {
-    Material::Noise {
+fn noise_material(rng: &mut ChaCha8Rng, scale_mm: f64, octaves: u32, colour: [f32; 3]) -> Material {
+    let bright = colour.map(|c| c * 1.15);
+    Material::Blotches {
         noise: Noise3::new(rng.gen()),
         scale_mm,
         octaves,
+        gain: 2.0,
         dark: [bright[0] * 0.12, bright[1] * 0.12, bright[2] * 0.12],
         bright,
     }
@@ -215,7 +217,7 @@ impl SequenceRenderer {
             ),
         ];
         for (point, normal, colour) in walls {
-            let material = noise_material(&mut rng, 320.0, 5, colour);
+            let material = noise_material(&mut rng, 320.0, 6, colour);
             objects.push(Object::new(Shape::Plane { point, normal }, material));
         }
         let (ax, az) = scene.path_axes();
@@ -241,7 +243,7 @@ impl SequenceRenderer {
                 rng.gen_range(0.4f32..1.0),
                 rng.gen_range(0.4f32..1.0),
             ];
-            let material = noise_material(&mut rng, 200.0, 5, colour);
+            let material = noise_material(&mut rng, 200.0, 6, colour);
             let shape = Shape::Cuboid {
                 centre: Vector3::new(x, floor_y - half.y, z),
                 axes: rotation(&Vector3::y(), rng.gen_range(0.0..std::f64::consts::PI)),
@@ -253,7 +255,7 @@ impl SequenceRenderer {
         let world = Scene {
             objects,
             light_dir: Vector3::new(0.3, -1.0, 0.4).normalize(),
-            ambient: 0.55,
+            ambient: 0.75,
             sky: [0.0; 3],
         };
         let wobble = [
