@@ -160,6 +160,9 @@ pub enum Kind {
         /// Samples per pixel side.
         #[arg(long)]
         supersample: Option<usize>,
+        /// Also write depth_l/NNNNNN.pfm (Z in mm of each left pixel).
+        #[arg(long)]
+        depth: bool,
     },
 }
 
@@ -305,6 +308,7 @@ pub fn run(args: Args) -> Result<()> {
             speed_mm_s,
             boxes,
             supersample,
+            depth,
         } => {
             let mut s: SequenceScene = load_config(common.config.as_deref())?;
             set(&mut s.frames, frames);
@@ -318,6 +322,7 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.speed_mm_s, speed_mm_s);
             set(&mut s.boxes, boxes);
             set(&mut s.supersample, supersample);
+            s.write_depth |= depth;
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
             crate::render::ensure_dir(&common.out)?;

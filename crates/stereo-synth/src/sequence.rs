@@ -48,6 +48,8 @@ pub struct SequenceScene {
     /// Number of boxes on the floor.
     pub boxes: usize,
     pub supersample: usize,
+    /// Also write `depth_l/NNNNNN.pfm`: `Z` (mm) of each left pixel.
+    pub write_depth: bool,
     pub sensor: Sensor,
 }
 
@@ -67,6 +69,7 @@ impl Default for SequenceScene {
             camera_height_mm: 1400.0,
             boxes: 10,
             supersample: 2,
+            write_depth: false,
             sensor: Sensor::default(),
         }
     }
@@ -381,7 +384,7 @@ pub fn kitti_line(r: &Matrix3<f64>, t_mm: &Vector3<f64>) -> String {
 }
 
 /// Render and write a sequence: `image_l/NNNNNN.png`, `image_r/NNNNNN.png` (grey),
-/// `calib.txt` (KITTI `P0:`/`P1:` lines, metres), `poses.txt` (KITTI), `poses_tum.txt`
+/// `depth_l/NNNNNN.pfm` (with `write_depth`), `calib.txt` (KITTI `P0:`/`P1:` lines, metres), `poses.txt` (KITTI), `poses_tum.txt`
 /// (`timestamp tx ty tz qx qy qz qw`, metres), `times.txt`, `calib.toml` (native, mm) and
 /// `scene.toml`. Returns the poses `T_0_i`.
 pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Vec<RelativePose>, SynthError> {
@@ -389,6 +392,9 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
     let renderer = SequenceRenderer::new(scene, seed)?;
     for sub in ["image_l", "image_r"] {
         ensure_dir(&dir.join(sub))?;
+    }
+    if scene.write_depth {
+        ensure_dir(&dir.join("depth_l"))?;
     }
     let first = renderer.pose(0);
     let bar = progress(scene.frames as u64, "frames");
@@ -399,6 +405,9 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
         let f = renderer.render_frame(i)?;
         write_png(&dir.join("image_l").join(format!("{i:06}.png")), &f.left)?;
         write_png(&dir.join("image_r").join(format!("{i:06}.png")), &f.right)?;
+        if scene.write_depth {
+            stereo_cv::io::write_pfm(&dir.join("depth_l").join(format!("{i:06}.pfm")), &f.depth_mm)?;
+        }
         let rel = f.pose.relative_to(&first);
         let (r, t) = (rel.r_0_i, rel.t_0_i_mm);
         let ts = i as f64 / scene.fps;
