@@ -369,6 +369,11 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
         image_width: size.width,
         image_height: size.height,
         detector: settings.detector,
+        subpix_window_px: match settings.subpix_window {
+            SubPixWindow::Auto => None,
+            SubPixWindow::Fixed(h) => Some(h),
+        },
+        distortion_model: settings.solve.distortion,
         pairs_total,
         pairs_used: sol.used.len(),
         rejected,

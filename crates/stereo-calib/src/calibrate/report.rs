@@ -6,6 +6,7 @@ use camera_model::CameraModel;
 use serde::Serialize;
 
 use super::detect::Detector;
+use super::solve::DistortionModel;
 use super::quality::{Coverage, Verdict};
 
 /// A candidate pair (or a file without a partner) that was not used, and why.
@@ -93,6 +94,9 @@ pub struct Report {
     pub image_width: u32,
     pub image_height: u32,
     pub detector: Detector,
+    /// `cornerSubPix` half-window in pixels, or `null` for the automatic rule.
+    pub subpix_window_px: Option<u32>,
+    pub distortion_model: DistortionModel,
     /// Candidate pairs, counting each file without a partner as one.
     pub pairs_total: usize,
     pub pairs_used: usize,
