@@ -172,3 +172,24 @@ fn a_missing_square_size_is_a_usage_error() {
         assert!(e.contains("square"), "{e}");
     }
 }
+
+#[test]
+fn strict_mode_fails_a_poor_calibration_but_still_writes_it() {
+    let Some(web) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // Five pairs: below the six a "usable" verdict needs.
+    copy_pairs(&web, dir.path(), &[1, 2, 3, 4, 5]);
+    let (o, out) = run(dir.path(), &["--board", "9x6", "--strict"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["verdict"]["level"], "poor");
+    assert!(report["verdict"]["reason"]
+        .as_str()
+        .unwrap()
+        .contains("5 pairs used < 6"));
+    assert_ne!(std::fs::read_to_string(out.join("calib.toml")).unwrap(), OLD);
+}
