@@ -169,3 +169,31 @@ fn the_coverage_mask_holds_every_forceps_sample() {
         }
     }
 }
+
+#[test]
+fn the_tip_stays_inside_both_views_for_many_seeds() {
+    let scene = VideoScene {
+        frames: 400,
+        scale: 0.1,
+        ..VideoScene::default()
+    };
+    for seed in 0..40 {
+        let r = VideoRenderer::new(&scene, seed).unwrap();
+        let cam = &r.rig.left;
+        let (w, h) = (f64::from(cam.size.width), f64::from(cam.size.height));
+        let f_b = cam.intrinsics.fx * scene.baseline_mm;
+        for i in 0..scene.frames {
+            let fc = r.forceps(i);
+            for end in fc.jaw_ends().iter().chain(std::iter::once(&fc.tip())) {
+                let q = cam.project(&nalgebra::Point3::from(*end)).unwrap();
+                let u_right = q.x - f_b / end.z;
+                assert!(
+                    q.y > 0.0 && q.y < h - 1.0 && q.x < w - 1.0 && u_right > 0.0,
+                    "seed {seed} frame {i}: jaw point at ({:.1}, {:.1}), right u {u_right:.1}, view {w}x{h}",
+                    q.x,
+                    q.y
+                );
+            }
+        }
+    }
+}
