@@ -39,7 +39,7 @@ fn main() {
     let r = Mat::roi(&right, strip.rect).unwrap().try_clone().unwrap();
     let d = m.compute(&l, &r).unwrap();
     let bis = strip.box_in_strip;
-    let vals = forceps_track::matcher::values_in(&d, bis).unwrap();
+    let vals = forceps_track::matcher::float_values_in(&d.0, bis).unwrap();
     let chroma = forceps_track::matcher::chroma_in(&l, bis).unwrap();
     let est = forceps_track::tip::estimate_tip(
         &vals,

@@ -9,18 +9,26 @@ use std::path::Path;
 
 use opencv::core::Mat;
 use opencv::prelude::*;
-use stereo_depth::{DepthParams, Matcher};
+use stereo_cv::io::FloatImage;
+use stereo_depth::{DepthParams, Matcher, StageTimes};
 
 use crate::error::{cv, TrackError};
 
 /// The preset used without `--params`.
 pub const DEFAULT_PRESET: &str = "laparoscope";
 
-/// Load a parameter file, or the default preset.
+/// Overrides of the default preset: the tip rule's robust fit replaces the median filter
+/// (which costs as much as the matching on a strip).
+pub const DEFAULT_OVERRIDES: &[&str] = &["post.median_size=0"];
+
+/// Load a parameter file as given, or the default preset with [`DEFAULT_OVERRIDES`].
 pub fn load_params(path: Option<&Path>) -> Result<DepthParams, TrackError> {
     Ok(match path {
         Some(p) => DepthParams::load(p)?,
-        None => DepthParams::preset(DEFAULT_PRESET)?,
+        None => {
+            let o: Vec<String> = DEFAULT_OVERRIDES.iter().map(|s| (*s).to_owned()).collect();
+            DepthParams::preset_with_overrides(DEFAULT_PRESET, &o)?
+        }
     })
 }
 
@@ -104,10 +112,27 @@ impl StripMatcher {
     }
 
     /// Disparity of `left` against `right` (8-bit BGR strips, rectified, same size), px,
-    /// `CV_32F`; invalid pixels `+inf`.
-    pub fn compute(&mut self, left: &Mat, right: &Mat) -> Result<Mat, TrackError> {
-        Ok(self.inner.compute(left, right)?)
+    /// row-major; invalid pixels `+inf`; with the time of each stage.
+    pub fn compute(&mut self, left: &Mat, right: &Mat) -> Result<(FloatImage, StageTimes), TrackError> {
+        Ok(self.inner.compute_timed(left, right)?)
     }
+}
+
+/// The values of a float image inside `rect`, row-major (`values[v * width + u]`).
+pub fn float_values_in(img: &FloatImage, rect: opencv::core::Rect) -> Result<Vec<f32>, TrackError> {
+    let (x0, y0) = (rect.x.max(0) as usize, rect.y.max(0) as usize);
+    let (w, h) = (rect.width.max(0) as usize, rect.height.max(0) as usize);
+    if x0 + w > img.width || y0 + h > img.height {
+        return Err(TrackError::invalid(
+            "disparity box",
+            format!("{rect:?} outside a {}x{} disparity image", img.width, img.height),
+        ));
+    }
+    let mut out = Vec::with_capacity(w * h);
+    for v in y0..y0 + h {
+        out.extend_from_slice(&img.data[v * img.width + x0..v * img.width + x0 + w]);
+    }
+    Ok(out)
 }
 
 /// The values of a `CV_32F` image inside `rect`, row-major (`values[v * width + u]`).
@@ -181,5 +206,7 @@ mod tests {
         }
         let vals = values_in(&m, Rect::new(1, 0, 3, 2)).unwrap();
         assert_eq!(vals, vec![1.0, 2.0, 3.0, 11.0, 12.0, 13.0]);
+        let f = FloatImage::from_mat(&m).unwrap();
+        assert_eq!(float_values_in(&f, Rect::new(1, 0, 3, 2)).unwrap(), vals);
     }
 }

@@ -160,7 +160,10 @@ pub struct Summary {
     pub csv: String,
     /// The error that stopped the run early (`None` for a complete run).
     pub error: Option<String>,
-    /// Where the time went, ms per frame.
+    /// Frames whose tip was measured on the second thread while the tracker ran (the
+    /// predicted window agreed with the tracker's).
+    pub parallel_measurements: usize,
+    /// Where the time went, ms per frame (tracking and disparity overlap in time).
     pub timing_ms_per_frame: Timing,
 }
 
@@ -171,6 +174,10 @@ pub struct Timing {
     pub rectify_and_resize: f64,
     pub track: f64,
     pub disparity: f64,
+    /// Parts of `disparity` (the depth matcher's own stage times).
+    pub disparity_prefilter: f64,
+    pub disparity_match: f64,
+    pub disparity_post: f64,
     pub tip_and_health: f64,
     pub output: f64,
 }

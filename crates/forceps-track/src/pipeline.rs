@@ -172,6 +172,9 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         lost_run: 0,
         tip_offset: (0.0, 0.0),
         box_offset: (0.0, 0.0),
+        recent_tips: [None, None],
+        last_box_size: None,
+        parallel_hits: 0,
         timing: Timing {
             decode: decode0 * 1e3,
             ..Timing::default()

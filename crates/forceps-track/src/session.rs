@@ -11,12 +11,12 @@ use crate::depth::{DepthModel, Rectifier};
 use crate::error::{cv, TrackError};
 use crate::geometry::{BoxPx, ScaleMap, Strip};
 use crate::health::{HealthMonitor, Observation, Status, Verdict};
-use crate::matcher::{chroma_in, values_in, StripMatcher};
+use crate::matcher::{chroma_in, float_values_in, StripMatcher};
 use crate::output::{Row, Summary, Timing};
 use crate::pipeline::{Settings, MEASURE_GROWTH};
 use crate::smooth::AlphaBeta;
 use crate::source::StereoFrame;
-use crate::tip::{estimate_tip, TipEstimate};
+use crate::tip::{estimate_tip, TipEstimate, TipParams};
 use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d};
 
 /// The state carried from frame to frame.
@@ -40,6 +40,12 @@ pub(crate) struct Session<'a> {
     pub(crate) tip_offset: (f64, f64),
     /// Last offset from the tracker's box centre to the reported tip, px.
     pub(crate) box_offset: (f64, f64),
+    /// The last two reported tips (newest first), view pixels; cleared by a loss.
+    pub(crate) recent_tips: [Option<(f64, f64)>; 2],
+    /// Size of the last tracker box at full resolution, px.
+    pub(crate) last_box_size: Option<(f64, f64)>,
+    /// Frames whose tip came from the measurement made in parallel with the tracker.
+    pub(crate) parallel_hits: usize,
     pub(crate) timing: Timing,
 }
 
@@ -64,17 +70,51 @@ impl Session<'_> {
         let grey = to_grey(&small)?;
         self.timing.rectify_and_resize += t.elapsed().as_secs_f64() * 1e3;
 
-        let t = Instant::now();
-        let (mut ok, mut box_small) = (false, None);
         if f.index == 0 {
-            let r = self.map.to_small(initial).to_rect_round();
-            self.tracker = Some(Tracker2d::start(self.s.tracker, &small, r)?);
-            (ok, box_small) = (true, Some(BoxPx::from_rect(r)));
-        } else if let Some(tr) = self.tracker.as_mut() {
-            let (o, r) = tr.update(&small)?;
-            (ok, box_small) = (o, Some(BoxPx::from_rect(r)));
+            self.matcher.widen_for_first_frame(self.view.width)?;
         }
-        self.timing.track += t.elapsed().as_secs_f64() * 1e3;
+        // Track, and at the same time (second thread) measure the tip where it is expected
+        // from the last two frames; the two take about the same time.
+        let predicted = self.predicted_window();
+        let (tracked, pre) = {
+            let (matcher, rectifier, view, tip) =
+                (&mut self.matcher, &self.rectifier, self.view, &self.s.tip);
+            let (tracker, map, kind) = (&mut self.tracker, self.map, self.s.tracker);
+            let (left_ref, right_ref): (&Mat, &Mat) = (&left, &f.right);
+            std::thread::scope(|sc| {
+                let handle = predicted.map(|w| {
+                    sc.spawn(move || measure_window(matcher, rectifier, view, tip, left_ref, right_ref, w))
+                });
+                let t = Instant::now();
+                let tracked: Result<(bool, Option<BoxPx>), TrackError> = (|| {
+                    if f.index == 0 {
+                        let r = map.to_small(initial).to_rect_round();
+                        *tracker = Some(Tracker2d::start(kind, &small, r)?);
+                        Ok((true, Some(BoxPx::from_rect(r))))
+                    } else if let Some(tr) = tracker.as_mut() {
+                        let (o, r) = tr.update(&small)?;
+                        Ok((o, Some(BoxPx::from_rect(r))))
+                    } else {
+                        Ok((false, None))
+                    }
+                })();
+                let track_ms = t.elapsed().as_secs_f64() * 1e3;
+                let pre = handle.map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(TrackError::frame(
+                            f.index,
+                            "the disparity thread stopped unexpectedly",
+                        ))
+                    })
+                });
+                (
+                    tracked.map(|r| (r, track_ms)),
+                    pre.transpose().map(|p| p.map(|m| (m, predicted))),
+                )
+            })
+        };
+        let ((ok, mut box_small), track_ms) = tracked?;
+        self.timing.track += track_ms;
 
         let t = Instant::now();
         let patch = match box_small.filter(|_| ok) {
@@ -86,13 +126,23 @@ impl Session<'_> {
             _ => None,
         };
         self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        if f.index == 0 {
-            self.matcher.widen_for_first_frame(self.view.width)?;
+        // Keep the parallel measurement when its window agrees with the tracker's; else
+        // measure again in the tracker's window.
+        let mut measured = None;
+        if let Some(b) = box_small.filter(|_| ok) {
+            let window = self.measure_box(b);
+            let reuse = match pre? {
+                Some((m, Some(w))) if window_agrees(&w, &window) => Some(m),
+                _ => None,
+            };
+            measured = match reuse {
+                Some(m) => {
+                    self.parallel_hits += 1;
+                    self.account(m)
+                }
+                None => self.measure(&left, &f.right, window)?,
+            };
         }
-        let mut measured = match box_small.filter(|_| ok) {
-            Some(b) => self.measure(&left, &f.right, self.measure_box(b))?,
-            None => None,
-        };
         if let Some((est, _, _)) = &measured {
             self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
         }
@@ -173,7 +223,13 @@ impl Session<'_> {
                 None => full.centred_at(tc_u + self.box_offset.0, tc_v + self.box_offset.1),
             };
             row.bbox = Some([reported.x, reported.y, reported.w, reported.h]);
+            self.last_box_size = Some((full.w, full.h));
         }
+        // Remember the reported tips for the next frame's prediction.
+        self.recent_tips = match (&measured, status) {
+            (_, Status::Lost | Status::Reacquired) | (None, _) => [None, None],
+            (Some((_, u, v, _)), _) => [Some((*u, *v)), self.recent_tips[0]],
+        };
         if let Some((_, u, v, raw)) = measured {
             let d = match (self.smoother.as_mut(), status) {
                 (Some(sm), Status::Suspect) => {
@@ -201,57 +257,54 @@ impl Session<'_> {
     /// Where the tip is looked for: the tracker's box (tracking-image pixels) moved by the
     /// last offset from its centre to the tip and grown by [`MEASURE_GROWTH`], at full
     /// resolution (the tracker follows the instrument's motion, the tip rule its position).
-    fn measure_box(&self, tracker_small: BoxPx) -> BoxPx {
+    pub(crate) fn measure_box(&self, tracker_small: BoxPx) -> BoxPx {
         let full = self.map.to_full(tracker_small);
         let (u, v) = full.centre_uv();
         full.centred_at(u + self.box_offset.0, v + self.box_offset.1)
             .grown(MEASURE_GROWTH)
     }
 
-    /// Disparity of the strip around the full-resolution box, then the tip rule: the tip
-    /// estimate and the tip in view pixels.
+    /// Measure the tip in `window` (full-resolution view pixels) on this thread.
     fn measure(
         &mut self,
         left: &Mat,
         right_raw: &Mat,
-        b: BoxPx,
-    ) -> Result<Option<(TipEstimate, f64, f64)>, TrackError> {
-        let t = Instant::now();
-        let Some(strip) = Strip::plan(
-            b,
+        window: BoxPx,
+    ) -> Result<Option<Measured>, TrackError> {
+        let m = measure_window(
+            &mut self.matcher,
+            &self.rectifier,
             self.view,
-            self.matcher.search_range_px(),
-            self.matcher.margin_px(),
-        ) else {
-            return Ok(None);
-        };
-        let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
-            "left strip".into()
-        })?;
-        let r = self.rectifier.right_part(right_raw, strip.rect)?;
-        let disp = self.matcher.compute(&l, &r)?;
-        self.timing.disparity += t.elapsed().as_secs_f64() * 1e3;
-        let t = Instant::now();
-        let bis = strip.box_in_strip;
-        let values = values_in(&disp, bis)?;
-        let chroma = if l.channels() == 3 {
-            Some(chroma_in(&l, bis)?)
-        } else {
-            None
-        };
-        let est = estimate_tip(
-            &values,
-            chroma.as_deref(),
-            bis.width as usize,
-            bis.height as usize,
             &self.s.tip,
-        );
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        Ok(est.map(|e| {
-            let u = f64::from(strip.rect.x + bis.x) + e.tip_u;
-            let v = f64::from(strip.rect.y + bis.y) + e.tip_v;
-            (e, u, v)
-        }))
+            left,
+            right_raw,
+            window,
+        )?;
+        Ok(self.account(m))
+    }
+
+    /// Add a measurement's stage times to the totals.
+    fn account(&mut self, m: Measurement) -> Option<Measured> {
+        let t = &mut self.timing;
+        t.disparity += m.times[0];
+        t.disparity_prefilter += m.times[1];
+        t.disparity_match += m.times[2];
+        t.disparity_post += m.times[3];
+        t.tip_and_health += m.times[4];
+        m.tip
+    }
+
+    /// Where the tip should be in this frame: the last reported tip moved by its last
+    /// motion, in a window of the last box's size grown by [`MEASURE_GROWTH`] (`None`
+    /// without two recent tips).
+    fn predicted_window(&self) -> Option<BoxPx> {
+        let (last, prev, size) = (self.recent_tips[0]?, self.recent_tips[1]?, self.last_box_size?);
+        let (u, v) = (2.0 * last.0 - prev.0, 2.0 * last.1 - prev.1);
+        Some(
+            BoxPx::new(0.0, 0.0, size.0, size.1)
+                .centred_at(u, v)
+                .grown(MEASURE_GROWTH),
+        )
     }
 
     pub(crate) fn summary(&self, rows: &[Row], seconds: f64, s: &Settings) -> Summary {
@@ -283,14 +336,83 @@ impl Session<'_> {
                 .then(|| "alpha-beta (alpha 0.5, beta 1/6) on the tip disparity".into()),
             csv: s.csv.display().to_string(),
             error: None,
+            parallel_measurements: self.parallel_hits,
             timing_ms_per_frame: Timing {
                 decode: t.decode / n,
                 rectify_and_resize: t.rectify_and_resize / n,
                 track: t.track / n,
                 disparity: t.disparity / n,
+                disparity_prefilter: t.disparity_prefilter / n,
+                disparity_match: t.disparity_match / n,
+                disparity_post: t.disparity_post / n,
                 tip_and_health: t.tip_and_health / n,
                 output: t.output / n,
             },
         }
     }
+}
+
+/// The tip found in one window, view pixels: estimate, `u`, `v`.
+pub(crate) type Measured = (TipEstimate, f64, f64);
+
+/// A measurement and its stage times, ms: disparity total, its prefilter, match and post
+/// parts, and the tip rule.
+pub(crate) struct Measurement {
+    tip: Option<Measured>,
+    times: [f64; 5],
+}
+
+/// Two windows agree when their centres are within a fifth of the window's smaller side.
+fn window_agrees(a: &BoxPx, b: &BoxPx) -> bool {
+    let (au, av) = a.centre_uv();
+    let (bu, bv) = b.centre_uv();
+    (au - bu).hypot(av - bv) <= 0.2 * b.w.min(b.h)
+}
+
+/// Disparity of the strip around `window` (full-resolution view pixels), then the tip rule.
+fn measure_window(
+    matcher: &mut StripMatcher,
+    rectifier: &Rectifier,
+    view: ImageSize,
+    tip: &TipParams,
+    left: &Mat,
+    right_raw: &Mat,
+    window: BoxPx,
+) -> Result<Measurement, TrackError> {
+    let t = Instant::now();
+    let mut times = [0.0; 5];
+    let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
+        return Ok(Measurement { tip: None, times });
+    };
+    let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
+        "left strip".into()
+    })?;
+    let r = rectifier.right_part(right_raw, strip.rect)?;
+    let (disp, stages) = matcher.compute(&l, &r)?;
+    times[0] = t.elapsed().as_secs_f64() * 1e3;
+    times[1] = stages.prefilter_ms;
+    times[2] = stages.match_ms;
+    times[3] = stages.post_ms;
+    let t = Instant::now();
+    let bis = strip.box_in_strip;
+    let values = float_values_in(&disp, bis)?;
+    let chroma = if l.channels() == 3 {
+        Some(chroma_in(&l, bis)?)
+    } else {
+        None
+    };
+    let est = estimate_tip(
+        &values,
+        chroma.as_deref(),
+        bis.width as usize,
+        bis.height as usize,
+        tip,
+    );
+    times[4] = t.elapsed().as_secs_f64() * 1e3;
+    let tip = est.map(|e| {
+        let u = f64::from(strip.rect.x + bis.x) + e.tip_u;
+        let v = f64::from(strip.rect.y + bis.y) + e.tip_v;
+        (e, u, v)
+    });
+    Ok(Measurement { tip, times })
 }

@@ -1,5 +1,5 @@
 //! Test helpers: the drawn side-by-side video ([`draw`]), running the binary, reading the CSV.
-#![allow(dead_code, clippy::unwrap_used)]
+#![allow(dead_code, unused_imports, clippy::unwrap_used)]
 
 pub mod draw;
 
