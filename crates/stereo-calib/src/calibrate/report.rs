@@ -6,8 +6,8 @@ use camera_model::CameraModel;
 use serde::Serialize;
 
 use super::detect::Detector;
-use super::solve::DistortionModel;
 use super::quality::{Coverage, Verdict};
+use super::solve::DistortionModel;
 
 /// A candidate pair (or a file without a partner) that was not used, and why.
 #[derive(Debug, Clone, Serialize)]
