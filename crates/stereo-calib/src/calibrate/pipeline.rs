@@ -248,11 +248,12 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
             }
             (l, r) => {
                 let mut why = Vec::new();
+                let (lf, rf) = d.input.files();
                 if let Err(e) = l {
-                    why.push(format!("left: {e}"));
+                    why.push(format!("left {}: {e}", lf.display()));
                 }
                 if let Err(e) = r {
-                    why.push(format!("right: {e}"));
+                    why.push(format!("right {}: {e}", rf.display()));
                 }
                 rejected.push(Rejected {
                     pair: d.input.name.clone(),
@@ -306,8 +307,15 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
         .zip(&fit.per_view_px)
         .map(|(p, &(l, r))| {
             let (lm, rm) = methods.get(&p.name).cloned().unwrap_or_default();
+            let (left_file, right_file) = sources
+                .get(&p.name)
+                .map(|s| s.files())
+                .map(|(a, b)| (a.display().to_string(), b.display().to_string()))
+                .unwrap_or_default();
             PerView {
                 pair: p.name.clone(),
+                left_file,
+                right_file,
                 left_rms_px: l,
                 right_rms_px: r,
                 left_detector: lm,

@@ -20,6 +20,9 @@ pub struct Rejected {
 #[derive(Debug, Clone, Serialize)]
 pub struct PerView {
     pub pair: String,
+    /// Where the view came from (a side-by-side file or `video#frameN` for both sides).
+    pub left_file: String,
+    pub right_file: String,
     pub left_rms_px: f64,
     pub right_rms_px: f64,
     /// Which detector attempt found the board (`classic`, `sb+equalised`, ...).
