@@ -63,6 +63,17 @@ where
         path: path.to_path_buf(),
         source,
     })?;
+    // Temporary files are created owner-only; outputs get the usual rw-r--r--.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|source| CvError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+    }
     tmp.persist(path).map_err(|e| CvError::Io {
         path: path.to_path_buf(),
         source: e.error,

@@ -74,6 +74,10 @@ pub enum Kind {
         /// Render a raw pair through a distorted, slightly rotated rig (no disparity.pfm).
         #[arg(long)]
         unrectified: bool,
+        /// Render a raw pair through this rig (a calibration file in the native TOML format,
+        /// e.g. a calibration set's truth.toml); its size, focal length and baseline are used.
+        #[arg(long, value_name = "FILE")]
+        rig: Option<std::path::PathBuf>,
     },
 
     /// A stereo chessboard calibration set (cameras and extrinsics via --config TOML).
@@ -214,6 +218,7 @@ pub fn run(args: Args) -> Result<()> {
             supersample,
             flat_regions,
             unrectified,
+            rig,
         } => {
             let mut s: PairScene = load_config(common.config.as_deref())?;
             if let Some((w, h)) = size {
@@ -231,7 +236,13 @@ pub fn run(args: Args) -> Result<()> {
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
             crate::render::ensure_dir(&common.out)?;
-            let pair = render_pair(&s, common.seed)?;
+            let pair = match &rig {
+                Some(path) => {
+                    let calib = camera_model::Calibration::load(path)?;
+                    crate::pair::render_pair_with_rig(&s, common.seed, &calib.rig)?
+                }
+                None => render_pair(&s, common.seed)?,
+            };
             write_pair(&common.out, &s, &pair)?;
             eprintln!("pair written to {}", common.out.display());
         }

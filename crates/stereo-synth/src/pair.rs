@@ -250,13 +250,34 @@ fn build_scene(p: &PairScene, rng: &mut ChaCha8Rng) -> Scene {
 
 /// Render a pair from `seed` (bit-for-bit reproducible).
 pub fn render_pair(p: &PairScene, seed: u64) -> Result<RenderedPair, SynthError> {
+    render_pair_through(p, seed, None)
+}
+
+/// Render a raw (unrectified) pair through a given rig, for example a calibration set's true
+/// rig, so that a calibration estimated from that set can rectify it. The rig's image size,
+/// focal length and baseline replace the scene's; like `unrectified`, no disparity truth.
+pub fn render_pair_with_rig(p: &PairScene, seed: u64, rig: &StereoRig) -> Result<RenderedPair, SynthError> {
+    let mut scene = p.clone();
+    scene.width = rig.left.size.width;
+    scene.height = rig.left.size.height;
+    scene.focal_px = rig.left.intrinsics.fx;
+    scene.baseline_mm = rig.baseline_mm();
+    scene.unrectified = true;
+    render_pair_through(&scene, seed, Some(rig))
+}
+
+fn render_pair_through(
+    p: &PairScene,
+    seed: u64,
+    given: Option<&StereoRig>,
+) -> Result<RenderedPair, SynthError> {
     p.check()?;
     let size = check_size(p.width, p.height)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let rig = if p.unrectified {
-        unrectified_rig(size, p.focal_px, p.baseline_mm, &mut rng)?
-    } else {
-        rectified_rig(size, p.focal_px, p.baseline_mm)?
+    let rig = match given {
+        Some(rig) => rig.clone(),
+        None if p.unrectified => unrectified_rig(size, p.focal_px, p.baseline_mm, &mut rng)?,
+        None => rectified_rig(size, p.focal_px, p.baseline_mm)?,
     };
     let scene = build_scene(p, &mut rng);
     let (left_view, right_view) = rig_views(&rig);

@@ -195,3 +195,27 @@ fn unrectified_pair_is_photo_consistent_with_its_depth_and_rig() {
 /// Mean |left - right| grey difference at truly corresponding points (antialiasing and the
 /// bilinear lookup keep it above zero).
 const PHOTO_TOL_GREY: f64 = 6.0;
+
+#[test]
+fn pair_through_a_given_rig_keeps_that_rig() {
+    // The demo renders a raw pair through the shipped calibration set's true rig, so that the
+    // calibration estimated from the set can rectify it.
+    let truth = camera_model::Calibration::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../calib-data/synthetic-9x6/truth.toml"
+    )))
+    .unwrap();
+    let scene = PairScene {
+        supersample: 1,
+        ..PairScene::default()
+    };
+    let pair = stereo_synth::pair::render_pair_with_rig(&scene, 3, &truth.rig).unwrap();
+    assert_eq!(pair.calibration.rig, truth.rig);
+    assert!(pair.calibration.rectification.is_none());
+    assert!(pair.disparity.is_none(), "a raw pair has no disparity truth");
+    let finite = pair.depth_mm.data.iter().filter(|z| z.is_finite()).count();
+    assert!(
+        finite > pair.depth_mm.data.len() * 9 / 10,
+        "depth truth covers {finite} pixels"
+    );
+}
