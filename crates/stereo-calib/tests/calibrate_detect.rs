@@ -119,3 +119,53 @@ fn a_view_without_a_board_says_what_was_tried() {
     }
     assert!(why.contains("no 9x6 board"), "{why}");
 }
+
+#[test]
+fn a_pair_without_a_board_is_rejected_with_the_side_file_and_attempts() {
+    use stereo_calib::calibrate::solve::DistortionModel;
+    use stereo_calib::calibrate::{calibrate, Settings, SolveOptions, Source};
+    let Some(src) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for n in 1..=7 {
+        for side in ["left", "right"] {
+            let name = format!("{side}{n}.jpg");
+            std::fs::copy(src.join(&name), dir.path().join(&name)).unwrap();
+        }
+    }
+    // The right view of pair 7 shows no board (the lens cap was on).
+    let blank = Mat::new_rows_cols_with_default(360, 640, CV_8UC1, Scalar::all(90.0)).unwrap();
+    let path = dir.path().join("right7.jpg");
+    assert!(imgcodecs::imwrite(path.to_str().unwrap(), &blank, &opencv::core::Vector::new()).unwrap());
+    let settings = Settings {
+        source: Source::Pairs {
+            left: dir.path().join("left*.jpg").display().to_string(),
+            right: dir.path().join("right*.jpg").display().to_string(),
+        },
+        board: BOARD,
+        detector: Detector::Auto,
+        subpix_window: SubPixWindow::Auto,
+        alpha: 0.0,
+        solve: SolveOptions {
+            refine_intrinsics: true,
+            distortion: DistortionModel::Radtan5,
+            min_pairs: 5,
+            reject_outliers: true,
+        },
+        preview_pairs: 0,
+        threads: 0,
+    };
+    let r = calibrate(&settings).unwrap().report;
+    assert_eq!((r.pairs_total, r.pairs_used), (7, 6));
+    assert_eq!(r.rejected.len(), 1);
+    let why = &r.rejected[0];
+    assert_eq!(why.pair, "7");
+    assert!(
+        why.reason.starts_with("right ") && why.reason.contains("right7.jpg"),
+        "{}",
+        why.reason
+    );
+    assert!(why.reason.contains("tried classic, sb"), "{}", why.reason);
+    assert!(!why.reason.contains("left"), "{}", why.reason);
+}
