@@ -464,6 +464,74 @@ mod tests {
         assert!((est.tip_v - 19.5).abs() <= 2.0, "{est:?}");
     }
 
+    /// Distance from `(u, v)` to the segment `a`-`b`.
+    fn seg_dist(u: f64, v: f64, a: (f64, f64), b: (f64, f64)) -> f64 {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let t = (((u - a.0) * dx + (v - a.1) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+        (u - a.0 - t * dx).hypot(v - a.1 - t * dy)
+    }
+
+    #[test]
+    fn open_jaws_give_the_midpoint_of_their_ends_even_when_matching_fills_the_gap() {
+        const TIP_TOL_PX: f64 = 1.5;
+        // 80x60 box: two jaws 6 px thick from the left border, ends at (60, 12) and (60, 48).
+        let (w, h) = (80usize, 60usize);
+        let (ja, jb) = (((0.0, 27.0), (60.0, 12.0)), ((0.0, 33.0), (60.0, 48.0)));
+        let mut disp = vec![20.0f32; w * h];
+        let mut chroma = vec![120u8; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let (uf, vf) = (u as f64, v as f64);
+                let on_jaw = seg_dist(uf, vf, ja.0, ja.1) <= 3.0 || seg_dist(uf, vf, jb.0, jb.1) <= 3.0;
+                // Matching spreads the jaws' disparity into the gap between them and 3 px
+                // around them; only the colours tell the metal from the tissue.
+                let fattened = (uf <= 63.0
+                    && vf >= 9.0
+                    && vf <= 51.0
+                    && vf >= 9.0 + (60.0 - uf.min(60.0)) * 0.25
+                    && vf <= 51.0 - (60.0 - uf.min(60.0)) * 0.25)
+                    || on_jaw;
+                if fattened {
+                    disp[v * w + u] = 35.0;
+                }
+                if on_jaw {
+                    chroma[v * w + u] = 10;
+                }
+            }
+        }
+        let without = estimate_tip(&disp, None, w, h, &TipParams::default()).unwrap();
+        let with = estimate_tip(&disp, Some(&chroma), w, h, &TipParams::default()).unwrap();
+        assert!(with.colour_outline && with.two_jaws, "{with:?}");
+        // The visible end of each jaw is 3 px (its rounded cap) past the segment's end.
+        let end_u = 60.0 + 3.0 * 60.0 / 60.0f64.hypot(15.0);
+        assert!(
+            (with.tip_u - end_u).abs() <= TIP_TOL_PX && (with.tip_v - 30.0).abs() <= TIP_TOL_PX,
+            "{with:?}"
+        );
+        assert!((with.disparity_px - 35.0).abs() < 0.01);
+        // Without the colours the filled gap hides the jaws: the tip is not found as well.
+        let err = |e: &TipEstimate| (e.tip_u - end_u).hypot(e.tip_v - 30.0);
+        assert!(err(&without) >= err(&with), "{without:?}");
+    }
+
+    #[test]
+    fn tip_disparity_follows_an_inclined_instrument() {
+        // A shaft from the left border to column 50 whose disparity falls 0.2 px per column
+        // (it points away from the camera): the tip's disparity is the value at its end,
+        // not the shaft's median.
+        let (w, h) = (64usize, 40usize);
+        let mut v = vec![15.0f32; w * h];
+        for row in 16..24 {
+            for col in 0..=50 {
+                v[row * w + col] = 40.0 - 0.2 * col as f32;
+            }
+        }
+        let est = estimate_tip(&v, None, w, h, &TipParams::default()).unwrap();
+        let expected = 40.0 - 0.2 * est.tip_u as f32;
+        assert!((est.disparity_px - expected).abs() < 0.1, "{est:?}");
+        assert!((est.instrument_disparity_px - 35.0).abs() < 0.3);
+    }
+
     #[test]
     fn a_single_surface_uses_every_valid_pixel() {
         let mut v: Vec<f32> = (0..400).map(|i| 30.0 + (i % 5) as f32 * 0.1).collect();

@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# forceps-track benchmark: the tool against the forceps paper's pipeline (Python + OpenCV,
+# bench/paper_pipeline.py), in the same run, on a full-size 2600x1000 side-by-side video
+# rendered by stereo-synth (moving forceps, known truth).
+#
+# Usage, from the repository root:
+#   crates/forceps-track/bench/run.sh [FRAMES]        (default 150)
+# Python peer setup (once): python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
+# Environment: PYTHON (default .venv/bin/python), BENCH_DIR (default target/forceps-bench).
+#
+# The first box is the size of the renderer's first jaw box, centred on the first frame's
+# true tip (the box a user draws around the tip); later frames are only compared with the
+# truth. Frames/s of the tool is its whole run (decode, tracking, disparity, CSV; the
+# annotated video is measured separately); the paper pipeline's is its loop (decode,
+# crop, resize, CSRT, full-frame SGBM, box mean).
+set -euo pipefail
+FRAMES=${1:-150}
+PY=${PYTHON:-.venv/bin/python}
+OUT=${BENCH_DIR:-target/forceps-bench}
+HERE=crates/forceps-track/bench
+V=$OUT/video-$FRAMES
+
+cargo build --release -q -p stereo-synth -p forceps-track
+if [ ! -f "$V/ground_truth.csv" ]; then
+  target/release/stereo-synth video --out "$V" --frames "$FRAMES" --scale 1.0
+fi
+read -r BBOX FOCAL BASELINE < <("$PY" - "$V" <<'PYEOF'
+import csv, sys, tomllib
+d = sys.argv[1]
+g = next(csv.DictReader(open(f"{d}/ground_truth.csv")))
+w, h = int(g["box_w"]), int(g["box_h"])
+u, v = float(g["tip_u"]), float(g["tip_v"])
+c = tomllib.load(open(f"{d}/calib.toml", "rb"))
+t = c["extrinsics"]["translation_right_from_left_mm"]
+print(f"{round(u + 0.5 - w / 2)},{round(v + 0.5 - h / 2)},{w},{h}", c["left"]["camera_matrix"][0][0], sum(x * x for x in t) ** 0.5)
+PYEOF
+)
+echo "video $V: $FRAMES frames, first box $BBOX, focal $FOCAL px, baseline $BASELINE mm" >&2
+TOOL=target/release/forceps-track
+COMMON=(--video "$V/video.mp4" --layout "$V/layout.toml" --calib "$V/calib.toml" --bbox "$BBOX" -q)
+
+"$TOOL" "${COMMON[@]}" -o "$OUT/track.csv" 2>/dev/null
+"$TOOL" "${COMMON[@]}" -o "$OUT/track-annotated.csv" --annotated "$OUT/annotated.mp4" 2>/dev/null
+"$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper.csv" > "$OUT/paper.json"
+"$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper-fixed.csv" --fixed > "$OUT/paper-fixed.json"
+
+"$PY" - "$OUT" "$V" "$HERE" <<'PYEOF'
+import json, subprocess, sys
+out, v, here = sys.argv[1:4]
+def ev(csv):
+    r = subprocess.run([sys.executable, f"{here}/evaluate.py", csv, f"{v}/ground_truth.csv"], capture_output=True, text=True, check=True)
+    return json.loads(r.stdout)
+ours = json.load(open(f"{out}/track.json"))
+ann = json.load(open(f"{out}/track-annotated.json"))
+paper = json.load(open(f"{out}/paper.json"))
+fixed = json.load(open(f"{out}/paper-fixed.json"))
+rows = [
+    ("forceps-track (CSV, summary, plot)", ours["frames_per_s"], ev(f"{out}/track.csv")),
+    ("forceps-track + annotated video", ann["frames_per_s"], ev(f"{out}/track-annotated.csv")),
+    ("paper pipeline (as published)", paper["frames_per_s"], ev(f"{out}/paper.csv")),
+    ("paper pipeline, flaws fixed", fixed["frames_per_s"], ev(f"{out}/paper-fixed.csv")),
+]
+base = paper["frames_per_s"]
+print("| pipeline | frames/s | vs paper | box centre within 10 px of tip | tip depth median error | frames with depth |")
+print("|---|---|---|---|---|---|")
+for name, fps, e in rows:
+    d = e["depth_median_rel_err"]
+    print(f"| {name} | {fps:.1f} | {fps / base:.1f}x | {100 * e['near_10px']:.1f} % | {'-' if d is None else f'{100 * d:.2f} %'} | {e['depth_frames']}/{e['frames']} |")
+t = ours["timing_ms_per_frame"]
+print()
+print("forceps-track time per frame (ms; tracking and disparity run in parallel): " + ", ".join(f"{k} {x:.1f}" for k, x in t.items()))
+print(f"tip measured in parallel with the tracker in {ours['parallel_measurements']} of {ours['frames']} frames; "
+      f"statuses: {ours['tracked']} tracked, {ours['suspect']} suspect, {ours['reacquired']} reacquired, {ours['lost']} lost")
+PYEOF
