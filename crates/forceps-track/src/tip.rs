@@ -485,12 +485,8 @@ mod tests {
                 let on_jaw = seg_dist(uf, vf, ja.0, ja.1) <= 3.0 || seg_dist(uf, vf, jb.0, jb.1) <= 3.0;
                 // Matching spreads the jaws' disparity into the gap between them and 3 px
                 // around them; only the colours tell the metal from the tissue.
-                let fattened = (uf <= 63.0
-                    && vf >= 9.0
-                    && vf <= 51.0
-                    && vf >= 9.0 + (60.0 - uf.min(60.0)) * 0.25
-                    && vf <= 51.0 - (60.0 - uf.min(60.0)) * 0.25)
-                    || on_jaw;
+                let slack = (60.0 - uf.min(60.0)) * 0.25;
+                let fattened = (uf <= 63.0 && (9.0 + slack..=51.0 - slack).contains(&vf)) || on_jaw;
                 if fattened {
                     disp[v * w + u] = 35.0;
                 }
