@@ -168,3 +168,55 @@ fn calibration_file_gives_metric_3d() {
         assert!((x - (u - 299.5) * z / v.focal_px).abs() < 0.05, "{x} vs {u}, {z}");
     }
 }
+
+#[test]
+fn instrument_leaving_the_view_is_lost_then_reacquired() {
+    let dir = tempfile::tempdir().unwrap();
+    let hidden = 14..18;
+    let v = draw_video_hiding(dir.path(), 30, 0.5, hidden.clone());
+    let csv = dir.path().join("h.csv");
+    let (ok, err) = run_tool(&[
+        "--video",
+        v.video.to_str().unwrap(),
+        "--layout",
+        v.layout.to_str().unwrap(),
+        "--bbox",
+        &v.bbox,
+        "--focal-px",
+        &format!("{}", v.focal_px),
+        "--baseline-mm",
+        &format!("{BASELINE_MM}"),
+        "-o",
+        csv.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(ok, "{err}");
+    let (_, rows) = read_csv(&csv);
+    let status: Vec<String> = rows.iter().map(|r| r.s("status")).collect();
+    eprintln!("statuses: {status:?}");
+    // While the instrument is away no frame is "tracked" (the first is suspect, then lost)...
+    for i in hidden.clone() {
+        assert!(
+            status[i] == "suspect" || status[i] == "lost",
+            "frame {i}: {status:?}"
+        );
+        if status[i] == "lost" {
+            assert!(rows[i].f("depth_mm").is_none() && rows[i].f("box_x").is_none());
+        }
+    }
+    assert!(hidden.clone().any(|i| status[i] == "lost"), "{status:?}");
+    // ...and once it is back it is found again and followed to the end.
+    let back = status.iter().skip(hidden.end).position(|s| s == "reacquired");
+    assert!(back.is_some_and(|k| k <= 3), "{status:?}");
+    let near_px = NEAR_PX_FULL * v.scale;
+    for (i, (r, t)) in rows.iter().zip(&v.truth).enumerate().skip(hidden.end + 4) {
+        let (cu, cv) = (
+            r.f("box_x").unwrap() + r.f("box_w").unwrap() / 2.0 - 0.5,
+            r.f("box_y").unwrap() + r.f("box_h").unwrap() / 2.0 - 0.5,
+        );
+        assert!(
+            (cu - t.tip_u).hypot(cv - t.tip_v) <= near_px,
+            "frame {i} after the return: {status:?}"
+        );
+    }
+}

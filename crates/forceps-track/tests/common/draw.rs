@@ -155,6 +155,17 @@ fn draw_view(
 /// Draw `frames` side-by-side frames at `scale` of the 2600x1000 laparoscope layout (left view
 /// at x 60..1260, right at 1340..2540, y 160..910) into `dir/sbs.mp4`, with `dir/layout.toml`.
 pub fn draw_video(dir: &Path, frames: usize, scale: f64) -> DrawnVideo {
+    draw_video_hiding(dir, frames, scale, 0..0)
+}
+
+/// As [`draw_video`], with the instrument left out of the frames in `hidden` (it leaves the
+/// view and comes back).
+pub fn draw_video_hiding(
+    dir: &Path,
+    frames: usize,
+    scale: f64,
+    hidden: std::ops::Range<usize>,
+) -> DrawnVideo {
     let s = |v: f64| (v * scale).round() as i32;
     let (w, h) = (s(1200.0), s(750.0));
     let (fw, fh) = (s(2600.0), s(1000.0));
@@ -185,8 +196,24 @@ pub fn draw_video(dir: &Path, frames: usize, scale: f64) -> DrawnVideo {
             f64::from(h) * (0.45 + 0.08 * (1.3 * t).cos()),
         );
         let d_fg = (40.0 + 6.0 * (0.8 * t).sin()) * scale;
-        let left = draw_view(&bg_tex, &fg_tex, w, h, margin, tip, 0.0, 0, r);
-        let right = draw_view(&bg_tex, &fg_tex, w, h, margin, tip, d_fg, d_bg.round() as i32, r);
+        // A hidden instrument is drawn far outside the view.
+        let drawn_tip = if hidden.contains(&i) {
+            (-10_000.0, -10_000.0)
+        } else {
+            tip
+        };
+        let left = draw_view(&bg_tex, &fg_tex, w, h, margin, drawn_tip, 0.0, 0, r);
+        let right = draw_view(
+            &bg_tex,
+            &fg_tex,
+            w,
+            h,
+            margin,
+            drawn_tip,
+            d_fg,
+            d_bg.round() as i32,
+            r,
+        );
         let mut frame = Mat::new_rows_cols_with_default(fh, fw, CV_8UC3, Scalar::all(0.0)).unwrap();
         left.copy_to(&mut Mat::roi_mut(&mut frame, Rect::new(lx, y0, w, h)).unwrap())
             .unwrap();
