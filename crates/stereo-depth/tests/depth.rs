@@ -439,3 +439,43 @@ fn subpixel_refinement_tightens_depth_on_textured_synthetic_surfaces() {
         100.0 * plain
     );
 }
+
+#[test]
+fn default_and_fast_presets_beat_plain_sgbm_on_both_pairs() {
+    let (Some(c), Some(k)) = (cones(), require("stereo/kitti2012-000070")) else {
+        return;
+    };
+    let cases = [
+        (
+            c.join("im2.png"),
+            c.join("im6.png"),
+            c.join("disp2.png"),
+            64,
+            ErrorRule::BAD1,
+        ),
+        (
+            k.join("colored_0/000070_10.png"),
+            k.join("colored_1/000070_10.png"),
+            k.join("disp_occ/000070_10.png"),
+            128,
+            ErrorRule::KITTI_D1,
+        ),
+    ];
+    for (l, r, gt, nd, rule) in &cases {
+        let plain = preset_error("plain-sgbm", l, r, gt, *nd, *rule);
+        for preset in ["default", "fast"] {
+            let ours = preset_error(preset, l, r, gt, *nd, *rule);
+            assert!(
+                ours < plain,
+                "{preset} on {}: {ours:.2} % vs plain {plain:.2} %",
+                l.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn matcher_can_move_between_threads() {
+    fn is_send<T: Send>() {}
+    is_send::<Matcher>();
+}
