@@ -101,7 +101,10 @@ fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
         .transpose()?;
     let options = LoadOptions {
         image_size: Some(size),
-        ..LoadOptions::default()
+        kitti_pair: args
+            .kitti_pair
+            .parse()
+            .map_err(|e: String| anyhow!("--kitti-pair: {e}"))?,
     };
     Ok(load_calibration_with(&args.calib, format, &options)?)
 }

@@ -54,6 +54,9 @@ pub struct ComputeArgs {
     /// Format of --calib (native, opencv-yaml, ros, kitti, middlebury, euroc); detected when left out.
     #[arg(long)]
     pub calib_format: Option<String>,
+    /// Which pair of a KITTI calib.txt: grey (P0/P1, default) or colour (P2/P3).
+    #[arg(long, default_value = "grey")]
+    pub kitti_pair: String,
     /// The pair is already rectified (focal length and baseline from --calib or the flags below).
     #[arg(long)]
     pub rectified: bool,
