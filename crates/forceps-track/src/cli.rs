@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
-use camera_model::{Calibration, CropRect, SbsLayout};
+use camera_model::{CropRect, SbsLayout};
 use clap::Parser;
 
 use crate::geometry::BoxPx;
@@ -56,9 +56,11 @@ pub struct Args {
     /// Annotated video (mp4v) of the left view with box, tip, depth and status.
     #[arg(long, value_name = "FILE")]
     pub annotated: Option<PathBuf>,
-    /// Calibration of the rig (native TOML); the views are rectified and depth is in mm.
+    /// Calibration of the rig (any format stereo-calib reads: native TOML, OpenCV YAML/XML,
+    /// KITTI, ...; give it twice for formats with one file per camera); the views are
+    /// rectified and depth is in mm.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["focal_px", "baseline_mm"])]
-    pub calib: Option<PathBuf>,
+    pub calib: Vec<PathBuf>,
     /// Focal length of the (rectified) views, px; with --baseline-mm gives depth in mm.
     #[arg(long, value_name = "F", requires = "baseline_mm")]
     pub focal_px: Option<f64>,
@@ -133,17 +135,15 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         }
         _ => bail!("give the input: --video FILE (side-by-side) or --left PATH --right PATH"),
     };
-    let depth = match (&a.calib, a.focal_px, a.baseline_mm) {
+    let depth = match (a.calib.first(), a.focal_px, a.baseline_mm) {
         (Some(p), _, _) => DepthSource::Calibration {
-            calibration: Box::new(Calibration::load(p)?),
+            calibration: Box::new(stereo_calib::formats::load_calibration(&a.calib, None)?),
             path: p.clone(),
         },
-        (None, Some(focal_px), Some(baseline_mm)) => DepthSource::FocalBaseline {
-            focal_px,
-            baseline_mm,
-        },
+        (None, Some(focal_px), Some(baseline_mm)) => DepthSource::FocalBaseline { focal_px, baseline_mm },
         _ => DepthSource::None,
     };
+
     let matcher = load_params(a.params.as_deref())?;
     if let Some(f) = a.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
         bail!("--fps must be positive, got {f}");
