@@ -137,10 +137,17 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
     };
     let depth = match (a.calib.first(), a.focal_px, a.baseline_mm) {
         (Some(p), _, _) => DepthSource::Calibration {
-            calibration: Box::new(stereo_calib::formats::load_calibration(&a.calib, None)?),
+            // The message already holds its cause: printed once, not as a chain.
+            calibration: Box::new(
+                stereo_calib::formats::load_calibration(&a.calib, None)
+                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+            ),
             path: p.clone(),
         },
-        (None, Some(focal_px), Some(baseline_mm)) => DepthSource::FocalBaseline { focal_px, baseline_mm },
+        (None, Some(focal_px), Some(baseline_mm)) => DepthSource::FocalBaseline {
+            focal_px,
+            baseline_mm,
+        },
         _ => DepthSource::None,
     };
 
