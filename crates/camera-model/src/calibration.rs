@@ -43,7 +43,7 @@ pub struct Calibration {
 /// Why a native calibration file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationFileError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Read { path: String, source: std::io::Error },
     #[error("{path}: {message}")]
     Invalid { path: String, message: String },

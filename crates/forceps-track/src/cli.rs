@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use camera_model::{CropRect, SbsLayout};
 use clap::Parser;
 
@@ -198,7 +198,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
 /// Parse, validate, run, and print a one-line result.
 pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
     let s = settings(&args)?;
-    let report = run(&s).context("forceps-track failed")?;
+    let report = run(&s)?;
     let m = &report.summary;
     eprintln!(
         "{} frames ({} tracked, {} suspect, {} reacquired, {} lost) at {:.1} frames/s -> {}",

@@ -15,7 +15,7 @@ pub enum TrackError {
     Cv(#[from] stereo_cv::CvError),
     #[error(transparent)]
     Depth(#[from] stereo_depth::DepthError),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
 }
 

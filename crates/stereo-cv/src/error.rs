@@ -2,14 +2,15 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 
-/// Errors at the OpenCV edge, each naming the file or the operation that failed.
+/// Errors at the OpenCV edge, each naming the file or the operation that failed. The
+/// underlying I/O or OpenCV error is the `source()`: print the chain (`{:#}` with anyhow).
 #[derive(Debug, Error)]
 pub enum CvError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {message}", path.display())]
     File { path: PathBuf, message: String },
-    #[error("OpenCV failed in {context}: {source}")]
+    #[error("OpenCV failed in {context}")]
     OpenCv { context: String, source: opencv::Error },
     #[error("{0}")]
     Invalid(String),

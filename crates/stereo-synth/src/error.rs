@@ -13,7 +13,7 @@ pub enum SynthError {
     #[error("{}: {message}", path.display())]
     Config { path: PathBuf, message: String },
     /// A file or folder could not be created or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     /// No valid random placement was found (for example a board that never fits in both views).
     #[error("could not place {what} after {attempts} attempts: {hint}")]

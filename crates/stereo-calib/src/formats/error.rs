@@ -9,7 +9,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum FormatError {
     /// The file could not be read at all.
-    #[error("{}: cannot read: {source}", path.display())]
+    #[error("{}: cannot read", path.display())]
     Read { path: PathBuf, source: std::io::Error },
     /// The file was read but its content is wrong; `message` says where (line or key) and
     /// what was expected.
@@ -25,13 +25,13 @@ pub enum FormatError {
     #[error(transparent)]
     Native(#[from] camera_model::CalibrationFileError),
     /// Writing an output file failed.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}", path.display())]
     Write {
         path: PathBuf,
         source: stereo_cv::CvError,
     },
     /// OpenCV's `stereoRectify` failed while computing a rectification an export needs.
-    #[error("cannot compute the rectification needed by {format}: {source}")]
+    #[error("cannot compute the rectification needed by {format}")]
     Rectify {
         format: &'static str,
         source: stereo_cv::CvError,
