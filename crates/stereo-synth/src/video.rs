@@ -392,8 +392,8 @@ fn shade_tissue(tissue: &Tissue, ray: &Ray, t: f64, light: &Vector3<f64>) -> [f3
 }
 
 /// Render and write a video: `video.mp4` (mp4v, `fps` frames/s), `layout.toml`,
-/// `calib.toml`, `ground_truth.csv`, `init_bbox.txt` (the first frame's jaw box, `X,Y,W,H`
-/// in left-view pixels) and `scene.toml`. Returns the truth of every frame.
+/// `calib.toml`, `ground_truth.csv`, `init_bbox.txt` (a box of the jaw box's size centred on
+/// the first frame's tip, `X,Y,W,H` in left-view pixels) and `scene.toml`. Returns the truth of every frame.
 pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<FrameTruth>, SynthError> {
     ensure_dir(dir)?;
     let bar = progress(scene.frames as u64, "frames");
@@ -436,11 +436,21 @@ pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<Fram
     write("layout.toml", renderer.layout.to_toml())?;
     write("calib.toml", renderer.calibration().to_toml_string())?;
     write("ground_truth.csv", truth_csv(&truth))?;
-    let b = truth.first().map_or([0; 4], |t| t.jaw_box);
+    let b = truth.first().map_or([0; 4], initial_box);
     write("init_bbox.txt", format!("{},{},{},{}\n", b[0], b[1], b[2], b[3]))?;
     let params = toml::to_string(scene).map_err(|e| SynthError::param("scene", e.to_string()))?;
     write("scene.toml", params)?;
     Ok(truth)
+}
+
+/// The box a user would draw on the first frame for `forceps-track --bbox`: the size of the
+/// jaw box, centred on the true tip (pixel-centre convention: the box covers columns
+/// `x..x+w`, so its centre is at `x + w/2 - 0.5`).
+pub fn initial_box(t: &FrameTruth) -> [i32; 4] {
+    let (w, h) = (t.jaw_box[2], t.jaw_box[3]);
+    let x = (t.tip_px.x + 0.5 - f64::from(w) / 2.0).round() as i32;
+    let y = (t.tip_px.y + 0.5 - f64::from(h) / 2.0).round() as i32;
+    [x, y, w, h]
 }
 
 /// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h`.

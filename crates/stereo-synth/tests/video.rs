@@ -42,6 +42,19 @@ fn the_tip_in_the_video_lies_where_the_truth_says() {
     ] {
         assert!(dir.path().join(name).is_file(), "{name} missing");
     }
+    // The suggested first box is centred on the true tip (within the rounding to whole pixels).
+    let init = std::fs::read_to_string(dir.path().join("init_bbox.txt")).unwrap();
+    let b: Vec<f64> = init.trim().split(',').map(|x| x.parse().unwrap()).collect();
+    let (cu, cv) = (b[0] + b[2] / 2.0 - 0.5, b[1] + b[3] / 2.0 - 0.5);
+    assert!(
+        (cu - truth[0].tip_px.x).abs() <= 0.5 && (cv - truth[0].tip_px.y).abs() <= 0.5,
+        "{init} vs {:?}",
+        truth[0].tip_px
+    );
+    assert_eq!(
+        (b[2] as i32, b[3] as i32),
+        (truth[0].jaw_box[2], truth[0].jaw_box[3])
+    );
     let layout = camera_model::SbsLayout::load(&dir.path().join("layout.toml")).unwrap();
     let (expected_layout, fw, fh) = scene.scaled_layout();
     assert_eq!(layout, expected_layout);
