@@ -379,18 +379,10 @@ fn numbered_images(dir: &Path) -> Result<BTreeMap<u64, PathBuf>, TrackError> {
                 source,
             })?
             .path();
-        let ext = p
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        if !matches!(
-            ext.as_deref(),
-            Some("png" | "jpg" | "jpeg" | "bmp" | "tif" | "tiff" | "ppm" | "pgm")
-        ) {
+        if !stereo_cv::files::is_image_file(&p) {
             continue;
         }
-        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
-        let Some(n) = last_number(stem) else {
+        let Some(n) = stereo_cv::files::frame_number(&p) else {
             return Err(TrackError::input(&p, "image name has no frame number"));
         };
         if let Some(prev) = out.insert(n, p.clone()) {
@@ -407,26 +399,4 @@ fn numbered_images(dir: &Path) -> Result<BTreeMap<u64, PathBuf>, TrackError> {
         ));
     }
     Ok(out)
-}
-
-fn last_number(stem: &str) -> Option<u64> {
-    let digits: String = stem
-        .chars()
-        .rev()
-        .skip_while(|c| !c.is_ascii_digit())
-        .take_while(char::is_ascii_digit)
-        .collect();
-    digits.chars().rev().collect::<String>().parse().ok()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn frame_number_is_the_last_number_in_the_name() {
-        assert_eq!(last_number("left_cam2_000017"), Some(17));
-        assert_eq!(last_number("img12b"), Some(12));
-        assert_eq!(last_number("left"), None);
-    }
 }

@@ -23,6 +23,18 @@ import cv2 as cv
 import numpy as np
 
 
+
+CRITERIA = (cv.TERM_CRITERIA_COUNT + cv.TERM_CRITERIA_EPS, 100, 1e-10)
+
+
+def undistort(points, k, d, r, p):
+    """undistortPoints run to convergence: OpenCV 4.x names it undistortPointsIter, 5.x
+    takes the criteria as a keyword."""
+    if hasattr(cv, "undistortPointsIter"):
+        return cv.undistortPointsIter(points, k, d, r, p, CRITERIA)
+    return cv.undistortPoints(points, k, d, R=r, P=p, criteria=CRITERIA)
+
+
 def number(path):
     m = re.findall(r"\d+", os.path.splitext(os.path.basename(path))[0])
     return int(m[-1]) if m else None
@@ -66,8 +78,8 @@ def main():
     seconds = time.perf_counter() - t0
     dy = []
     for a, b in zip(pts_l, pts_r):
-        ra = cv.undistortPoints(a, k1, d1, R=r1, P=p1, criteria=(cv.TERM_CRITERIA_COUNT + cv.TERM_CRITERIA_EPS, 100, 1e-10))
-        rb = cv.undistortPoints(b, k2, d2, R=r2, P=p2, criteria=(cv.TERM_CRITERIA_COUNT + cv.TERM_CRITERIA_EPS, 100, 1e-10))
+        ra = undistort(a, k1, d1, r1, p1)
+        rb = undistort(b, k2, d2, r2, p2)
         dy.extend(np.abs(ra[:, 0, 1] - rb[:, 0, 1]).tolist())
     print(json.dumps({
         "pairs_total": len(set(left) | set(right)),

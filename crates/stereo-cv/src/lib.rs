@@ -11,6 +11,7 @@
 
 pub mod color;
 mod error;
+pub mod files;
 pub mod io;
 pub mod mat;
 pub mod rectify;

@@ -1,7 +1,6 @@
 //! Where the views come from: left/right image sets paired by the number in the file name,
 //! side-by-side images, or frames of a side-by-side video split by a layout.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use camera_model::{ImageSize, SbsLayout};
@@ -14,8 +13,7 @@ use stereo_cv::CvContext;
 
 use super::error::CalibError;
 
-/// File extensions taken from a folder given as `--left DIR`.
-pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm"];
+pub use stereo_cv::files::{number_in_name, Pairing, Unpaired, IMAGE_EXTENSIONS};
 
 /// Where the two images of one view come from.
 #[derive(Debug)]
@@ -42,88 +40,16 @@ pub struct PairInput {
     pub source: ViewSource,
 }
 
-/// A file that has no partner on the other side.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Unpaired {
-    pub file: PathBuf,
-    pub reason: String,
-}
-
-/// Left and right images paired by number, plus the files left over.
-#[derive(Debug, Default)]
-pub struct Pairing {
-    /// `(name, left, right)` in increasing number order.
-    pub pairs: Vec<(String, PathBuf, PathBuf)>,
-    pub unpaired: Vec<Unpaired>,
-}
-
-/// The last run of ASCII digits in the file stem (`left_07.png` -> `"07"`).
-pub fn number_in_name(path: &Path) -> Option<String> {
-    let stem = path.file_stem()?.to_str()?;
-    let bytes = stem.as_bytes();
-    let end = bytes.iter().rposition(u8::is_ascii_digit)? + 1;
-    let start = bytes[..end]
-        .iter()
-        .rposition(|b| !b.is_ascii_digit())
-        .map_or(0, |i| i + 1);
-    Some(stem[start..end].to_owned())
-}
-
-fn number_key(text: &str) -> u128 {
-    // Long digit runs saturate; the text itself then breaks ties.
-    text.parse().unwrap_or(u128::MAX)
-}
-
-/// Pair left and right files by the number in their names (`left01.jpg` <-> `right1.jpg`
-/// pair too: numbers compare by value), never by listing order.
+/// Pair left and right files by the number in their names, never by listing order
+/// (`stereo_cv::files::pair_by_number`: `left01.jpg` <-> `right1.jpg` too).
 pub fn pair_by_number(left: &[PathBuf], right: &[PathBuf]) -> Result<Pairing, CalibError> {
-    type ByNumber = BTreeMap<u128, (String, PathBuf)>;
-    let index = |files: &[PathBuf], side: &str| -> Result<(ByNumber, Vec<Unpaired>), CalibError> {
-        let mut map = ByNumber::new();
-        let mut without = Vec::new();
-        for f in files {
-            let Some(num) = number_in_name(f) else {
-                without.push(Unpaired {
-                    file: f.clone(),
-                    reason: format!("{side} file has no number in its name to pair it by"),
-                });
-                continue;
-            };
-            let key = number_key(&num);
-            if let Some((_, other)) = map.get(&key) {
-                return Err(CalibError::Input {
-                    pattern: f.display().to_string(),
-                    message: format!(
-                        "has the same number ({num}) as {}: cannot tell which {side} image to pair",
-                        other.display()
-                    ),
-                });
-            }
-            map.insert(key, (num, f.clone()));
-        }
-        Ok((map, without))
-    };
-    let (lmap, mut unpaired) = index(left, "left")?;
-    let (mut rmap, r_without) = index(right, "right")?;
-    unpaired.extend(r_without);
-    let mut out = Pairing::default();
-    for (key, (num, lpath)) in lmap {
-        match rmap.remove(&key) {
-            Some((_, rpath)) => out.pairs.push((num, lpath, rpath)),
-            None => unpaired.push(Unpaired {
-                file: lpath,
-                reason: format!("no right image with number {num}"),
-            }),
-        }
-    }
-    for (_, (num, rpath)) in rmap {
-        unpaired.push(Unpaired {
-            file: rpath,
-            reason: format!("no left image with number {num}"),
-        });
-    }
-    out.unpaired = unpaired;
-    Ok(out)
+    stereo_cv::files::pair_by_number(left, right).map_err(|e| match e {
+        stereo_cv::CvError::File { path, message } => CalibError::Input {
+            pattern: path.display().to_string(),
+            message,
+        },
+        other => CalibError::Cv(other),
+    })
 }
 
 /// Expand a glob pattern or a folder into image files (sorted by name, for stable
@@ -140,10 +66,7 @@ pub fn expand(pattern: &str, side_filter: Option<&str>) -> Result<Vec<PathBuf>, 
         let mut v = Vec::new();
         for entry in entries {
             let p = entry.map_err(|e| err(format!("cannot list folder: {e}")))?.path();
-            let is_image = p
-                .extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
+            let is_image = stereo_cv::files::is_image_file(&p);
             let side_ok = match side_filter {
                 None => true,
                 Some(s) => p
@@ -346,21 +269,5 @@ impl PairInput {
                 Ok((to_flags(l)?, to_flags(r)?))
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn number_is_the_last_digit_run_of_the_stem() {
-        assert_eq!(number_in_name(Path::new("d/left01.jpg")).as_deref(), Some("01"));
-        assert_eq!(number_in_name(Path::new("left_3.png")).as_deref(), Some("3"));
-        assert_eq!(
-            number_in_name(Path::new("cam0_frame12.png")).as_deref(),
-            Some("12")
-        );
-        assert_eq!(number_in_name(Path::new("left.png")), None);
     }
 }

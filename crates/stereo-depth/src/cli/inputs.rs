@@ -14,14 +14,6 @@ pub struct PairPaths {
     pub right: PathBuf,
 }
 
-const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm"];
-
-fn is_image(p: &Path) -> bool {
-    p.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-}
-
 /// Expand a file, a folder (its images) or a glob pattern into image files.
 pub fn expand(spec: &str) -> Result<Vec<PathBuf>> {
     let path = Path::new(spec);
@@ -34,7 +26,7 @@ pub fn expand(spec: &str) -> Result<Vec<PathBuf>> {
             let p = entry
                 .with_context(|| format!("listing {}", path.display()))?
                 .path();
-            if p.is_file() && is_image(&p) {
+            if p.is_file() && stereo_cv::files::is_image_file(&p) {
                 files.push(p);
             }
         }
@@ -60,23 +52,8 @@ fn stem(p: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// The last run of digits in a file stem, as a number.
-fn last_number(p: &Path) -> Option<u64> {
-    let s = stem(p);
-    let digits: String = s
-        .chars()
-        .rev()
-        .skip_while(|c| !c.is_ascii_digit())
-        .take_while(|c| c.is_ascii_digit())
-        .collect::<Vec<_>>()
-        .into_iter()
-        .rev()
-        .collect();
-    digits.parse().ok()
-}
-
 /// Pair left and right files: by equal file name when any names agree, else by the last
-/// number in the name (`left07.jpg` with `right07.jpg`). Returns the pairs (sorted by
+/// number in the name (`left07.jpg` with `right7.jpg`; `stereo_cv::files::pair_by_number`). Returns the pairs (sorted by
 /// name) and the files left without a partner.
 pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>, Vec<PathBuf>)> {
     if left.len() == 1 && right.len() == 1 {
@@ -119,37 +96,15 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
                 .map(|(_, p)| p.clone()),
         );
     } else {
-        let by_number = |files: &[PathBuf], side: &str| -> Result<BTreeMap<u64, PathBuf>> {
-            let mut m = BTreeMap::new();
-            for p in files {
-                let n = last_number(p).with_context(|| {
-                    format!(
-                        "{}: no number in the name to pair the {side} image by",
-                        p.display()
-                    )
-                })?;
-                if let Some(prev) = m.insert(n, p.clone()) {
-                    bail!("{} and {} carry the same number {n}", prev.display(), p.display());
-                }
-            }
-            Ok(m)
-        };
-        let (lm, rm) = (by_number(left, "left")?, by_number(right, "right")?);
-        for (n, l) in &lm {
-            match rm.get(n) {
-                Some(r) => pairs.push(PairPaths {
-                    name: stem(l),
-                    left: l.clone(),
-                    right: r.clone(),
-                }),
-                None => unmatched.push(l.clone()),
-            }
+        let pairing = stereo_cv::files::pair_by_number(left, right)?;
+        for (_, l, r) in pairing.pairs {
+            pairs.push(PairPaths {
+                name: stem(&l),
+                left: l,
+                right: r,
+            });
         }
-        unmatched.extend(
-            rm.iter()
-                .filter(|(n, _)| !lm.contains_key(*n))
-                .map(|(_, p)| p.clone()),
-        );
+        unmatched.extend(pairing.unpaired.into_iter().map(|u| u.file));
     }
     if pairs.is_empty() {
         bail!(
