@@ -103,6 +103,24 @@ fn a_board_size_that_never_matches_suggests_the_inner_corner_count() {
 }
 
 #[test]
+fn a_board_size_that_matches_a_sub_pattern_is_refused_not_written() {
+    // 7x5 inner corners fit inside the real 9x6 board in some views; the resulting fit is
+    // meaningless (stereo RMS of tens of pixels) and must not be written.
+    let Some(src) = require("calib/opencv-9x6") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for entry in std::fs::read_dir(&src).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "jpg") {
+            std::fs::copy(&p, dir.path().join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let (o, out) = run(dir.path(), &["--board", "7x5"]);
+    assert_failed_cleanly(&o, &out, &["does not fit the corners", "check --board"]);
+}
+
+#[test]
 fn images_of_different_sizes_are_refused_by_name() {
     let (Some(web), Some(cv)) = (require("calib/webcam-9x6-24mm"), require("calib/opencv-9x6")) else {
         return;

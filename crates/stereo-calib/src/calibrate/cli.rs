@@ -66,6 +66,10 @@ pub struct CalibrateArgs {
     /// Exit with code 2 when the verdict is "poor" (outputs are still written).
     #[arg(long)]
     pub strict: bool,
+    /// Write the outputs even when the fit is meaningless (stereo RMS above
+    /// 3 px, usually a wrong --board); by default that is an error and nothing is written.
+    #[arg(long)]
+    pub force: bool,
     /// Do not print the summary.
     #[arg(short, long)]
     pub quiet: bool,
@@ -228,10 +232,27 @@ pub fn write_outputs(args: &CalibrateArgs, outcome: &Outcome) -> anyhow::Result<
     Ok(written)
 }
 
+/// Above this stereo RMS the fit is not a calibration but a wrong model (typically a
+/// `--board` that matches a sub-pattern of the real board): refused unless `--force`.
+pub const MEANINGLESS_RMS_PX: f64 = 3.0;
+
 /// Run `stereo-calib calibrate`.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let settings = settings(&args)?;
     let outcome = pipeline::calibrate(&settings)?;
+    let r = &outcome.report;
+    if r.rms_px > MEANINGLESS_RMS_PX && !args.force {
+        if !args.quiet {
+            let _ = write!(std::io::stdout().lock(), "{}", r.summary());
+        }
+        bail!(
+            "the calibration does not fit the corners (stereo RMS {:.2} px > {MEANINGLESS_RMS_PX} px, board found in {} of {} pairs): \
+             check --board, which counts inner corners (a board of 10 x 7 squares is 9x6); nothing was written (--force writes it anyway)",
+            r.rms_px,
+            r.pairs_used,
+            r.pairs_total
+        );
+    }
     let written = write_outputs(&args, &outcome)?;
     if !args.quiet {
         // A closed stdout (e.g. `| head`) must not turn into a panic: the files are written.
