@@ -1,7 +1,7 @@
-use nalgebra::{Matrix3, Matrix3x4, Matrix4, Point2, Point3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Point2, Point3, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
-use crate::{ImageSize, PixelRect};
+use crate::{ImageSize, Intrinsics, PixelRect};
 
 /// The result of OpenCV's `stereoRectify`, with its names spelled out.
 ///
@@ -28,6 +28,60 @@ pub struct Rectification {
 }
 
 impl Rectification {
+    /// The rectification of a pair that is already rectified (no distortion, `R = I`):
+    /// `R1 = R2 = I`, `P1 = [K_left | 0]`, `P2 = [K_right | K_right * t_right_left_mm]`, `Q`
+    /// from those ([`Rectification::q_from_projections`]), the whole image valid.
+    pub fn of_rectified_pair(
+        size: ImageSize,
+        k_left: &Intrinsics,
+        k_right: &Intrinsics,
+        t_right_left_mm: &Vector3<f64>,
+    ) -> Self {
+        let projection = |k: &Intrinsics, t: &Vector3<f64>| {
+            let mut p = Matrix3x4::zeros();
+            p.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.matrix());
+            p.set_column(3, &(k.matrix() * t));
+            p
+        };
+        let p_left = projection(k_left, &Vector3::zeros());
+        let p_right = projection(k_right, t_right_left_mm);
+        let full = PixelRect::new(0, 0, size.width as i32, size.height as i32);
+        Rectification {
+            size,
+            r_rect_left: Matrix3::identity(),
+            r_rect_right: Matrix3::identity(),
+            q: Self::q_from_projections(&p_left, &p_right),
+            p_left,
+            p_right,
+            valid_left: full,
+            valid_right: full,
+        }
+    }
+
+    /// `Q` exactly as OpenCV's `stereoRectify` builds it from `P1`, `P2` (horizontal pair,
+    /// or vertical when `|P2[1,3]| > |P2[0,3]|`):
+    /// `[1 0 0 -cx1; 0 1 0 -cy1; 0 0 0 f; 0 0 -1/Tx (cx1 - cx2)/Tx]` with
+    /// `Tx = P2[0,3] / P2[0,0]` (mm, negative for a right camera to the right), so that
+    /// `Z = f * B / (d + cx2 - cx1)`.
+    pub fn q_from_projections(p_left: &Matrix3x4<f64>, p_right: &Matrix3x4<f64>) -> Matrix4<f64> {
+        let f = p_left[(0, 0)];
+        let (cx1, cy1) = (p_left[(0, 2)], p_left[(1, 2)]);
+        let vertical = p_right[(1, 3)].abs() > p_right[(0, 3)].abs();
+        let (t, offset) = if vertical {
+            (p_right[(1, 3)] / p_right[(1, 1)], cy1 - p_right[(1, 2)])
+        } else {
+            (p_right[(0, 3)] / p_right[(0, 0)], cx1 - p_right[(0, 2)])
+        };
+        #[rustfmt::skip]
+        let q = Matrix4::new(
+            1.0, 0.0, 0.0, -cx1,
+            0.0, 1.0, 0.0, -cy1,
+            0.0, 0.0, 0.0, f,
+            0.0, 0.0, -1.0 / t, offset / t + 0.0, // + 0.0: no -0.0 in files
+        );
+        q
+    }
+
     /// Focal length of the rectified cameras, px.
     pub fn focal_px(&self) -> f64 {
         self.p_left[(0, 0)]

@@ -1,6 +1,6 @@
 //! From disparity to depth and 3D: `Z = f * B / (d + doffs)` and `Q * [u, v, d, 1]`.
 
-use camera_model::nalgebra::{Matrix4, Point2};
+use camera_model::nalgebra::{Matrix3x4, Matrix4, Point2};
 use camera_model::{depth_mm_from_disparity, reproject_with_q, Calibration, Rectification};
 use stereo_cv::io::FloatImage;
 
@@ -32,25 +32,17 @@ impl DepthGeometry {
     /// From a focal length, baseline and principal point of an already rectified pair
     /// (`doffs` = `cx_right - cx_left`).
     pub fn from_pinhole(focal_px: f64, baseline_mm: f64, cx_px: f64, cy_px: f64, doffs_px: f64) -> Self {
-        // OpenCV's Q with Tx = -baseline: W = (d + doffs) / B, Z = f / W.
-        let q = Matrix4::new(
-            1.0,
-            0.0,
-            0.0,
-            -cx_px, //
-            0.0,
-            1.0,
-            0.0,
-            -cy_px, //
-            0.0,
-            0.0,
-            0.0,
-            focal_px, //
-            0.0,
-            0.0,
-            1.0 / baseline_mm,
-            doffs_px / baseline_mm,
-        );
+        // OpenCV's Q of P1 = [f 0 cx 0; ...], P2 = [f 0 cx+doffs -f*B; ...]:
+        // W = (d + doffs) / B, Z = f / W.
+        let k = |cx: f64| {
+            Matrix3x4::new(
+                focal_px, 0.0, cx, 0.0, 0.0, focal_px, cy_px, 0.0, 0.0, 0.0, 1.0, 0.0,
+            )
+        };
+        let p_left = k(cx_px);
+        let mut p_right = k(cx_px + doffs_px);
+        p_right[(0, 3)] = -focal_px * baseline_mm;
+        let q = Rectification::q_from_projections(&p_left, &p_right);
         Self {
             focal_px,
             baseline_mm,

@@ -1,10 +1,8 @@
 //! The camera rigs the scenes are seen through: ideal rectified pinhole pairs (with their
 //! exact rectification) and realistic unrectified pairs (distortion, small rotation).
 
-use camera_model::{
-    Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig,
-};
-use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3};
+use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, Rectification, StereoRig};
+use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
 
 use crate::geom::rotation;
@@ -32,31 +30,12 @@ pub fn rectified_rig(size: ImageSize, focal_px: f64, baseline_mm: f64) -> Result
 /// The exact rectification of a [`rectified_rig`] (identity rotations), in OpenCV's form:
 /// `P1 = [K | 0]`, `P2 = [K | (-f B, 0, 0)]`, `Q` with `Z = f B / d`.
 pub fn identity_rectification(rig: &StereoRig) -> Rectification {
-    let k = rig.left.intrinsics;
-    let f = k.fx;
-    let b = rig.baseline_mm();
-    let mut p_left = Matrix3x4::zeros();
-    p_left.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.matrix());
-    let mut p_right = p_left;
-    p_right[(0, 3)] = -f * b;
-    #[rustfmt::skip]
-    let q = Matrix4::new(
-        1.0, 0.0, 0.0, -k.cx,
-        0.0, 1.0, 0.0, -k.cy,
-        0.0, 0.0, 0.0, f,
-        0.0, 0.0, 1.0 / b, 0.0,
-    );
-    let full = PixelRect::new(0, 0, rig.left.size.width as i32, rig.left.size.height as i32);
-    Rectification {
-        size: rig.left.size,
-        r_rect_left: Matrix3::identity(),
-        r_rect_right: Matrix3::identity(),
-        p_left,
-        p_right,
-        q,
-        valid_left: full,
-        valid_right: full,
-    }
+    Rectification::of_rectified_pair(
+        rig.left.size,
+        &rig.left.intrinsics,
+        &rig.right.intrinsics,
+        &rig.t_right_left_mm,
+    )
 }
 
 /// A rectified rig with its rectification, as a native calibration.

@@ -5,43 +5,9 @@
 use camera_model::{
     Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig,
 };
-use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use super::FormatError;
-
-/// `Q` exactly as OpenCV's `stereoRectify` builds it from `P1`, `P2` (horizontal pair, or
-/// vertical when `|P2[1,3]| > |P2[0,3]|`):
-/// `[1 0 0 -cx1; 0 1 0 -cy1; 0 0 0 f; 0 0 -1/Tx (cx1 - cx2)/Tx]` with `Tx = P2[0,3] / P2[0,0]`
-/// (mm, negative for a right camera to the right), so that
-/// `Z = f * B / (d + cx2 - cx1)`.
-pub fn q_from_projections(p_left: &Matrix3x4<f64>, p_right: &Matrix3x4<f64>) -> Matrix4<f64> {
-    let f = p_left[(0, 0)];
-    let (cx1, cy1) = (p_left[(0, 2)], p_left[(1, 2)]);
-    let vertical = p_right[(1, 3)].abs() > p_right[(0, 3)].abs();
-    let (t, offset) = if vertical {
-        (p_right[(1, 3)] / p_right[(1, 1)], cy1 - p_right[(1, 2)])
-    } else {
-        (p_right[(0, 3)] / p_right[(0, 0)], cx1 - p_right[(0, 2)])
-    };
-    Matrix4::new(
-        1.0,
-        0.0,
-        0.0,
-        -cx1, //
-        0.0,
-        1.0,
-        0.0,
-        -cy1, //
-        0.0,
-        0.0,
-        0.0,
-        f, //
-        0.0,
-        0.0,
-        -1.0 / t,
-        offset / t,
-    )
-}
 
 /// The whole image as a valid region (files of rectified pairs carry no valid region).
 pub fn full_rect(size: ImageSize) -> PixelRect {
@@ -63,24 +29,7 @@ pub fn rectified_pair(
         r_right_left: Matrix3::identity(),
         t_right_left_mm,
     };
-    let projection = |k: &Intrinsics, t: &Vector3<f64>| {
-        let mut p = Matrix3x4::zeros();
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.matrix());
-        p.set_column(3, &(k.matrix() * t));
-        p
-    };
-    let p_left = projection(&left.1, &Vector3::zeros());
-    let p_right = projection(&right.1, &t_right_left_mm);
-    let rectification = Rectification {
-        size: left.0,
-        r_rect_left: Matrix3::identity(),
-        r_rect_right: Matrix3::identity(),
-        q: q_from_projections(&p_left, &p_right),
-        p_left,
-        p_right,
-        valid_left: full_rect(left.0),
-        valid_right: full_rect(right.0),
-    };
+    let rectification = Rectification::of_rectified_pair(left.0, &left.1, &right.1, &t_right_left_mm);
     Calibration {
         rig,
         rectification: Some(rectification),

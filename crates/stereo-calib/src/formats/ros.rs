@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, Rectification, StereoRig};
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
 
-use super::rectified::{full_rect, q_from_projections, rectification_or_compute};
+use super::rectified::{full_rect, rectification_or_compute};
 use super::yaml::{self, row_major, write_matrix, YamlDoc};
 use super::FormatError;
 
@@ -169,12 +169,6 @@ fn has_offset(c: &RosCamera) -> bool {
     c.p_mm[(0, 3)] != 0.0 || c.p_mm[(1, 3)] != 0.0
 }
 
-fn name_says(path: &Path, word: &str) -> bool {
-    path.file_name()
-        .map(|n| n.to_string_lossy().to_lowercase().contains(word))
-        .unwrap_or(false)
-}
-
 /// Read a `camera_info` pair in either order: the left camera is the one whose projection
 /// matrix has no translation column (else the file names `left`/`right` decide).
 pub fn read_pair(a: &Path, b: &Path) -> Result<Calibration, FormatError> {
@@ -182,8 +176,8 @@ pub fn read_pair(a: &Path, b: &Path) -> Result<Calibration, FormatError> {
     let (left, right) = match (has_offset(&ca), has_offset(&cb)) {
         (false, true) => (ca, cb),
         (true, false) => (cb, ca),
-        _ if name_says(a, "left") || name_says(b, "right") => (ca, cb),
-        _ if name_says(b, "left") || name_says(a, "right") => (cb, ca),
+        _ if super::name_has(a, "left") || super::name_has(b, "right") => (ca, cb),
+        _ if super::name_has(b, "left") || super::name_has(a, "right") => (cb, ca),
         _ => {
             return Err(FormatError::invalid(
                 a,
@@ -216,7 +210,7 @@ pub fn read_pair(a: &Path, b: &Path) -> Result<Calibration, FormatError> {
         r_rect_right: right.r_rect,
         p_left: left.p_mm,
         p_right: right.p_mm,
-        q: q_from_projections(&left.p_mm, &right.p_mm),
+        q: Rectification::q_from_projections(&left.p_mm, &right.p_mm),
         valid_left: full_rect(left.camera.size),
         valid_right: full_rect(right.camera.size),
     };
