@@ -62,7 +62,6 @@ pub struct CsvWriter {
     path: PathBuf,
     tmp: PathBuf,
     out: Option<BufWriter<File>>,
-    rows: usize,
 }
 
 impl CsvWriter {
@@ -86,7 +85,6 @@ impl CsvWriter {
             path: path.to_path_buf(),
             tmp,
             out: Some(out),
-            rows: 0,
         })
     }
 
@@ -102,16 +100,7 @@ impl CsvWriter {
             .ok_or_else(|| TrackError::invalid("CSV", "already finished"))?;
         writeln!(out, "{}", row.to_csv()).map_err(io)?;
         out.flush().map_err(io)?;
-        self.rows += 1;
         Ok(())
-    }
-
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// Flush, close and rename the file onto its final name.

@@ -196,16 +196,12 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let result: Result<(), TrackError> = (|| {
         while let Some(f) = frame.take() {
             let index = f.index;
-            let mut row = session.step(&f, initial)?;
+            let (mut row, left) = session.step(&f, initial)?;
             row.time_s = fps.map(|r| index as f64 / r);
             let t = Instant::now();
             csv.push(&row)?;
             if let Some(a) = annot.as_mut() {
-                a.push(
-                    &*session.rectifier.left(&f.left)?,
-                    &row,
-                    session.depth.is_metric(),
-                )?;
+                a.push(&left, &row, session.depth.is_metric())?;
             }
             session.timing.output += t.elapsed().as_secs_f64() * 1e3;
             rows.push(row);
@@ -229,11 +225,8 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let seconds = started.elapsed().as_secs_f64();
     let mut summary = session.summary(&rows, seconds, s);
     let finished = csv.finish();
-    let annot_done = match annot {
-        Some(a) if result.is_ok() => a.finish(),
-        Some(a) => a.finish(), // keep the frames written so far, like the CSV
-        None => Ok(()),
-    };
+    // Finished whether or not the run failed: keep the frames written so far, like the CSV.
+    let annot_done = annot.map_or(Ok(()), Annotator::finish);
     if let Err(e) = &result {
         summary.error = Some(format!("{e}"));
     }

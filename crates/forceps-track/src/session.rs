@@ -1,5 +1,6 @@
 //! One frame of the run: track, measure the tip, judge the health, fill the row.
 
+use std::borrow::Cow;
 use std::time::Instant;
 
 use camera_model::ImageSize;
@@ -50,8 +51,13 @@ pub(crate) struct Session<'a> {
 }
 
 impl Session<'_> {
-    /// Process one frame into a row (everything but `time_s`).
-    pub(crate) fn step(&mut self, f: &StereoFrame, initial: BoxPx) -> Result<Row, TrackError> {
+    /// Process one frame into a row (everything but `time_s`); also returns the frame's
+    /// (rectified) left view, so that the annotated video does not remap it again.
+    pub(crate) fn step<'f>(
+        &mut self,
+        f: &'f StereoFrame,
+        initial: BoxPx,
+    ) -> Result<(Row, Cow<'f, Mat>), TrackError> {
         let t = Instant::now();
         let left = self.rectifier.left(&f.left)?;
         let mut small = Mat::default();
@@ -251,7 +257,7 @@ impl Session<'_> {
             }
         }
         self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        Ok(row)
+        Ok((row, left))
     }
 
     /// Where the tip is looked for: the tracker's box (tracking-image pixels) moved by the

@@ -124,7 +124,6 @@ impl Stream {
 pub struct FrameSource {
     streams: Streams,
     next: usize,
-    view_size: Option<ImageSize>,
 }
 
 #[derive(Debug)]
@@ -166,11 +165,7 @@ impl FrameSource {
                 }
             }
         };
-        Ok(Self {
-            streams,
-            next: 0,
-            view_size: None,
-        })
+        Ok(Self { streams, next: 0 })
     }
 
     /// Frames per second of the video (`None` for image sequences).
@@ -189,14 +184,6 @@ impl FrameSource {
                 (Some(a), Some(b)) => Some(a.min(b)),
                 (a, b) => a.or(b),
             },
-        }
-    }
-
-    /// Size of each view (known after the first frame, or from the layout).
-    pub fn view_size(&self) -> Option<ImageSize> {
-        match &self.streams {
-            Streams::SideBySide { layout, .. } => Some(layout.view_size()),
-            Streams::Pair { .. } => self.view_size,
         }
     }
 
@@ -252,9 +239,6 @@ impl FrameSource {
         };
         let (left, right) = pair;
         let (left, right) = (to_bgr(left, index)?, to_bgr(right, index)?);
-        if self.view_size.is_none() {
-            self.view_size = Some(mat_size(&left));
-        }
         self.next += 1;
         Ok(Some(StereoFrame { index, left, right }))
     }

@@ -62,10 +62,6 @@ impl Tracker2d {
         Ok(Self { kind, inner })
     }
 
-    pub fn kind(&self) -> TrackerKind {
-        self.kind
-    }
-
     /// Follow the box into `image`: the new box and the tracker's own success flag.
     pub fn update(&mut self, image: &Mat) -> Result<(bool, Rect), TrackError> {
         let mut rect = Rect::default();

@@ -83,12 +83,18 @@ where
 
 /// Encode an image by the extension of `path` and write it atomically.
 pub fn write_image(path: &Path, image: &Mat) -> Result<(), CvError> {
+    write_image_with(path, image, &[])
+}
+
+/// As [`write_image`], with OpenCV's encoder parameters (`imgcodecs::IMWRITE_*` pairs,
+/// e.g. `[IMWRITE_PNG_COMPRESSION, 9]`).
+pub fn write_image_with(path: &Path, image: &Mat, params: &[i32]) -> Result<(), CvError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .ok_or_else(|| CvError::file(path, "output image needs an extension such as .png"))?;
     let mut buf = Vector::<u8>::new();
-    let ok = imgcodecs::imencode(&format!(".{ext}"), image, &mut buf, &Vector::new())
+    let ok = imgcodecs::imencode(&format!(".{ext}"), image, &mut buf, &Vector::from_slice(params))
         .cv_context(|| format!("encoding {}", path.display()))?;
     if !ok {
         return Err(CvError::file(path, "OpenCV could not encode the image"));

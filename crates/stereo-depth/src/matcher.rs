@@ -91,13 +91,13 @@ impl Matcher {
     pub fn compute_timed(&mut self, left: &Mat, right: &Mat) -> Result<(FloatImage, StageTimes), DepthError> {
         let t0 = Instant::now();
         check_pair(left, right)?;
-        let p = self.params.clone();
+        let p = &self.params;
         let (w, h) = (left.cols(), left.rows());
         let mut times = StageTimes::default();
 
         // Pre-filtering: channels, bilateral, scale, left padding.
-        let mut l = prepare(left, &p)?;
-        let mut r = prepare(right, &p)?;
+        let mut l = prepare(left, p)?;
+        let mut r = prepare(right, p)?;
         let scaled = p.prefilter.scale < 1.0;
         if scaled {
             let sw = ((f64::from(w) * p.prefilter.scale).round() as i32).max(1);

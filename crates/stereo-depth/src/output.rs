@@ -3,15 +3,13 @@
 //! legend), `depth.pfm` (mm), `cloud.ply` (binary, coloured, valid points only) and
 //! `summary.json`. Every file is written to a temporary name and renamed into place.
 
-use std::io::Write;
 use std::path::Path;
 
 use opencv::core::{Mat, Scalar, Vec3b, CV_16UC1};
 use opencv::prelude::*;
 use serde::Serialize;
 use stereo_cv::color::colorize_disparity;
-use stereo_cv::io::{with_atomic_file, write_atomic, write_image, write_pfm, FloatImage};
-use stereo_cv::CvError;
+use stereo_cv::io::{write_atomic, write_image, write_pfm, FloatImage};
 
 use crate::error::{CvResultExt, DepthError};
 use crate::geometry::DepthGeometry;
@@ -71,12 +69,8 @@ pub fn write_disparity_color(
 }
 
 /// `depth.pfm`: depth in mm, `+inf` where unknown.
-pub fn write_depth_pfm(
-    path: &Path,
-    disparity: &FloatImage,
-    geometry: &DepthGeometry,
-) -> Result<(), DepthError> {
-    Ok(write_pfm(path, &geometry.depth_map(disparity))?)
+pub fn write_depth_pfm(path: &Path, depth_mm: &FloatImage) -> Result<(), DepthError> {
+    Ok(write_pfm(path, depth_mm)?)
 }
 
 /// `cloud.ply`: binary little-endian PLY, `x y z` float (mm, rectified left frame) and
@@ -117,12 +111,7 @@ pub fn write_ply(
         };
         body.extend_from_slice(&rgb);
     }
-    with_atomic_file(path, |f| {
-        f.write_all(&body).map_err(|source| CvError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
-    })?;
+    write_atomic(path, &body)?;
     Ok(points.len())
 }
 

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use camera_model::CameraModel;
 use nalgebra::{Matrix3, Point2, Vector3};
-use opencv::core::{Mat, Size, Vector, CV_32FC3, CV_8UC3};
+use opencv::core::{Mat, Size, CV_32FC3, CV_8UC3};
 use opencv::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -288,14 +288,8 @@ impl RgbImage {
 
 /// Write a `Mat` as PNG with maximum compression, atomically.
 pub fn write_png(path: &Path, image: &Mat) -> Result<(), SynthError> {
-    let mut buf = Vector::<u8>::new();
-    let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_PNG_COMPRESSION, 9]);
-    let ok = opencv::imgcodecs::imencode(".png", image, &mut buf, &params)?;
-    if !ok {
-        return Err(stereo_cv::CvError::file(path, "OpenCV could not encode the PNG").into());
-    }
-    stereo_cv::io::write_atomic(path, buf.as_slice())?;
-    Ok(())
+    let params = [opencv::imgcodecs::IMWRITE_PNG_COMPRESSION, 9];
+    Ok(stereo_cv::io::write_image_with(path, image, &params)?)
 }
 
 /// A single-channel 8-bit `Mat` from row-major bytes.

@@ -302,8 +302,14 @@ impl SequenceRenderer {
         }
     }
 
-    /// Render frame `index`.
+    /// Render frame `index`, with its depth truth.
     pub fn render_frame(&self, index: usize) -> Result<SequenceFrame, SynthError> {
+        self.render_frame_with(index, true)
+    }
+
+    /// Render frame `index`; the depth truth (a second trace of every pixel) only when
+    /// `with_depth`, else `depth_mm` is all infinity.
+    pub fn render_frame_with(&self, index: usize, with_depth: bool) -> Result<SequenceFrame, SynthError> {
         let pose = self.pose(index);
         let left_view = View {
             model: self.rig.left.clone(),
@@ -326,6 +332,14 @@ impl SequenceRenderer {
         let left = grey(render(&left_view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed ^ 0x1EF7)?)?;
         let right = grey(render(&right_view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed ^ 0x6A17)?)?;
         let (w, h) = (self.scene.width as usize, self.scene.height as usize);
+        if !with_depth {
+            return Ok(SequenceFrame {
+                left,
+                right,
+                depth_mm: FloatImage::new(w, h, f32::INFINITY),
+                pose,
+            });
+        }
         let depths: Result<Vec<Vec<f32>>, SynthError> = (0..h)
             .into_par_iter()
             .map(|v| {
@@ -402,7 +416,7 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
     let (mut kitti, mut tum, mut times) = (String::new(), String::new(), String::new());
     tum.push_str("# timestamp tx ty tz qx qy qz qw (T_0_i, metres)\n");
     for i in 0..scene.frames {
-        let f = renderer.render_frame(i)?;
+        let f = renderer.render_frame_with(i, scene.write_depth)?;
         write_png(&dir.join("image_l").join(format!("{i:06}.png")), &f.left)?;
         write_png(&dir.join("image_r").join(format!("{i:06}.png")), &f.right)?;
         if scene.write_depth {

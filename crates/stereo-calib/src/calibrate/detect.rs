@@ -18,7 +18,7 @@
 use std::fmt;
 
 use opencv::calib3d;
-use opencv::core::{Mat, Point2f, Size, TermCriteria, Vector};
+use opencv::core::{Mat, Point2f, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 use stereo_cv::CvContext;
@@ -207,12 +207,7 @@ fn refine(
     window: SubPixWindow,
 ) -> Result<(), CalibError> {
     let half = window.half_size(min_corner_spacing(corners, board));
-    let criteria = TermCriteria::new(
-        opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
-        30,
-        0.001,
-    )
-    .cv_context(|| "termination criteria".into())?;
+    let criteria = super::solve::criteria(30, 0.001)?;
     imgproc::corner_sub_pix(grey, corners, Size::new(half, half), Size::new(-1, -1), criteria)
         .cv_context(|| "cornerSubPix".into())?;
     Ok(())

@@ -25,7 +25,7 @@
 use camera_model::{ImageSize, Rectification, StereoRig};
 use nalgebra::{Rotation3, Vector3};
 use opencv::calib3d;
-use opencv::core::{Point2f, TermCriteria, Vector};
+use opencv::core::{Point2f, Vector};
 use serde::Serialize;
 use stereo_cv::mat::{row_to_mat, to_mat};
 use stereo_cv::CvContext;
@@ -66,12 +66,7 @@ fn rectify_points(
     p: &nalgebra::Matrix3x4<f64>,
 ) -> Result<Vector<Point2f>, CalibError> {
     let mut out = Vector::<Point2f>::new();
-    let crit = TermCriteria::new(
-        opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
-        100,
-        1e-10,
-    )
-    .cv_context(|| "termination criteria".into())?;
+    let crit = super::solve::criteria(100, 1e-10)?;
     calib3d::undistort_points_iter(
         points,
         &mut out,

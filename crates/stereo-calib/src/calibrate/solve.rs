@@ -50,8 +50,6 @@ pub struct PairCorners {
 pub struct MonoFit {
     pub camera: CameraModel,
     pub rms_px: f64,
-    /// Per-view RMS reprojection error, pixels (same order as the pairs).
-    pub per_view_rms_px: Vec<f64>,
     /// Standard deviations of fx, fy, cx, cy, pixels.
     pub std_fx_fy_cx_cy_px: [f64; 4],
     /// Board rotation (Rodrigues vector) per view, board frame -> camera frame.
@@ -131,7 +129,8 @@ fn cv_size(size: ImageSize) -> Size {
     Size::new(size.width as i32, size.height as i32)
 }
 
-fn criteria(count: i32, eps: f64) -> Result<TermCriteria, CalibError> {
+/// OpenCV termination criteria: at most `count` iterations or a change below `eps`.
+pub(super) fn criteria(count: i32, eps: f64) -> Result<TermCriteria, CalibError> {
     Ok(TermCriteria::new(
         opencv::core::TermCriteria_COUNT + opencv::core::TermCriteria_EPS,
         count,
@@ -194,7 +193,6 @@ pub fn calibrate_mono(
     Ok(MonoFit {
         camera: camera_from(&k, &d, size, what)?,
         rms_px: finite_or(&format!("{what} RMS"), rms)?,
-        per_view_rms_px: to_vec(&per_view)?,
         std_fx_fy_cx_cy_px: [
             std.first().copied().unwrap_or(f64::NAN),
             std.get(1).copied().unwrap_or(f64::NAN),

@@ -65,11 +65,6 @@ fn ext_of(p: &Path) -> String {
         .unwrap_or_default()
 }
 
-fn has_word(p: &Path, word: &str) -> bool {
-    p.file_name()
-        .is_some_and(|n| n.to_string_lossy().to_lowercase().contains(word))
-}
-
 /// The output format named by the output paths.
 fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
     let yaml = |p: &PathBuf| matches!(ext_of(p).as_str(), "yml" | "yaml");
@@ -77,7 +72,9 @@ fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
         [p] if ext_of(p) == "toml" => Ok(Format::Native),
         [p] if yaml(p) => Ok(Format::OpencvYaml),
         [p] if p.is_dir() || p.extension().is_none() => Ok(Format::Ros),
-        [a, b] if yaml(a) && yaml(b) && (has_word(a, "left") || has_word(a, "right")) => Ok(Format::Ros),
+        [a, b] if yaml(a) && yaml(b) && (super::name_has(a, "left") || super::name_has(a, "right")) => {
+            Ok(Format::Ros)
+        }
         [a, b] if yaml(a) && yaml(b) => Ok(Format::OpencvYaml),
         _ => bail!(
             "cannot tell the output format of {}: give --to-format (native, opencv-yaml or ros)",

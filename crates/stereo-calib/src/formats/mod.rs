@@ -252,8 +252,8 @@ pub fn save_calibration(paths: &[PathBuf], format: Format, calib: &Calibration) 
     }
 }
 
-fn name_has(path: &Path, word: &str) -> bool {
+/// True when the file name, lower-cased, contains `word` (`left`, `intrinsics`, ...).
+pub(crate) fn name_has(path: &Path, word: &str) -> bool {
     path.file_name()
-        .map(|n| n.to_string_lossy().to_lowercase().contains(word))
-        .unwrap_or(false)
+        .is_some_and(|n| n.to_string_lossy().to_lowercase().contains(word))
 }

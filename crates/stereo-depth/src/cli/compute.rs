@@ -392,8 +392,9 @@ fn process(
     let mut ply_points = None;
     let mut depth_range = None;
     if let Some(g) = &setup.geometry {
-        output::write_depth_pfm(&dir.join("depth.pfm"), &disp, g)?;
-        depth_range = output::finite_range(&g.depth_map(&disp));
+        let depth = g.depth_map(&disp);
+        output::write_depth_pfm(&dir.join("depth.pfm"), &depth)?;
+        depth_range = output::finite_range(&depth);
         if setup.ply {
             ply_points = Some(output::write_ply(&dir.join("cloud.ply"), &disp, g, &l)?);
         }
