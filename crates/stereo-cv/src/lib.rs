@@ -1,8 +1,13 @@
 //! The OpenCV edge of the toolkit.
 //!
-//! Every `Mat` <-> nalgebra conversion lives in [`mat`]; image, PFM and output-file helpers in
-//! [`io`]; disparity colouring in [`color`]; OpenCV's rectification of a
-//! [`camera_model::StereoRig`] in [`rectify`].
+//! Every `Mat` <-> nalgebra conversion lives in [`mat`] (with the one `mat_size` and the one
+//! crop of a layout rectangle); image, PFM and output-file helpers in [`io`]; disparity
+//! colouring in [`color`]; OpenCV's rectification of a [`camera_model::StereoRig`] and the one
+//! calibration -> maps / `Q` / focal / baseline step ([`rectify::Rectifier`]) in [`rectify`].
+//!
+//! The stereo input layer every tool reads through: [`source`] (frames from image pairs, two
+//! videos or a side-by-side video, decoded ahead on a thread) and [`files`] (expanding globs
+//! and folders, and the one left/right pairing rule).
 //!
 //! # Conventions
 //! See `docs/conventions.md`. OpenCV's `Mat::at_2d(row, col)` takes the row first while
@@ -15,6 +20,7 @@ pub mod files;
 pub mod io;
 pub mod mat;
 pub mod rectify;
+pub mod source;
 pub mod testdata;
 
 pub use error::{CvContext, CvError};

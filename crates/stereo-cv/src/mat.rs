@@ -1,11 +1,42 @@
 //! Conversions between OpenCV `Mat`s and nalgebra / plain Rust values. The only place that
-//! does so.
+//! does so; also the one [`mat_size`] and the one crop of a [`CropRect`] ([`crop`]).
 
+use camera_model::{CropRect, ImageSize};
 use nalgebra::{DMatrix, Point2, SMatrix};
-use opencv::core::{Mat, Point2f, Vector, CV_64F};
+use opencv::core::{Mat, Point2f, Rect, Vector, CV_64F};
 use opencv::prelude::*;
 
 use crate::error::{CvContext, CvError};
+
+/// The size of a `Mat` (columns x rows) as an [`ImageSize`]; an empty `Mat` is `0x0`.
+pub fn mat_size(m: &Mat) -> ImageSize {
+    ImageSize {
+        width: m.cols().max(0) as u32,
+        height: m.rows().max(0) as u32,
+    }
+}
+
+/// A crop rectangle as an OpenCV `Rect` (columns `x .. x + width`, rows `y .. y + height`).
+/// Values above `i32::MAX` saturate, so that such a rectangle never fits an image.
+pub fn crop_rect(c: CropRect) -> Rect {
+    let i = |v: u32| i32::try_from(v).unwrap_or(i32::MAX);
+    Rect::new(i(c.x), i(c.y), i(c.width), i(c.height))
+}
+
+/// An owned copy of the `c` part of `image`; an error naming both sizes when `c` does not
+/// lie inside the image.
+pub fn crop(image: &Mat, c: CropRect) -> Result<Mat, CvError> {
+    let size = mat_size(image);
+    if !c.to_pixel_rect().fits_in(size) {
+        return Err(CvError::Invalid(format!(
+            "crop x={} y={} {}x{} does not fit in the {size} image",
+            c.x, c.y, c.width, c.height
+        )));
+    }
+    Mat::roi(image, crop_rect(c))
+        .and_then(|m| m.try_clone())
+        .cv_context(|| format!("cropping x={} y={} {}x{}", c.x, c.y, c.width, c.height))
+}
 
 /// A fixed-size nalgebra matrix as an `R x C` `CV_64F` `Mat`.
 pub fn to_mat<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Result<Mat, CvError> {
@@ -118,5 +149,25 @@ mod tests {
         assert_eq!(*mat.at_2d::<f64>(1, 2).unwrap(), 12.25);
         let back: Matrix3x4<f64> = to_smatrix(&mat).unwrap();
         assert_eq!(back, m);
+    }
+
+    #[test]
+    fn crop_takes_columns_x_and_rows_y_and_refuses_outside() {
+        use opencv::core::{Scalar, CV_8UC1};
+        let mut m = Mat::new_rows_cols_with_default(4, 6, CV_8UC1, Scalar::all(0.0)).unwrap();
+        super::pixel::set::<u8>(&mut m, 4, 1, 200).unwrap();
+        assert_eq!(mat_size(&m), ImageSize { width: 6, height: 4 });
+        let c = CropRect {
+            x: 3,
+            y: 1,
+            width: 3,
+            height: 2,
+        };
+        let part = crop(&m, c).unwrap();
+        assert_eq!(mat_size(&part), ImageSize { width: 3, height: 2 });
+        assert_eq!(super::pixel::get::<u8>(&part, 1, 0).unwrap(), 200);
+        let e = crop(&m, CropRect { x: 4, ..c }).unwrap_err().to_string();
+        assert!(e.contains("does not fit") && e.contains("6x4"), "{e}");
+        assert!(crop(&m, CropRect { width: 0, ..c }).is_err());
     }
 }
