@@ -1,8 +1,8 @@
-//! Chessboard stereo calibration and the calibration file formats every tool reads.
+//! Chessboard stereo calibration, and conversion between calibration files.
 //!
-//! - [`formats`]: the native TOML format (from `camera-model`), OpenCV FileStorage YAML,
-//!   ROS `camera_info`, KITTI, Middlebury 2014 and EuRoC/Kalibr files, and `convert`.
 //! - [`calibrate`]: corner detection, calibration, outlier rejection, reports and previews.
+//! - [`convert`]: `stereo-calib convert`, on the file formats of the `calib-io` crate (which
+//!   every tool reads its `--calib FILE` through).
 //!
 //! # Conventions
 //! See `docs/conventions.md`: pixel origin at the centre of the top-left pixel, camera
@@ -10,4 +10,4 @@
 //! into the right frame.
 
 pub mod calibrate;
-pub mod formats;
+pub mod convert;

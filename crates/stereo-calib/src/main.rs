@@ -20,7 +20,7 @@ enum Command {
     /// Calibrate from chessboard image pairs or side-by-side frames (the default command).
     Calibrate(stereo_calib::calibrate::cli::CalibrateArgs),
     /// Convert a calibration between file formats.
-    Convert(stereo_calib::formats::cli::ConvertArgs),
+    Convert(stereo_calib::convert::ConvertArgs),
 }
 
 const SUBCOMMANDS: &[&str] = &["calibrate", "convert", "help", "-h", "--help", "-V", "--version"];
@@ -35,7 +35,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse_from(args);
     let result = match cli.command {
         Command::Calibrate(a) => stereo_calib::calibrate::cli::run(a),
-        Command::Convert(a) => stereo_calib::formats::cli::run(a),
+        Command::Convert(a) => stereo_calib::convert::run(a),
     };
     match result {
         Ok(code) => code,

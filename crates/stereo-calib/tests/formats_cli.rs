@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use stereo_calib::formats::{load_calibration, Format};
+use calib_io::{load_calibration, Format};
 use stereo_cv::testdata;
 
 const BIN: &str = env!("CARGO_BIN_EXE_stereo-calib");
@@ -103,8 +103,8 @@ fn malformed_input_fails_naming_the_file_and_writes_nothing() {
 #[test]
 fn middlebury_to_ros_folder_and_back_keeps_depth_geometry() {
     let tmp = tempfile::tempdir().unwrap();
-    let src =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/formats/middlebury-adirondack/calib.txt");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../calib-io/tests/data/formats/middlebury-adirondack/calib.txt");
     let ros = tmp.path().join("ros");
     let out = ok(&convert(&[
         "--from",
@@ -130,7 +130,7 @@ fn middlebury_to_ros_folder_and_back_keeps_depth_geometry() {
 #[test]
 fn opencv_sample_pair_needs_image_size_and_euroc_gets_a_computed_rectification() {
     let tmp = tempfile::tempdir().unwrap();
-    let euroc = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/formats/euroc");
+    let euroc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../calib-io/tests/data/formats/euroc");
     let (intr, extr) = (
         tmp.path().join("intrinsics.yml"),
         tmp.path().join("extrinsics.yml"),
@@ -185,4 +185,20 @@ fn opencv_sample_pair_needs_image_size_and_euroc_gets_a_computed_rectification()
     let c = load(&toml);
     assert!((c.rig.baseline_mm() - 110.07).abs() < 0.02);
     assert!(c.rectification.is_some());
+}
+
+#[test]
+fn image_sizes_parse() {
+    use stereo_calib::convert::parse_size;
+    assert_eq!(
+        parse_size("640x480").unwrap(),
+        camera_model::ImageSize {
+            width: 640,
+            height: 480
+        }
+    );
+    assert_eq!(parse_size("1241X376").unwrap().width, 1241);
+    for bad in ["640*480", "640x", "x480", "0x480", "-640x480"] {
+        assert!(parse_size(bad).is_err(), "{bad}");
+    }
 }

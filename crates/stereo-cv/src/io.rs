@@ -41,44 +41,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CvError> {
 }
 
 /// Create `path` through a temporary file handed to `fill`; renamed into place only when
-/// `fill` succeeds.
+/// `fill` succeeds (`calib_io::atomic`, the one implementation).
 pub fn with_atomic_file<F>(path: &Path, fill: F) -> Result<(), CvError>
 where
     F: FnOnce(&mut std::fs::File) -> Result<(), CvError>,
 {
-    let dir = parent_dir(path);
-    std::fs::create_dir_all(&dir).map_err(|source| CvError::Io {
-        path: dir.clone(),
-        source,
-    })?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".partial-")
-        .tempfile_in(&dir)
-        .map_err(|source| CvError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-    fill(tmp.as_file_mut())?;
-    tmp.as_file_mut().flush().map_err(|source| CvError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    // Temporary files are created owner-only; outputs get the usual rw-r--r--.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(|source| CvError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-    }
-    tmp.persist(path).map_err(|e| CvError::Io {
-        path: path.to_path_buf(),
-        source: e.error,
-    })?;
-    Ok(())
+    calib_io::atomic::with_atomic_file(path, fill, |path, source| CvError::Io { path, source })
 }
 
 /// Encode an image by the extension of `path` and write it atomically.
@@ -125,10 +93,7 @@ pub fn finish_temp_path(tmp: &Path, path: &Path) -> Result<(), CvError> {
 }
 
 fn parent_dir(path: &Path) -> PathBuf {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
+    calib_io::atomic::parent_dir(path)
 }
 
 /// A single-channel float image as stored in a PFM file: row-major, top row first

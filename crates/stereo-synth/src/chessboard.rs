@@ -11,10 +11,10 @@
 
 use std::path::Path;
 
+use calib_io::filestorage::Dialect;
 use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, StereoRig};
 use nalgebra::{Matrix3, Point2, Point3, Rotation3, Vector3};
-use opencv::core::{FileStorage, FileStorage_WRITE, Mat};
-use opencv::prelude::*;
+use opencv::core::Mat;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -482,52 +482,22 @@ pub fn write_chessboard(dir: &Path, set: &ChessboardSet) -> Result<(), SynthErro
 }
 
 fn write_truth_yml(path: &Path, set: &ChessboardSet) -> Result<(), SynthError> {
-    use opencv::core::{write_f64, write_i32, write_mat};
-    use stereo_cv::mat::{row_to_mat, to_mat};
-    let tmp = stereo_cv::io::temp_path_for(path);
-    let result = (|| -> Result<(), SynthError> {
-        let mut fs = FileStorage::new(&tmp, FileStorage_WRITE, "")?;
-        if !fs.is_opened()? {
-            return Err(
-                stereo_cv::CvError::file(&tmp, "OpenCV FileStorage could not open it for writing").into(),
-            );
-        }
-        let rig = &set.rig;
-        write_mat(&mut fs, "M1", &to_mat(&rig.left.intrinsics.matrix())?)?;
-        write_mat(&mut fs, "D1", &row_to_mat(rig.left.distortion.coeffs())?)?;
-        write_mat(&mut fs, "M2", &to_mat(&rig.right.intrinsics.matrix())?)?;
-        write_mat(&mut fs, "D2", &row_to_mat(rig.right.distortion.coeffs())?)?;
-        write_mat(&mut fs, "R", &to_mat(&rig.r_right_left)?)?;
-        write_mat(&mut fs, "T", &to_mat(&rig.t_right_left_mm)?)?;
-        write_i32(&mut fs, "board_cols", set.scene.cols as i32)?;
-        write_i32(&mut fs, "board_rows", set.scene.rows as i32)?;
-        write_f64(&mut fs, "square_mm", set.scene.square_mm)?;
-        write_i32(&mut fs, "image_width", set.scene.width as i32)?;
-        write_i32(&mut fs, "image_height", set.scene.height as i32)?;
-        let poses = nalgebra::DMatrix::from_fn(set.views.len(), 6, |i, c| {
-            let v = &set.views[i];
-            if c < 3 {
-                rvec(&v.r_left_board)[c]
-            } else {
-                v.t_left_board_mm[c - 3]
-            }
-        });
-        let rows: Vec<f64> = (0..poses.nrows())
-            .flat_map(|i| (0..6).map(move |c| (i, c)))
-            .map(|(i, c)| poses[(i, c)])
-            .collect();
-        let m = Mat::from_slice(&rows)?
-            .reshape(1, set.views.len() as i32)?
-            .try_clone()?;
-        write_mat(&mut fs, "board_poses", &m)?;
-        fs.release()?;
-        Ok(())
-    })();
-    match result {
-        Ok(()) => Ok(stereo_cv::io::finish_temp_path(&tmp, path)?),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
+    let mut w = calib_io::opencv_yaml::rig_writer(&set.rig, Dialect::Yaml);
+    w.int("board_cols", i64::from(set.scene.cols));
+    w.int("board_rows", i64::from(set.scene.rows));
+    w.real("square_mm", set.scene.square_mm);
+    let poses: Vec<f64> = set
+        .views
+        .iter()
+        .flat_map(|v| {
+            let r = rvec(&v.r_left_board);
+            let t = v.t_left_board_mm;
+            [r.x, r.y, r.z, t.x, t.y, t.z]
+        })
+        .collect();
+    w.matrix("board_poses", set.views.len(), 6, &poses);
+    calib_io::write_atomic(path, w.finish().as_bytes()).map_err(|source| SynthError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }

@@ -25,6 +25,9 @@ pub enum SynthError {
     /// OpenCV or an output helper failed.
     #[error(transparent)]
     Cv(#[from] stereo_cv::CvError),
+    /// A calibration file could not be written.
+    #[error(transparent)]
+    Format(#[from] calib_io::FormatError),
     /// The camera model refused a value.
     #[error("camera model: {0}")]
     Model(#[from] camera_model::ModelError),

@@ -10,6 +10,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use calib_io::kitti::kitti_number;
 use camera_model::StereoRig;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use opencv::core::Mat;
@@ -368,19 +369,6 @@ impl SequenceRenderer {
     }
 }
 
-/// A number as KITTI writes it: `%e` style with a signed two-digit exponent
-/// (`7.188560000000e+02`).
-pub fn kitti_number(v: f64) -> String {
-    let s = format!("{v:.12e}");
-    match s.split_once('e') {
-        Some((mantissa, exp)) => {
-            let e: i32 = exp.parse().unwrap_or(0);
-            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
-        }
-        None => s,
-    }
-}
-
 /// A KITTI pose line: row-major 3x4 `[R | t]`, `t` in metres.
 pub fn kitti_line(r: &Matrix3<f64>, t_mm: &Vector3<f64>) -> String {
     let mut s = String::new();
@@ -445,27 +433,7 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
     }
     bar.finish_and_clear();
     let cal = rectified_calibration(&renderer.rig);
-    let Some(rect) = cal.rectification.as_ref() else {
-        return Err(SynthError::param("rig", "rectified rig without rectification"));
-    };
-    let mut calib = String::new();
-    for (name, p) in [("P0", rect.p_left), ("P1", rect.p_right)] {
-        let mut line = format!("{name}:");
-        for row in 0..3 {
-            for col in 0..4 {
-                // KITTI gives the projection's translation column in metres.
-                let v = if col == 3 {
-                    p[(row, col)] / 1000.0
-                } else {
-                    p[(row, col)]
-                };
-                let _ = write!(line, " {}", kitti_number(v));
-            }
-        }
-        calib.push_str(&line);
-        calib.push('\n');
-    }
-    write_atomic(&dir.join("calib.txt"), calib.as_bytes())?;
+    calib_io::kitti::write(&dir.join("calib.txt"), &cal)?;
     write_atomic(&dir.join("poses.txt"), kitti.as_bytes())?;
     write_atomic(&dir.join("poses_tum.txt"), tum.as_bytes())?;
     write_atomic(&dir.join("times.txt"), times.as_bytes())?;
@@ -478,14 +446,6 @@ pub fn write_sequence(dir: &Path, scene: &SequenceScene, seed: u64) -> Result<Ve
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn kitti_numbers_have_a_signed_two_digit_exponent() {
-        assert_eq!(kitti_number(718.856), "7.188560000000e+02");
-        assert_eq!(kitti_number(-0.0015), "-1.500000000000e-03");
-        assert_eq!(kitti_number(0.0), "0.000000000000e+00");
-        assert_eq!(kitti_number(1.0).parse::<f64>().unwrap(), 1.0);
-    }
 
     #[test]
     fn relative_pose_of_frame_zero_is_the_identity_and_composes() {

@@ -14,7 +14,8 @@ use super::detect::{Board, Detector, SubPixWindow};
 use super::pipeline::{self, Outcome, Settings, Source};
 use super::quality::Level;
 use super::solve::{DistortionModel, SolveOptions};
-use crate::formats::{opencv_yaml, ros};
+use calib_io::filestorage::Dialect;
+use calib_io::{opencv_yaml, ros};
 
 /// Arguments of `stereo-calib calibrate`.
 #[derive(clap::Args, Debug)]
@@ -201,7 +202,8 @@ pub fn write_outputs(args: &CalibrateArgs, outcome: &Outcome) -> anyhow::Result<
         files.push((p.clone(), outcome.calibration.to_toml_string().into_bytes()));
     }
     if let Some(p) = &args.output.opencv_yaml {
-        let text = opencv_yaml::to_string(&outcome.calibration).context("rendering the OpenCV YAML")?;
+        let text = opencv_yaml::to_string_as(&outcome.calibration, Dialect::of_path(p))
+            .context("rendering the OpenCV YAML/XML")?;
         files.push((p.clone(), text.into_bytes()));
     }
     if let Some(dir) = &args.output.ros_dir {

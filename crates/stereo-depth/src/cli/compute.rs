@@ -93,7 +93,7 @@ fn image_size(m: &Mat) -> Result<ImageSize> {
 }
 
 fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
-    use stereo_calib::formats::{load_calibration_with, Format, LoadOptions};
+    use calib_io::{load_calibration_with, Format, LoadOptions};
     let format = args
         .calib_format
         .as_deref()

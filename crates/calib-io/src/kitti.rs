@@ -1,4 +1,5 @@
-//! KITTI `calib.txt` import (stereo 2012/2015, odometry).
+//! KITTI `calib.txt` (stereo 2012/2015, odometry): import, and export of a rectified pair
+//! (`P0:` and `P1:` lines, as the odometry benchmark writes them).
 //!
 //! Lines `P0:` .. `P3:` (or the raw data's `P_rect_00:` .. `P_rect_03:`) hold row-major 3x4
 //! projection matrices of the rectified cameras, lengths in metres; other labelled lines
@@ -24,8 +25,8 @@ use camera_model::{Calibration, ImageSize, Intrinsics};
 use nalgebra::{Matrix3x4, Vector3};
 
 use super::error::read_text;
-use super::rectified::rectified_pair;
-use super::FormatError;
+use super::rectified::{rectified_pair, required_rectification};
+use super::{write_atomic, FormatError};
 
 /// Which camera pair of a KITTI file to import.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -69,6 +70,51 @@ impl KittiPair {
 struct Projection {
     line: usize,
     p: Matrix3x4<f64>,
+}
+
+/// A number as KITTI's files write it: 12 decimals and a signed two-digit exponent
+/// (`7.188560000000e+02`).
+pub fn kitti_number(v: f64) -> String {
+    let s = format!("{v:.12e}");
+    match s.split_once('e') {
+        Some((mantissa, exp)) => {
+            let e: i32 = exp.parse().unwrap_or(0);
+            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
+        }
+        None => s,
+    }
+}
+
+/// The `calib.txt` text of a rectified calibration: `P0:` (left) and `P1:` (right), the
+/// rectified projection matrices with their translation column in metres. Only the
+/// rectified pair is stored: a raw rig's distortion and rotation are not.
+pub fn to_string(calib: &Calibration) -> Result<String, FormatError> {
+    let rect = required_rectification(calib, "KITTI")?;
+    let mut out = String::new();
+    for (name, p) in [("P0", rect.p_left), ("P1", rect.p_right)] {
+        out.push_str(name);
+        out.push(':');
+        for row in 0..3 {
+            for col in 0..4 {
+                // KITTI gives the projection's translation column in metres.
+                let v = if col == 3 {
+                    p[(row, col)] / 1000.0
+                } else {
+                    p[(row, col)]
+                };
+                out.push(' ');
+                out.push_str(&kitti_number(v));
+            }
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// Write [`to_string`] to `path` (atomic).
+pub fn write(path: &Path, calib: &Calibration) -> Result<(), FormatError> {
+    let text = to_string(calib)?;
+    write_atomic(path, text.as_bytes()).map_err(|e| FormatError::write(path, e))
 }
 
 fn camera_index(label: &str) -> Option<usize> {
@@ -317,4 +363,17 @@ pub(crate) fn looks_like(text: &str) -> bool {
                     .next()
                     .is_some_and(|t| t.parse::<f64>().is_ok())
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::kitti_number;
+
+    #[test]
+    fn kitti_numbers_have_a_signed_two_digit_exponent() {
+        assert_eq!(kitti_number(718.856), "7.188560000000e+02");
+        assert_eq!(kitti_number(-0.0015), "-1.500000000000e-03");
+        assert_eq!(kitti_number(0.0), "0.000000000000e+00");
+        assert_eq!(kitti_number(1.0).parse::<f64>().ok(), Some(1.0));
+    }
 }

@@ -1,6 +1,6 @@
 //! Building blocks for formats that describe an already rectified pair (KITTI, Middlebury,
 //! ROS): OpenCV's `Q` from the two projection matrices, a whole calibration of a rectified
-//! pair, and the rectification an export needs when a calibration has none.
+//! pair, and the check that a calibration to export has a rectification.
 
 use camera_model::{
     Calibration, CameraModel, Distortion, ImageSize, Intrinsics, PixelRect, Rectification, StereoRig,
@@ -36,15 +36,14 @@ pub fn rectified_pair(
     }
 }
 
-/// The calibration's rectification, or OpenCV's `stereoRectify(rig, alpha = 0)` when it has
-/// none (the CLI says so on stderr).
-pub fn rectification_or_compute(
-    calib: &Calibration,
+/// The calibration's rectification, which formats that store one need to write: this crate
+/// does not compute one (that is OpenCV's `stereoRectify`, in `stereo-cv`).
+pub fn required_rectification<'c>(
+    calib: &'c Calibration,
     format: &'static str,
-) -> Result<Rectification, FormatError> {
-    match &calib.rectification {
-        Some(r) => Ok(r.clone()),
-        None => stereo_cv::rectify::stereo_rectify(&calib.rig, 0.0)
-            .map_err(|source| FormatError::Rectify { format, source }),
-    }
+) -> Result<&'c Rectification, FormatError> {
+    calib
+        .rectification
+        .as_ref()
+        .ok_or(FormatError::NoRectification { format })
 }

@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use calib_io::{load_calibration, load_calibration_with, Format, KittiPair, LoadOptions};
 use camera_model::nalgebra::Point2;
 use camera_model::{depth_mm_from_disparity, ImageSize};
-use stereo_calib::formats::{load_calibration, load_calibration_with, Format, KittiPair, LoadOptions};
 use stereo_cv::testdata;
 
 /// Exact arithmetic on the file's numbers, up to rounding.

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use stereo_calib::formats::{load_calibration, load_calibration_with, Format, FormatError, LoadOptions};
+use calib_io::{load_calibration, load_calibration_with, Format, FormatError, LoadOptions};
 
 const P0: &str = "7.188560e+02 0 6.071928e+02 0 0 7.188560e+02 1.852157e+02 0 0 0 1 0";
 const P1: &str = "7.188560e+02 0 6.071928e+02 -3.861448e+02 0 7.188560e+02 1.852157e+02 0 0 0 1 0";
@@ -265,7 +265,7 @@ fn ros_unknown_distortion_model_and_missing_matrix() {
         rectification: None,
     };
     c.rectification = Some(stereo_cv::rectify::stereo_rectify(&c.rig, 0.0).unwrap());
-    stereo_calib::formats::ros::write_dir(dir.path(), &c).unwrap();
+    calib_io::ros::write_dir(dir.path(), &c).unwrap();
     let right = dir.path().join("right.yaml");
     let left = dir.path().join("left.yaml");
     let text = std::fs::read_to_string(&right).unwrap();
@@ -300,6 +300,8 @@ fn format_names_unknown_format_and_detection() {
         ("toml", Format::Native),
         ("opencv", Format::OpencvYaml),
         ("opencv-yaml", Format::OpencvYaml),
+        ("opencv-xml", Format::OpencvXml),
+        ("xml", Format::OpencvXml),
         ("ros", Format::Ros),
         ("kitti", Format::Kitti),
         ("middlebury", Format::Middlebury),
@@ -352,7 +354,7 @@ fn native_file_of_another_version_is_refused_by_name() {
 }
 
 #[test]
-fn two_file_formats_say_which_files_they_need_and_sizes_parse() {
+fn two_file_formats_say_which_files_they_need() {
     let dir = tempfile::tempdir().unwrap();
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/formats/euroc/cam0/sensor.yaml");
     let e = load_calibration(&[fixture], None).unwrap_err().to_string();
@@ -361,16 +363,4 @@ fn two_file_formats_say_which_files_they_need_and_sizes_parse() {
     std::fs::create_dir(&empty).unwrap();
     let e = load_calibration(&[empty], None).unwrap_err().to_string();
     assert_has(&e, &["empty", "a folder without left.yaml/right.yaml"]);
-    use stereo_calib::formats::cli::parse_size;
-    assert_eq!(
-        parse_size("640x480").unwrap(),
-        camera_model::ImageSize {
-            width: 640,
-            height: 480
-        }
-    );
-    assert_eq!(parse_size("1241X376").unwrap().width, 1241);
-    for bad in ["640*480", "640x", "x480", "0x480", "-640x480"] {
-        assert!(parse_size(bad).is_err(), "{bad}");
-    }
 }

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use serde_yaml::{Mapping, Value};
+use serde_yaml_ng::{Mapping, Value};
 
 use super::error::{read_text, FormatError};
 
@@ -13,11 +13,21 @@ use super::error::{read_text, FormatError};
 pub(crate) struct YamlDoc<'p> {
     pub path: &'p Path,
     pub map: Mapping,
+    /// The file was FileStorage XML, not YAML.
+    pub xml: bool,
 }
 
-/// Parse YAML text. OpenCV's `%YAML:1.0` header is not a valid YAML 1.1/1.2 directive, so it
-/// is blanked (keeping line numbers) before parsing.
+/// Parse YAML text, or OpenCV FileStorage XML into the same tree (see [`crate::xml`]).
+/// OpenCV's `%YAML:1.0` header is not a valid YAML 1.1/1.2 directive, so it is blanked
+/// (keeping line numbers) before parsing.
 pub(crate) fn parse<'p>(path: &'p Path, text: &str) -> Result<YamlDoc<'p>, FormatError> {
+    if crate::xml::looks_like(text) {
+        return Ok(YamlDoc {
+            path,
+            map: crate::xml::parse(path, text)?,
+            xml: true,
+        });
+    }
     let cleaned: String = text
         .lines()
         .map(|l| {
@@ -29,12 +39,13 @@ pub(crate) fn parse<'p>(path: &'p Path, text: &str) -> Result<YamlDoc<'p>, Forma
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let value: Value = serde_yaml::from_str(&cleaned)
+    let value: Value = serde_yaml_ng::from_str(&cleaned)
         .map_err(|e| FormatError::invalid(path, format!("not valid YAML: {e}")))?;
     match untag(&value) {
         Value::Mapping(map) => Ok(YamlDoc {
             path,
             map: map.clone(),
+            xml: false,
         }),
         _ => Err(FormatError::invalid(
             path,
@@ -265,26 +276,11 @@ pub(crate) fn row_major<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f6
     (0..R).flat_map(|r| (0..C).map(move |c| m[(r, c)])).collect()
 }
 
-/// Append a `{rows, cols, data}` block (ROS style when `opencv_tag` is false, OpenCV's
-/// `!!opencv-matrix` with `dt: d` when true).
-pub(crate) fn write_matrix(
-    out: &mut String,
-    key: &str,
-    rows: usize,
-    cols: usize,
-    data: &[f64],
-    opencv_tag: bool,
-) {
-    if opencv_tag {
-        let _ = writeln!(out, "{key}: !!opencv-matrix");
-        let _ = writeln!(out, "   rows: {rows}");
-        let _ = writeln!(out, "   cols: {cols}");
-        let _ = writeln!(out, "   dt: d");
-        let _ = writeln!(out, "   data: {}", flow_list(data));
-    } else {
-        let _ = writeln!(out, "{key}:");
-        let _ = writeln!(out, "  rows: {rows}");
-        let _ = writeln!(out, "  cols: {cols}");
-        let _ = writeln!(out, "  data: {}", flow_list(data));
-    }
+/// Append a ROS-style `{rows, cols, data}` block (OpenCV's tagged matrices are written by
+/// [`crate::filestorage::StorageWriter`]).
+pub(crate) fn write_matrix(out: &mut String, key: &str, rows: usize, cols: usize, data: &[f64]) {
+    let _ = writeln!(out, "{key}:");
+    let _ = writeln!(out, "  rows: {rows}");
+    let _ = writeln!(out, "  cols: {cols}");
+    let _ = writeln!(out, "  data: {}", flow_list(data));
 }

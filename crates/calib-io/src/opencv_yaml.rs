@@ -1,4 +1,5 @@
-//! OpenCV `FileStorage` YAML with the key names of OpenCV's `stereo_calib` sample.
+//! OpenCV `FileStorage` YAML or XML with the key names of OpenCV's `stereo_calib` sample.
+//! Both dialects are read alike (the content tells which); writers pick XML for `.xml`.
 //!
 //! - Intrinsics: `M1`, `D1` (left camera matrix, distortion), `M2`, `D2` (right).
 //! - Extrinsics: `R`, `T` (`X_right = R X_left + T`, stereoCalibrate's), and the
@@ -13,7 +14,6 @@
 //! as millimetres. Numbers are written in Rust's shortest exact form, so a round trip through
 //! this format is exact.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use camera_model::{
@@ -21,9 +21,10 @@ use camera_model::{
 };
 use nalgebra::Vector3;
 
-use super::rectified::{full_rect, rectification_or_compute};
-use super::yaml::{self, row_major, write_matrix, YamlDoc};
-use super::FormatError;
+use crate::filestorage::{Dialect, StorageWriter};
+use crate::rectified::{full_rect, required_rectification};
+use crate::yaml::{self, row_major, YamlDoc};
+use crate::{write_atomic, FormatError};
 
 const NAME: &str = "OpenCV YAML";
 /// Keys of the intrinsics file of OpenCV's sample.
@@ -224,68 +225,103 @@ fn read_size(
     }
 }
 
-const HEADER: &str = "%YAML:1.0\n---\n";
-
-fn intrinsics_text(out: &mut String, calib: &Calibration) {
-    let rig = &calib.rig;
-    let _ = writeln!(out, "image_width: {}", rig.left.size.width);
-    let _ = writeln!(out, "image_height: {}", rig.left.size.height);
+fn rig_keys(w: &mut StorageWriter, rig: &StereoRig) {
+    w.int("image_width", i64::from(rig.left.size.width));
+    w.int("image_height", i64::from(rig.left.size.height));
     if rig.right.size != rig.left.size {
-        let _ = writeln!(out, "image_width_right: {}", rig.right.size.width);
-        let _ = writeln!(out, "image_height_right: {}", rig.right.size.height);
+        w.int("image_width_right", i64::from(rig.right.size.width));
+        w.int("image_height_right", i64::from(rig.right.size.height));
     }
     for (m, d, cam) in [("M1", "D1", &rig.left), ("M2", "D2", &rig.right)] {
-        write_matrix(out, m, 3, 3, &row_major(&cam.intrinsics.matrix()), true);
+        w.matrix(m, 3, 3, &row_major(&cam.intrinsics.matrix()));
         // An empty matrix does not survive every FileStorage reader: no distortion is 5 zeros.
         let coeffs = match cam.distortion.coeffs() {
             [] => vec![0.0; 5],
             c => c.to_vec(),
         };
-        write_matrix(out, d, 1, coeffs.len(), &coeffs, true);
+        w.matrix(d, 1, coeffs.len(), &coeffs);
     }
 }
 
-fn extrinsics_text(out: &mut String, calib: &Calibration, rect: &Rectification) {
-    let rig = &calib.rig;
-    let _ = writeln!(out, "# X_right = R * X_left + T; lengths in millimetres");
-    write_matrix(out, "R", 3, 3, &row_major(&rig.r_right_left), true);
-    write_matrix(out, "T", 3, 1, rig.t_right_left_mm.as_slice(), true);
-    write_matrix(out, "R1", 3, 3, &row_major(&rect.r_rect_left), true);
-    write_matrix(out, "R2", 3, 3, &row_major(&rect.r_rect_right), true);
-    write_matrix(out, "P1", 3, 4, &row_major(&rect.p_left), true);
-    write_matrix(out, "P2", 3, 4, &row_major(&rect.p_right), true);
-    write_matrix(out, "Q", 4, 4, &row_major(&rect.q), true);
+fn rig_extrinsics(w: &mut StorageWriter, rig: &StereoRig) {
+    w.comment("X_right = R * X_left + T; lengths in millimetres");
+    w.matrix("R", 3, 3, &row_major(&rig.r_right_left));
+    w.matrix("T", 3, 1, rig.t_right_left_mm.as_slice());
+}
+
+fn rectification_keys(w: &mut StorageWriter, rect: &Rectification) {
+    w.matrix("R1", 3, 3, &row_major(&rect.r_rect_left));
+    w.matrix("R2", 3, 3, &row_major(&rect.r_rect_right));
+    w.matrix("P1", 3, 4, &row_major(&rect.p_left));
+    w.matrix("P2", 3, 4, &row_major(&rect.p_right));
+    w.matrix("Q", 4, 4, &row_major(&rect.q));
     for (key, r) in [("validRoi1", rect.valid_left), ("validRoi2", rect.valid_right)] {
-        let _ = writeln!(out, "{key}: [ {}, {}, {}, {} ]", r.x, r.y, r.width, r.height);
+        w.int_list(key, &[r.x, r.y, r.width, r.height].map(i64::from));
     }
 }
 
-/// The single-file text (intrinsics and extrinsics). Computes the rectification with
-/// `stereoRectify(alpha = 0)` when the calibration has none.
-pub fn to_string(calib: &Calibration) -> Result<String, FormatError> {
-    let rect = rectification_or_compute(calib, NAME)?;
-    let mut out = String::from(HEADER);
-    intrinsics_text(&mut out, calib);
-    extrinsics_text(&mut out, calib, &rect);
-    Ok(out)
+/// Start a file with the rig only (image size, `M1 D1 M2 D2 R T`), for a caller that adds
+/// keys of its own (a ground-truth file with board poses) before [`StorageWriter::finish`].
+pub fn rig_writer(rig: &StereoRig, dialect: Dialect) -> StorageWriter {
+    let mut w = StorageWriter::new(dialect);
+    rig_keys(&mut w, rig);
+    rig_extrinsics(&mut w, rig);
+    w
 }
 
-/// Write one file with every key (atomic). Computes the rectification with
-/// `stereoRectify(alpha = 0)` when the calibration has none.
+/// The single-file text (intrinsics and extrinsics) in either dialect. The calibration must
+/// have a rectification ([`FormatError::NoRectification`]).
+pub fn to_string_as(calib: &Calibration, dialect: Dialect) -> Result<String, FormatError> {
+    let rect = required_rectification(calib, title(dialect))?;
+    let mut w = rig_writer(&calib.rig, dialect);
+    rectification_keys(&mut w, rect);
+    Ok(w.finish())
+}
+
+/// The single-file YAML text ([`to_string_as`] with [`Dialect::Yaml`]).
+pub fn to_string(calib: &Calibration) -> Result<String, FormatError> {
+    to_string_as(calib, Dialect::Yaml)
+}
+
+fn title(dialect: Dialect) -> &'static str {
+    match dialect {
+        Dialect::Yaml => NAME,
+        Dialect::Xml => "OpenCV XML",
+    }
+}
+
+/// Write one file with every key (atomic), YAML or XML as OpenCV picks by the extension
+/// (`.xml` is XML).
 pub fn write(path: &Path, calib: &Calibration) -> Result<(), FormatError> {
-    let text = to_string(calib)?;
-    stereo_cv::io::write_atomic(path, text.as_bytes()).map_err(|e| FormatError::write(path, e))
+    write_as(path, calib, Dialect::of_path(path))
+}
+
+/// [`write`] in the given dialect, whatever the extension.
+pub fn write_as(path: &Path, calib: &Calibration, dialect: Dialect) -> Result<(), FormatError> {
+    let text = to_string_as(calib, dialect)?;
+    write_atomic(path, text.as_bytes()).map_err(|e| FormatError::write(path, e))
 }
 
 /// Write the sample's two files, `intrinsics` (size, M1 D1 M2 D2) and `extrinsics`
-/// (R T R1 R2 P1 P2 Q validRoi1 validRoi2), each atomically.
+/// (R T R1 R2 P1 P2 Q validRoi1 validRoi2), each atomically, in the dialect of each name.
 pub fn write_pair(intrinsics: &Path, extrinsics: &Path, calib: &Calibration) -> Result<(), FormatError> {
-    let rect = rectification_or_compute(calib, NAME)?;
-    let mut intr = String::from(HEADER);
-    intrinsics_text(&mut intr, calib);
-    let mut extr = String::from(HEADER);
-    extrinsics_text(&mut extr, calib, &rect);
-    stereo_cv::io::write_atomic(intrinsics, intr.as_bytes())
-        .map_err(|e| FormatError::write(intrinsics, e))?;
-    stereo_cv::io::write_atomic(extrinsics, extr.as_bytes()).map_err(|e| FormatError::write(extrinsics, e))
+    write_pair_as(intrinsics, extrinsics, calib, None)
+}
+
+/// [`write_pair`] in the given dialect (`None`: by each file's extension).
+pub fn write_pair_as(
+    intrinsics: &Path,
+    extrinsics: &Path,
+    calib: &Calibration,
+    dialect: Option<Dialect>,
+) -> Result<(), FormatError> {
+    let dialect_of = |p: &Path| dialect.unwrap_or_else(|| Dialect::of_path(p));
+    let rect = required_rectification(calib, title(dialect_of(extrinsics)))?;
+    let mut intr = StorageWriter::new(dialect_of(intrinsics));
+    rig_keys(&mut intr, &calib.rig);
+    let mut extr = StorageWriter::new(dialect_of(extrinsics));
+    rig_extrinsics(&mut extr, &calib.rig);
+    rectification_keys(&mut extr, rect);
+    write_atomic(intrinsics, intr.finish().as_bytes()).map_err(|e| FormatError::write(intrinsics, e))?;
+    write_atomic(extrinsics, extr.finish().as_bytes()).map_err(|e| FormatError::write(extrinsics, e))
 }

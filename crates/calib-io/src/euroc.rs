@@ -46,7 +46,7 @@ fn cam_index(path: &Path, doc: &YamlDoc) -> Option<u32> {
         .and_then(|n| from(&n.to_string_lossy()))
         .or_else(|| path.file_stem().and_then(|n| from(&n.to_string_lossy())))
         .or_else(|| match doc.get("comment") {
-            Some(serde_yaml::Value::String(s)) => from(s),
+            Some(serde_yaml_ng::Value::String(s)) => from(s),
             _ => None,
         })
 }

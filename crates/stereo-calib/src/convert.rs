@@ -6,16 +6,17 @@ use std::process::ExitCode;
 use anyhow::{bail, Context as _};
 use camera_model::ImageSize;
 
-use super::{load_calibration_with, ros, save_calibration, Format, KittiPair, LoadOptions};
+use calib_io::{load_calibration_with, name_has, ros, save_calibration, Format, KittiPair, LoadOptions};
 
 /// Arguments of `stereo-calib convert`.
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     stereo-calib convert --from calib.txt --to rig.toml            (KITTI -> native)\n  \
     stereo-calib convert --from rig.toml --to rig.yml              (native -> OpenCV YAML)\n  \
+    stereo-calib convert --from rig.toml --to rig.xml              (native -> OpenCV XML)\n  \
     stereo-calib convert --from intrinsics.yml --from extrinsics.yml --image-size 640x480 --to rig.toml\n  \
     stereo-calib convert --from rig.toml --to ros/ --to-format ros  (left.yaml, right.yaml)\n\
-    Formats: native|toml, opencv|opencv-yaml, ros, kitti, middlebury, euroc (see docs/calibration-formats.md).")]
+    Formats: native|toml, opencv|opencv-yaml, opencv-xml, ros, kitti, middlebury, euroc (see docs/calibration-formats.md).")]
 pub struct ConvertArgs {
     /// Input file, twice for two-file formats (OpenCV intrinsics + extrinsics, ROS left +
     /// right, EuRoC cam0 + cam1), or a folder (ROS left.yaml/right.yaml, EuRoC cam0/cam1).
@@ -29,7 +30,7 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = parse_format)]
     pub format: Option<Format>,
     /// Output format (default: from the output name: .toml native, .yml/.yaml OpenCV, a
-    /// folder ROS, two names with left/right ROS).
+    /// .xml OpenCV XML, a folder ROS, two names with left/right ROS).
     #[arg(long = "to-format", value_parser = parse_format)]
     pub to_format: Option<Format>,
     /// Image size WxH for inputs that have none (OpenCV's sample files, KITTI).
@@ -68,16 +69,17 @@ fn ext_of(p: &Path) -> String {
 /// The output format named by the output paths.
 fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
     let yaml = |p: &PathBuf| matches!(ext_of(p).as_str(), "yml" | "yaml");
+    let xml = |p: &PathBuf| ext_of(p) == "xml";
     match to {
         [p] if ext_of(p) == "toml" => Ok(Format::Native),
         [p] if yaml(p) => Ok(Format::OpencvYaml),
+        [p] if xml(p) => Ok(Format::OpencvXml),
         [p] if p.is_dir() || p.extension().is_none() => Ok(Format::Ros),
-        [a, b] if yaml(a) && yaml(b) && (super::name_has(a, "left") || super::name_has(a, "right")) => {
-            Ok(Format::Ros)
-        }
+        [a, b] if yaml(a) && yaml(b) && (name_has(a, "left") || name_has(a, "right")) => Ok(Format::Ros),
         [a, b] if yaml(a) && yaml(b) => Ok(Format::OpencvYaml),
+        [a, b] if xml(a) && xml(b) => Ok(Format::OpencvXml),
         _ => bail!(
-            "cannot tell the output format of {}: give --to-format (native, opencv-yaml or ros)",
+            "cannot tell the output format of {}: give --to-format (native, opencv-yaml, opencv-xml or ros)",
             to.iter()
                 .map(|p| p.display().to_string())
                 .collect::<Vec<_>>()
@@ -109,7 +111,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
     };
     if !out_format.can_write() {
         bail!(
-            "{} is import only: write native, opencv-yaml or ros",
+            "{} is import only: write native, opencv-yaml, opencv-xml or ros",
             out_format.title()
         );
     }
@@ -119,13 +121,18 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
     };
     let calib = load_calibration_with(&args.from, Some(in_format), &options)
         .with_context(|| format!("reading {} calibration", in_format.title()))?;
-    if calib.rectification.is_none() && matches!(out_format, Format::OpencvYaml | Format::Ros) {
+    let stores_rectification = matches!(out_format, Format::OpencvYaml | Format::OpencvXml | Format::Ros);
+    let to_save = if calib.rectification.is_none() && stores_rectification {
         eprintln!(
             "stereo-calib: note: the input has no rectification; computing it with OpenCV stereoRectify (alpha 0) for the {} output",
             out_format.title()
         );
-    }
-    save_calibration(&args.to, out_format, &calib)
+        stereo_cv::rectify::with_rectification(&calib)
+            .context("computing the rectification (stereoRectify)")?
+    } else {
+        calib.clone()
+    };
+    save_calibration(&args.to, out_format, &to_save)
         .with_context(|| format!("writing {} calibration", out_format.title()))?;
     let written = match (out_format, args.to.as_slice()) {
         (Format::Ros, [dir]) => vec![dir.join(ros::LEFT_FILE), dir.join(ros::RIGHT_FILE)],

@@ -64,14 +64,17 @@ fn detect_one(path: &Path) -> Result<Format, FormatError> {
                 return Ok(Format::Ros);
             }
             if opencv_yaml::looks_like(&doc) {
-                return Ok(Format::OpencvYaml);
+                return Ok(if doc.xml { Format::OpencvXml } else { Format::OpencvYaml });
             }
             Err(FormatError::Undetected {
                 path: path.to_path_buf(),
-                reason: "YAML without the keys of OpenCV (M1, R, T ...), ROS (camera_matrix, projection_matrix) or EuRoC (T_BS, intrinsics)".into(),
+                reason: format!(
+                    "{} without the keys of OpenCV (M1, R, T ...), ROS (camera_matrix, projection_matrix) or EuRoC (T_BS, intrinsics)",
+                    if doc.xml { "XML" } else { "YAML" }
+                ),
             })
         }
-        Err(e) if yaml_name || text.trim_start().starts_with("%YAML") => Err(e),
+        Err(e) if yaml_name || ext == "xml" || text.trim_start().starts_with("%YAML") => Err(e),
         Err(_) => Err(FormatError::Undetected {
             path: path.to_path_buf(),
             reason: "not native TOML (format = \"stereo-toolkit-calibration\"), Middlebury (cam0=...), KITTI (P0: ...) nor YAML".into(),

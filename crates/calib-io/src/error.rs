@@ -26,16 +26,10 @@ pub enum FormatError {
     Native(#[from] camera_model::CalibrationFileError),
     /// Writing an output file failed.
     #[error("cannot write {}", path.display())]
-    Write {
-        path: PathBuf,
-        source: stereo_cv::CvError,
-    },
-    /// OpenCV's `stereoRectify` failed while computing a rectification an export needs.
-    #[error("cannot compute the rectification needed by {format}")]
-    Rectify {
-        format: &'static str,
-        source: stereo_cv::CvError,
-    },
+    Write { path: PathBuf, source: std::io::Error },
+    /// An export that stores a rectification was given a calibration without one.
+    #[error("{format} files store the rectification (R1 R2 P1 P2 Q), and this calibration has none: compute it first (stereoRectify; stereo_cv::rectify::with_rectification)")]
+    NoRectification { format: &'static str },
     /// A format name that is not one of the known ones.
     #[error("unknown calibration format '{name}': expected one of native|toml, opencv|opencv-yaml, ros, kitti, middlebury, euroc")]
     UnknownFormat { name: String },
@@ -66,7 +60,7 @@ impl FormatError {
         }
     }
 
-    pub(crate) fn write(path: &Path, source: stereo_cv::CvError) -> Self {
+    pub(crate) fn write(path: &Path, source: std::io::Error) -> Self {
         FormatError::Write {
             path: path.to_path_buf(),
             source,

@@ -4,12 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
+use calib_io::{load_calibration, opencv_yaml, ros, save_calibration, Format, FormatError};
 use camera_model::nalgebra::{DMatrix, Rotation3, Vector3};
 use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, StereoRig};
 use opencv::core::{
     FileNodeTraitConst, FileNode_FLOW, FileNode_SEQ, FileStorage, FileStorageTrait, FileStorageTraitConst,
 };
-use stereo_calib::formats::{load_calibration, opencv_yaml, ros, save_calibration, Format, FormatError};
 use stereo_cv::mat::{row_to_mat, to_dmatrix, to_mat};
 
 /// Numbers must survive the text formats to this (the requirement).
@@ -122,10 +122,30 @@ fn toml_to_opencv_yaml_to_toml_round_trips_to_1e_12() {
 
 #[test]
 fn written_yaml_loads_in_cv_file_storage_with_the_same_numbers() {
+    written_file_loads_in_cv_file_storage("stereo.yml");
+}
+
+#[test]
+fn written_xml_loads_in_cv_file_storage_with_the_same_numbers() {
+    written_file_loads_in_cv_file_storage("stereo.xml");
+}
+
+fn written_file_loads_in_cv_file_storage(name: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("stereo.yml");
+    let path = dir.path().join(name);
     let c = rectified();
     opencv_yaml::write(&path, &c).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    if name.ends_with(".xml") {
+        assert!(
+            text.starts_with("<?xml") && text.contains("type_id=\"opencv-matrix\""),
+            "{text}"
+        );
+        assert_eq!(Format::detect(&paths(&[&path])).unwrap(), Format::OpencvXml);
+    } else {
+        assert!(text.starts_with("%YAML:1.0"), "{text}");
+    }
+    assert_eq!(opencv_yaml::read(&path, None).unwrap(), c);
     let fs = FileStorage::new(path.to_str().unwrap(), opencv::core::FileStorage_READ, "").unwrap();
     assert!(fs.is_opened().unwrap());
     let node_mat = |key: &str| to_dmatrix(&fs.get(key).unwrap().mat().unwrap()).unwrap();
@@ -204,15 +224,32 @@ const ALL_KEYS: [&str; 11] = ["M1", "D1", "M2", "D2", "R", "T", "R1", "R2", "P1"
 
 #[test]
 fn file_written_by_opencv_loads_here() {
+    file_written_by_opencv_loads_here_as("opencv.yml");
+}
+
+#[test]
+fn xml_file_written_by_opencv_loads_here() {
+    file_written_by_opencv_loads_here_as("opencv.xml");
+}
+
+fn file_written_by_opencv_loads_here_as(name: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("opencv.yml");
+    let path = dir.path().join(name);
     let c = rectified();
     write_with_opencv(&path, &c, &ALL_KEYS, true);
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(
-        text.starts_with("%YAML:1.0") && text.contains("!!opencv-matrix"),
-        "{text}"
-    );
+    if name.ends_with(".xml") {
+        assert!(
+            text.starts_with("<?xml") && text.contains("<opencv_storage>") && text.contains("opencv-matrix"),
+            "{text}"
+        );
+        assert_eq!(Format::detect(&paths(&[&path])).unwrap(), Format::OpencvXml);
+    } else {
+        assert!(
+            text.starts_with("%YAML:1.0") && text.contains("!!opencv-matrix"),
+            "{text}"
+        );
+    }
     let got = opencv_yaml::read(&path, None).unwrap();
     // OpenCV prints 17 significant digits (%.16e): exact.
     assert_same(&c, &got, ROUND_TRIP);
@@ -271,8 +308,13 @@ fn our_pair_files_round_trip_and_export_computes_a_missing_rectification() {
         rig: rig(),
         rectification: None,
     };
+    // The files store a rectification: this crate does not compute one, it refuses.
+    let e = save_calibration(&paths(&[&extr, &intr]), Format::OpencvYaml, &raw).unwrap_err();
+    assert!(matches!(e, FormatError::NoRectification { .. }), "{e}");
+    assert!(!intr.exists() && !extr.exists());
+    let completed = stereo_cv::rectify::with_rectification(&raw).unwrap();
     // Given in the "wrong" order: the names decide.
-    save_calibration(&paths(&[&extr, &intr]), Format::OpencvYaml, &raw).unwrap();
+    save_calibration(&paths(&[&extr, &intr]), Format::OpencvYaml, &completed).unwrap();
     let text = std::fs::read_to_string(&intr).unwrap();
     assert!(text.contains("M1:") && !text.contains("R1:"), "{text}");
     let back = load_calibration(&paths(&[&intr, &extr]), None).unwrap();
@@ -287,7 +329,7 @@ fn ros_pair_round_trips_rig_and_rectification_through_metres() {
     let c = rectified();
     ros::write_dir(&out, &c).unwrap();
     let right = std::fs::read_to_string(out.join("right.yaml")).unwrap();
-    let doc: serde_yaml::Value = serde_yaml::from_str(&right).unwrap();
+    let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&right).unwrap();
     assert_eq!(doc["distortion_model"].as_str(), Some("plumb_bob"));
     assert_eq!(doc["projection_matrix"]["cols"].as_u64(), Some(4));
     let p03 = doc["projection_matrix"]["data"][3].as_f64().unwrap();

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use camera_model::{Calibration, CameraModel, Distortion, ImageSize, Intrinsics, Rectification, StereoRig};
 use nalgebra::{Matrix3, Matrix3x4, Vector3};
 
-use super::rectified::{full_rect, rectification_or_compute};
+use super::rectified::{full_rect, required_rectification};
 use super::yaml::{self, row_major, write_matrix, YamlDoc};
 use super::FormatError;
 
@@ -30,7 +30,7 @@ pub const RIGHT_FILE: &str = "right.yaml";
 const MM_PER_M: f64 = 1000.0;
 
 /// Write `left.yaml` and `right.yaml` into `dir` (created when missing), each atomically.
-/// Computes the rectification with `stereoRectify(alpha = 0)` when the calibration has none.
+/// The calibration must have a rectification ([`FormatError::NoRectification`]).
 pub fn write_dir(dir: &Path, calib: &Calibration) -> Result<(), FormatError> {
     write_files(&dir.join(LEFT_FILE), &dir.join(RIGHT_FILE), calib)
 }
@@ -38,13 +38,13 @@ pub fn write_dir(dir: &Path, calib: &Calibration) -> Result<(), FormatError> {
 /// Write the two `camera_info` files under the given names, each atomically.
 pub fn write_files(left: &Path, right: &Path, calib: &Calibration) -> Result<(), FormatError> {
     let [l, r] = to_strings(calib)?;
-    stereo_cv::io::write_atomic(left, l.as_bytes()).map_err(|e| FormatError::write(left, e))?;
-    stereo_cv::io::write_atomic(right, r.as_bytes()).map_err(|e| FormatError::write(right, e))
+    crate::write_atomic(left, l.as_bytes()).map_err(|e| FormatError::write(left, e))?;
+    crate::write_atomic(right, r.as_bytes()).map_err(|e| FormatError::write(right, e))
 }
 
 /// The texts of `left.yaml` and `right.yaml`.
 pub fn to_strings(calib: &Calibration) -> Result<[String; 2], FormatError> {
-    let rect = rectification_or_compute(calib, NAME)?;
+    let rect = required_rectification(calib, NAME)?;
     let left = camera_text("left", &calib.rig.left, &rect.r_rect_left, &rect.p_left)?;
     let right = camera_text("right", &calib.rig.right, &rect.r_rect_right, &rect.p_right)?;
     Ok([left, right])
@@ -89,19 +89,11 @@ fn camera_text(
         3,
         3,
         &row_major(&cam.intrinsics.matrix()),
-        false,
     );
     let _ = writeln!(out, "distortion_model: {model}");
-    write_matrix(
-        &mut out,
-        "distortion_coefficients",
-        1,
-        coeffs.len(),
-        &coeffs,
-        false,
-    );
-    write_matrix(&mut out, "rectification_matrix", 3, 3, &row_major(r), false);
-    write_matrix(&mut out, "projection_matrix", 3, 4, &row_major(&p_m), false);
+    write_matrix(&mut out, "distortion_coefficients", 1, coeffs.len(), &coeffs);
+    write_matrix(&mut out, "rectification_matrix", 3, 3, &row_major(r));
+    write_matrix(&mut out, "projection_matrix", 3, 4, &row_major(&p_m));
     Ok(out)
 }
 

@@ -1,10 +1,13 @@
-//! Calibration file formats: the native TOML format (from `camera-model`), OpenCV
-//! FileStorage YAML, ROS `camera_info`, KITTI, Middlebury 2014 and EuRoC/Kalibr files, and
-//! `stereo-calib convert`. Every format, its keys, units and conversion rules are described
-//! in `docs/calibration-formats.md`.
+//! Calibration files, shared by every tool: the native TOML format (from `camera-model`),
+//! OpenCV FileStorage YAML and XML, ROS `camera_info`, KITTI, Middlebury 2014 and
+//! EuRoC/Kalibr files. Every format, its keys, units and conversion rules are described in
+//! `docs/calibration-formats.md`. This crate is pure Rust: it does not link OpenCV.
 //!
 //! Tools read their `--calib FILE` through [`load_calibration`]; exports go through
-//! [`save_calibration`], [`opencv_yaml::write`] and [`ros::write_dir`].
+//! [`save_calibration`], [`opencv_yaml::write`] and [`ros::write_dir`]. Formats that store
+//! a rectification (OpenCV, ROS) need one to write: a calibration without one is first
+//! completed by the caller (`stereo_cv::rectify::with_rectification` computes OpenCV's
+//! `stereoRectify`); the writers refuse rather than guess.
 //!
 //! # Conventions
 //! See `docs/conventions.md`. Whatever a file's units (ROS and KITTI metres, EuRoC metres,
@@ -12,21 +15,24 @@
 //! `r_right_left`/`t_right_left_mm` mapping left-camera points into the right camera frame
 //! (OpenCV's `R`, `T`); each module says how its file's quantities are converted.
 
-pub mod cli;
+pub mod atomic;
 mod detect;
 mod error;
 pub mod euroc;
+pub mod filestorage;
 pub mod kitti;
 pub mod middlebury;
 pub mod opencv_yaml;
 pub mod rectified;
 pub mod ros;
+mod xml;
 mod yaml;
 
 use std::path::{Path, PathBuf};
 
 use camera_model::{Calibration, ImageSize};
 
+pub use atomic::write_atomic;
 pub use error::FormatError;
 pub use kitti::KittiPair;
 
@@ -37,6 +43,8 @@ pub enum Format {
     Native,
     /// OpenCV FileStorage YAML with the `stereo_calib` sample's keys (one or two files).
     OpencvYaml,
+    /// OpenCV FileStorage XML with the same keys (one or two files).
+    OpencvXml,
     /// ROS `camera_info` YAML, one file per camera (or a folder with left.yaml, right.yaml).
     Ros,
     /// KITTI `calib.txt` (import only).
@@ -49,9 +57,10 @@ pub enum Format {
 
 impl Format {
     /// Every format, in the order of the docs.
-    pub const ALL: [Format; 6] = [
+    pub const ALL: [Format; 7] = [
         Format::Native,
         Format::OpencvYaml,
+        Format::OpencvXml,
         Format::Ros,
         Format::Kitti,
         Format::Middlebury,
@@ -63,6 +72,7 @@ impl Format {
         match self {
             Format::Native => "native",
             Format::OpencvYaml => "opencv-yaml",
+            Format::OpencvXml => "opencv-xml",
             Format::Ros => "ros",
             Format::Kitti => "kitti",
             Format::Middlebury => "middlebury",
@@ -75,6 +85,7 @@ impl Format {
         match self {
             Format::Native => "native TOML",
             Format::OpencvYaml => "OpenCV YAML",
+            Format::OpencvXml => "OpenCV XML",
             Format::Ros => "ROS camera_info",
             Format::Kitti => "KITTI",
             Format::Middlebury => "Middlebury 2014",
@@ -84,7 +95,10 @@ impl Format {
 
     /// True when this crate can write the format.
     pub fn can_write(self) -> bool {
-        matches!(self, Format::Native | Format::OpencvYaml | Format::Ros)
+        matches!(
+            self,
+            Format::Native | Format::OpencvYaml | Format::OpencvXml | Format::Ros
+        )
     }
 
     /// Tell the format of existing input files (or folders) by name and content: a folder
@@ -109,7 +123,8 @@ impl std::str::FromStr for Format {
     fn from_str(s: &str) -> Result<Self, FormatError> {
         match s.to_ascii_lowercase().as_str() {
             "native" | "toml" => Ok(Format::Native),
-            "opencv" | "opencv-yaml" => Ok(Format::OpencvYaml),
+            "opencv" | "opencv-yaml" | "yaml" => Ok(Format::OpencvYaml),
+            "opencv-xml" | "xml" => Ok(Format::OpencvXml),
             "ros" => Ok(Format::Ros),
             "kitti" => Ok(Format::Kitti),
             "middlebury" => Ok(Format::Middlebury),
@@ -162,7 +177,7 @@ pub fn load_calibration_with(
             Format::Euroc => {
                 " (cam0/sensor.yaml and cam1/sensor.yaml, or the folder holding cam0/ and cam1/)"
             }
-            Format::OpencvYaml => " (one file, or intrinsics.yml and extrinsics.yml)",
+            Format::OpencvYaml | Format::OpencvXml => " (one file, or intrinsics.yml and extrinsics.yml)",
             _ => "",
         };
         Err(FormatError::FileCount {
@@ -175,7 +190,7 @@ pub fn load_calibration_with(
             count(&[1])?;
             Calibration::load(&paths[0])?
         }
-        Format::OpencvYaml => {
+        Format::OpencvYaml | Format::OpencvXml => {
             count(&[1, 2])?;
             if paths.len() == 1 {
                 opencv_yaml::read(&paths[0], options.image_size)?
@@ -214,28 +229,30 @@ pub fn load_calibration_with(
     Ok(calib)
 }
 
-/// Write a calibration (every file atomically). Native and OpenCV YAML take one file, OpenCV
-/// also two (intrinsics, extrinsics); ROS takes a folder or two files (left, right). OpenCV
-/// and ROS exports compute the rectification with `stereoRectify(alpha = 0)` when the
-/// calibration has none.
+/// Write a calibration (every file atomically). Native and OpenCV YAML/XML take one file,
+/// OpenCV also two (intrinsics, extrinsics); ROS takes a folder or two files (left, right).
+/// OpenCV and ROS files store the rectification: a calibration without one is refused
+/// ([`FormatError::NoRectification`]; `stereo_cv::rectify::with_rectification` adds it).
 pub fn save_calibration(paths: &[PathBuf], format: Format, calib: &Calibration) -> Result<(), FormatError> {
     let bad_count = |want: &str| FormatError::FileCount {
         format: format.title(),
         message: format!("expected {want} output path(s), got {}", paths.len()),
     };
     match (format, paths) {
-        (Format::Native, [p]) => stereo_cv::io::write_atomic(p, calib.to_toml_string().as_bytes())
-            .map_err(|e| FormatError::write(p, e)),
+        (Format::Native, [p]) => {
+            write_atomic(p, calib.to_toml_string().as_bytes()).map_err(|e| FormatError::write(p, e))
+        }
         (Format::Native, _) => Err(bad_count("1")),
-        (Format::OpencvYaml, [p]) => opencv_yaml::write(p, calib),
-        (Format::OpencvYaml, [a, b]) => {
+        (Format::OpencvYaml | Format::OpencvXml, [p]) => opencv_yaml::write_as(p, calib, dialect(format)),
+        (Format::OpencvYaml | Format::OpencvXml, [a, b]) => {
+            let d = Some(dialect(format));
             if name_has(a, "extr") || name_has(b, "intr") {
-                opencv_yaml::write_pair(b, a, calib)
+                opencv_yaml::write_pair_as(b, a, calib, d)
             } else {
-                opencv_yaml::write_pair(a, b, calib)
+                opencv_yaml::write_pair_as(a, b, calib, d)
             }
         }
-        (Format::OpencvYaml, _) => Err(bad_count("1 or 2")),
+        (Format::OpencvYaml | Format::OpencvXml, _) => Err(bad_count("1 or 2")),
         (Format::Ros, [dir]) => ros::write_dir(dir, calib),
         (Format::Ros, [a, b]) => {
             if name_has(a, "right") || name_has(b, "left") {
@@ -247,13 +264,21 @@ pub fn save_calibration(paths: &[PathBuf], format: Format, calib: &Calibration) 
         (Format::Ros, _) => Err(bad_count("1 (a folder) or 2")),
         (Format::Kitti | Format::Middlebury | Format::Euroc, _) => Err(FormatError::Unsupported {
             format: format.title(),
-            message: "this format is import only: write native, opencv-yaml or ros".into(),
+            message: "this format is import only: write native, opencv-yaml, opencv-xml or ros".into(),
         }),
     }
 }
 
+fn dialect(format: Format) -> filestorage::Dialect {
+    if format == Format::OpencvXml {
+        filestorage::Dialect::Xml
+    } else {
+        filestorage::Dialect::Yaml
+    }
+}
+
 /// True when the file name, lower-cased, contains `word` (`left`, `intrinsics`, ...).
-pub(crate) fn name_has(path: &Path, word: &str) -> bool {
+pub fn name_has(path: &Path, word: &str) -> bool {
     path.file_name()
         .is_some_and(|n| n.to_string_lossy().to_lowercase().contains(word))
 }
