@@ -3,29 +3,30 @@
 #![allow(clippy::unwrap_used)]
 
 use opencv::core::{Mat, Rect, Scalar, Size, CV_8UC3};
+use opencv::imgproc;
 use opencv::prelude::*;
-use opencv::{imgproc, videoio};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let layout = camera_model::SbsLayout::load(std::path::Path::new(&a[2])).unwrap();
     let b = camera_model::CropRect::parse(&a[3]).unwrap();
     let index: usize = a[4].parse().unwrap();
-    let mut cap = videoio::VideoCapture::from_file(&a[1], videoio::CAP_ANY).unwrap();
-    let mut frame = Mat::default();
-    for _ in 0..=index {
-        cap.read(&mut frame).unwrap();
-    }
-    let crop = |c: camera_model::CropRect| {
-        Mat::roi(
-            &frame,
-            Rect::new(c.x as i32, c.y as i32, c.width as i32, c.height as i32),
-        )
-        .unwrap()
-        .try_clone()
-        .unwrap()
+    let input = stereo_cv::source::StereoInput::SideBySide {
+        input: a[1].clone(),
+        layout,
     };
-    let (left, right) = (crop(layout.left), crop(layout.right));
+    let options = stereo_cv::source::SourceOptions {
+        every: index.max(1),
+        max_frames: Some(if index == 0 { 1 } else { 2 }),
+        ..Default::default()
+    };
+    let frame = stereo_cv::source::StereoSource::open(&input, &options)
+        .unwrap()
+        .last()
+        .expect("the video has no frame")
+        .unwrap();
+    assert_eq!(frame.index, index, "the video has no frame {index}");
+    let (left, right) = (frame.left, frame.right);
     let p = forceps_track::matcher::load_params(None).unwrap();
     let mut m = forceps_track::matcher::StripMatcher::new(&p).unwrap();
     m.widen_for_first_frame(layout.left.width).unwrap();

@@ -11,12 +11,10 @@
 
 use std::borrow::Cow;
 
-use camera_model::nalgebra::{Matrix3, Point2, Point3};
+use camera_model::nalgebra::{Point2, Point3};
 use camera_model::{Calibration, ImageSize, Rectification};
 use opencv::core::{Mat, Rect};
-use opencv::imgproc;
 use opencv::prelude::*;
-use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
 
 use crate::error::{cv, TrackError};
 
@@ -100,109 +98,66 @@ impl DepthModel {
     }
 }
 
-/// Rectifies the views, or passes them through when they already are rectified.
+/// Rectifies the views (the toolkit's [`stereo_cv::rectify::Rectifier`]), or passes them
+/// through when there is no calibration or it already describes a rectified pair.
 #[derive(Debug)]
 pub struct Rectifier {
-    maps: Option<RectifyMaps>,
+    inner: Option<stereo_cv::rectify::Rectifier>,
 }
 
 impl Rectifier {
     pub fn identity() -> Self {
-        Self { maps: None }
+        Self { inner: None }
     }
 
-    /// The rectifier and the depth model of a calibration for views of size `view`.
+    /// The rectifier and the depth model of a calibration for views of size `view`; `what`
+    /// names the calibration in errors (its size, a vertical rig, a zero baseline).
     pub fn from_calibration(
         cal: &Calibration,
         view: ImageSize,
         what: &str,
     ) -> Result<(Self, DepthModel), TrackError> {
-        if cal.rig.left.size != view || cal.rig.right.size != view {
-            return Err(TrackError::invalid(
-                what,
-                format!(
-                    "the calibration is for {} (left) and {} (right) images but the views are {view}",
-                    cal.rig.left.size, cal.rig.right.size
-                ),
-            ));
-        }
-        let rectification = match &cal.rectification {
-            Some(r) => r.clone(),
-            None => stereo_rectify(&cal.rig, 0.0)?,
+        let inner = stereo_cv::rectify::Rectifier::new(cal, view).map_err(|e| match e {
+            stereo_cv::CvError::Invalid(m) => TrackError::invalid(what, m),
+            other => other.into(),
+        })?;
+        let model = DepthModel::Calibrated {
+            rectification: Box::new(inner.rectification().clone()),
         };
-        let maps = if already_rectified(cal, &rectification) {
-            None
-        } else {
-            Some(RectifyMaps::new(&cal.rig, &rectification)?)
-        };
-        Ok((
-            Self { maps },
-            DepthModel::Calibrated {
-                rectification: Box::new(rectification),
-            },
-        ))
+        Ok((Self { inner: Some(inner) }, model))
     }
 
     /// True when images are remapped (the calibration is not of a rectified pair).
     pub fn remaps(&self) -> bool {
-        self.maps.is_some()
+        self.inner.as_ref().is_some_and(|r| r.remaps())
     }
 
     /// The rectified left view.
     pub fn left<'a>(&self, raw: &'a Mat) -> Result<Cow<'a, Mat>, TrackError> {
-        match &self.maps {
+        match &self.inner {
             None => Ok(Cow::Borrowed(raw)),
-            Some(m) => Ok(Cow::Owned(m.rectify_left(raw)?)),
+            Some(r) => Ok(r.left(raw)?),
         }
     }
 
     /// Only the `rect` part of the rectified right view (remapping just those pixels).
     pub fn right_part(&self, raw: &Mat, rect: Rect) -> Result<Mat, TrackError> {
-        match &self.maps {
+        match &self.inner {
             None => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
                 format!("right strip {rect:?}")
             }),
-            Some(m) => {
-                let mx = cv(Mat::roi(&m.right_x, rect), || "right map x".into())?;
-                let my = cv(Mat::roi(&m.right_y, rect), || "right map y".into())?;
-                let mut out = Mat::default();
-                cv(
-                    imgproc::remap(
-                        raw,
-                        &mut out,
-                        &mx,
-                        &my,
-                        imgproc::INTER_LINEAR,
-                        opencv::core::BORDER_CONSTANT,
-                        Default::default(),
-                    ),
-                    || "remapping the right strip".into(),
-                )?;
-                Ok(out)
-            }
+            Some(r) => Ok(r.right_part(raw, rect)?),
         }
     }
-}
-
-fn already_rectified(cal: &Calibration, r: &Rectification) -> bool {
-    const TOL: f64 = 1e-9;
-    let close = |a: &Matrix3<f64>, b: &Matrix3<f64>, tol: f64| (a - b).abs().max() <= tol;
-    let p_l: Matrix3<f64> = r.p_left.fixed_view::<3, 3>(0, 0).into_owned();
-    let p_r: Matrix3<f64> = r.p_right.fixed_view::<3, 3>(0, 0).into_owned();
-    close(&r.r_rect_left, &Matrix3::identity(), TOL)
-        && close(&r.r_rect_right, &Matrix3::identity(), TOL)
-        && cal.rig.left.distortion.is_zero()
-        && cal.rig.right.distortion.is_zero()
-        && close(&p_l, &cal.rig.left.intrinsics.matrix(), 1e-6)
-        && close(&p_r, &cal.rig.right.intrinsics.matrix(), 1e-6)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use camera_model::nalgebra::Vector3;
+    use camera_model::nalgebra::{Matrix3, Vector3};
     use camera_model::{CameraModel, Distortion, Intrinsics, StereoRig};
     use opencv::core::{Scalar, CV_8UC3};
+    use opencv::imgproc;
 
     fn rig(angle_rad: f64, k1: f64, ty_mm: f64) -> StereoRig {
         let size = ImageSize {
@@ -242,7 +197,7 @@ mod tests {
         }
         let rect = Rect::new(40, 100, 150, 50);
         let part = r.right_part(&raw, rect).unwrap();
-        let full = r.maps.as_ref().unwrap().rectify_right(&raw).unwrap();
+        let full = r.inner.as_ref().unwrap().right(&raw).unwrap().into_owned();
         let full_part = Mat::roi(&full, rect).unwrap().try_clone().unwrap();
         let mut diff = Mat::default();
         opencv::core::absdiff(&part, &full_part, &mut diff).unwrap();

@@ -227,6 +227,19 @@ impl StereoSource {
         &self.unpaired
     }
 
+    /// Start decoding ahead on a thread now, at most `frames` frames ahead (for a source
+    /// opened with `read_ahead: 0`, for example to read the first frame before choosing
+    /// what to do with the rest). No effect when it already reads ahead or `frames` is 0.
+    pub fn read_ahead(self, frames: usize) -> Self {
+        match self.frames {
+            Frames::Here(reader) if frames > 0 => Self {
+                frames: Frames::Ahead(ahead::Ahead::start(*reader, frames)),
+                ..self
+            },
+            _ => self,
+        }
+    }
+
     /// The next frame; `Ok(None)` at the regular end of the input.
     pub fn next_frame(&mut self) -> Result<Option<StereoFrame>, CvError> {
         let next = match &mut self.frames {
