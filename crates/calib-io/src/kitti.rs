@@ -18,7 +18,6 @@
 //! image folder of the pair next to the file (`image_0`/`image_l` for grey,
 //! `image_2`/`colored_0` for colour).
 
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use camera_model::{Calibration, ImageSize, Intrinsics};
@@ -323,21 +322,17 @@ fn size_from_images(calib: &Path, pair: KittiPair) -> Result<ImageSize, FormatEr
     })
 }
 
-/// Width and height from a PNG's IHDR chunk.
+/// Width and height from a PNG's header (the `image` crate reads the header only).
 fn png_size(path: &Path) -> Result<ImageSize, FormatError> {
-    let mut head = [0u8; 24];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_exact(&mut head))
+    let reader = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
         .map_err(|e| FormatError::read(path, e))?;
-    if &head[..8] != b"\x89PNG\r\n\x1a\n" || &head[12..16] != b"IHDR" {
-        return Err(FormatError::invalid(
-            path,
-            "not a PNG file (needed for the image size)",
-        ));
+    let not_png = || FormatError::invalid(path, "not a PNG file (needed for the image size)");
+    if reader.format() != Some(image::ImageFormat::Png) {
+        return Err(not_png());
     }
-    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
-    ImageSize::new(be(&head[16..20]), be(&head[20..24]))
-        .map_err(|e| FormatError::invalid(path, e.to_string()))
+    let (w, h) = reader.into_dimensions().map_err(|_| not_png())?;
+    ImageSize::new(w, h).map_err(|e| FormatError::invalid(path, e.to_string()))
 }
 
 /// True when the text looks like a KITTI calibration (for format detection): a `P0:`-style
