@@ -8,16 +8,16 @@ use std::time::Instant;
 use anyhow::{anyhow, bail, Context, Result};
 use camera_model::{Calibration, ImageSize, SbsLayout};
 use indicatif::{ProgressBar, ProgressStyle};
-use opencv::core::{Mat, Rect};
+use opencv::core::Mat;
 use opencv::imgcodecs;
-use opencv::prelude::*;
-use opencv::videoio::{self, VideoCaptureTrait, VideoCaptureTraitConst};
 use rayon::prelude::*;
 use stereo_cv::io::read_image;
-use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
+use stereo_cv::mat::mat_size;
+use stereo_cv::rectify::Rectifier;
+use stereo_cv::source::{SourceOptions, StereoInput, StereoSource};
 use stereo_cv::CvContext;
 
-use super::inputs::{expand, pair_files, PairPaths};
+use super::inputs::{pairs_of, PairPaths};
 use super::ComputeArgs;
 use crate::geometry::DepthGeometry;
 use crate::matcher::Matcher;
@@ -28,7 +28,7 @@ use crate::params::DepthParams;
 struct Setup {
     params: DepthParams,
     params_name: String,
-    rectify: Option<RectifyMaps>,
+    rectify: Option<Rectifier>,
     geometry: Option<DepthGeometry>,
     size: Option<ImageSize>,
     ply: bool,
@@ -52,12 +52,12 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
         bail!("give --left and --right, or --sbs with --layout");
     };
-    let (pairs, unmatched) = pair_files(&expand(l)?, &expand(r)?)?;
+    let (pairs, unmatched) = pairs_of(l, r)?;
     for p in &unmatched {
         eprintln!("stereo-depth: warning: {} has no partner, skipped", p.display());
     }
     let first = read_image(&pairs[0].left, imgcodecs::IMREAD_COLOR)?;
-    let setup = make_setup(args, params, params_name, image_size(&first)?)?;
+    let setup = make_setup(args, params, params_name, mat_size(&first))?;
     run_batch(args, &setup, &pairs)
 }
 
@@ -86,10 +86,6 @@ fn load_params(args: &ComputeArgs) -> Result<(DepthParams, String)> {
             )
         }
     })
-}
-
-fn image_size(m: &Mat) -> Result<ImageSize> {
-    Ok(ImageSize::new(m.cols() as u32, m.rows() as u32)?)
 }
 
 fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
@@ -130,25 +126,13 @@ fn make_setup(
     };
     match (calib, args.rectified) {
         (Some(calib), false) => {
-            let calib_size = calib.rig.left.size;
-            if calib_size != size {
-                bail!(
-                    "the calibration is for {}x{} images but the images are {}x{}",
-                    calib_size.width,
-                    calib_size.height,
-                    size.width,
-                    size.height
-                );
-            }
-            let rect = match &calib.rectification {
-                Some(r) => r.clone(),
-                None => stereo_rectify(&calib.rig, args.alpha)?,
-            };
-            if rect.is_vertical() {
-                bail!("the calibration describes a vertical rig; stereo-depth matches horizontal pairs only");
-            }
-            setup.rectify = Some(RectifyMaps::new(&calib.rig, &rect)?);
-            setup.geometry = Some(DepthGeometry::from_rectification(&rect));
+            let rectifier = Rectifier::with_alpha(&calib, size, args.alpha)
+                .with_context(|| {
+                    let files: Vec<String> = args.calib.iter().map(|p| p.display().to_string()).collect();
+                    format!("--calib {}", files.join(" "))
+                })?;
+            setup.geometry = Some(DepthGeometry::from_rectification(rectifier.rectification()));
+            setup.rectify = Some(rectifier);
             setup.size = Some(size);
         }
         (Some(calib), true) => {
@@ -270,56 +254,42 @@ fn run_sbs(
     sbs: &Path,
     layout: &SbsLayout,
 ) -> Result<()> {
-    let ext = sbs
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
-    let split = |frame: &Mat| -> Result<(Mat, Mat)> {
-        let size = image_size(frame)?;
-        layout
-            .check_frame(size)
-            .map_err(|m| anyhow!("{}: {m}", sbs.display()))?;
-        let crop = |c: &camera_model::CropRect| -> Result<Mat> {
-            let r = Rect::new(c.x as i32, c.y as i32, c.width as i32, c.height as i32);
-            Ok(Mat::roi(frame, r)?.try_clone()?)
-        };
-        Ok((crop(&layout.left)?, crop(&layout.right)?))
-    };
     let name = sbs.display().to_string();
-    if ["png", "jpg", "jpeg", "bmp", "tif", "tiff"].contains(&ext.as_str()) {
-        let frame = read_image(sbs, imgcodecs::IMREAD_COLOR)?;
-        let (l, r) = split(&frame)?;
-        let setup = make_setup(args, params, params_name, image_size(&l)?)?;
+    let input = StereoInput::SideBySide {
+        input: name.clone(),
+        layout: *layout,
+    };
+    let options = SourceOptions {
+        max_frames: args.max_frames,
+        ..SourceOptions::default()
+    };
+    let mut source = StereoSource::open(&input, &options)?;
+    if stereo_cv::files::is_image_file(sbs) {
+        let frame = source
+            .next_frame()?
+            .ok_or_else(|| anyhow!("{name}: no frame could be read"))?;
+        let setup = make_setup(args, params, params_name, mat_size(&frame.left))?;
         let mut m = Matcher::new(&setup.params)?;
         return process(
             &mut m,
             &setup,
-            &l,
-            &r,
+            &frame.left,
+            &frame.right,
             &format!("{name} [left]"),
             &format!("{name} [right]"),
             &args.output,
         );
     }
-    if !sbs.is_file() {
-        bail!("{name}: no such file");
-    }
-    let mut cap = videoio::VideoCapture::from_file(&name, videoio::CAP_ANY)?;
-    if !cap.is_opened()? {
-        bail!("{name}: not a readable image or video");
-    }
-    let total = cap.get(videoio::CAP_PROP_FRAME_COUNT).unwrap_or(0.0).max(0.0) as u64;
+    let total = source.announced_len().unwrap_or(0) as u64;
     let limit = args.max_frames.map(|n| n as u64).unwrap_or(u64::MAX);
     let pb = progress(total.min(limit));
     let mut setup: Option<Setup> = None;
     let mut matcher: Option<Matcher> = None;
-    let mut frame = Mat::default();
-    let mut index = 0u64;
-    while index < limit && cap.read(&mut frame)? && !frame.empty() {
-        let (l, r) = split(&frame)?;
+    let mut frames = 0u64;
+    while let Some(frame) = source.next_frame()? {
+        let index = frame.index;
         if setup.is_none() {
-            let s = make_setup(args, params.clone(), params_name.clone(), image_size(&l)?)?;
+            let s = make_setup(args, params.clone(), params_name.clone(), mat_size(&frame.left))?;
             matcher = Some(Matcher::new(&s.params)?);
             setup = Some(s);
         }
@@ -328,19 +298,19 @@ fn run_sbs(
             process(
                 m,
                 s,
-                &l,
-                &r,
+                &frame.left,
+                &frame.right,
                 &format!("{name} frame {index} [left]"),
                 &format!("{name} frame {index} [right]"),
                 &dir,
             )
             .with_context(|| format!("{name}: frame {index}"))?;
         }
-        index += 1;
+        frames += 1;
         pb.inc(1);
     }
     pb.finish_and_clear();
-    if index == 0 {
+    if frames == 0 {
         bail!("{name}: no frame could be read");
     }
     Ok(())
@@ -358,7 +328,7 @@ fn process(
 ) -> Result<()> {
     let t0 = Instant::now();
     if let Some(size) = setup.size {
-        let got = image_size(left)?;
+        let got = mat_size(left);
         if got != size {
             bail!(
                 "{left_name} is {}x{} but the calibration is for {}x{}",
@@ -370,7 +340,10 @@ fn process(
         }
     }
     let (l, r) = match &setup.rectify {
-        Some(maps) => (maps.rectify_left(left)?, maps.rectify_right(right)?),
+        Some(rectifier) => (
+            rectifier.left(left)?.into_owned(),
+            rectifier.right(right)?.into_owned(),
+        ),
         None => (left.clone(), right.clone()),
     };
     let t1 = Instant::now();

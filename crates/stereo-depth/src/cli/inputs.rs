@@ -1,12 +1,12 @@
-//! Which image pairs to process: files, globs or folders for `--left` / `--right`, paired
-//! by file name (or, failing that, by the last number in the name), never by listing order.
+//! Which image pairs to process: files, globs or folders for `--left` / `--right`, paired by
+//! the toolkit's rule (`stereo_cv::files::pair_files`: equal names without `left`/`right`, or
+//! the number in the name, whichever pairs more; never listing order).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 
-/// One left/right pair and the name its outputs go under in a batch.
+/// One left/right pair and the name its outputs go under in a batch (the left file stem).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairPaths {
     pub name: String,
@@ -16,34 +16,7 @@ pub struct PairPaths {
 
 /// Expand a file, a folder (its images) or a glob pattern into image files.
 pub fn expand(spec: &str) -> Result<Vec<PathBuf>> {
-    let path = Path::new(spec);
-    if path.is_file() {
-        return Ok(vec![path.to_path_buf()]);
-    }
-    let mut files = Vec::new();
-    if path.is_dir() {
-        for entry in std::fs::read_dir(path).with_context(|| format!("listing {}", path.display()))? {
-            let p = entry
-                .with_context(|| format!("listing {}", path.display()))?
-                .path();
-            if p.is_file() && stereo_cv::files::is_image_file(&p) {
-                files.push(p);
-            }
-        }
-    } else {
-        let pattern =
-            glob::glob(spec).with_context(|| format!("'{spec}' is not a file, folder or valid glob"))?;
-        for p in pattern.flatten() {
-            if p.is_file() {
-                files.push(p);
-            }
-        }
-    }
-    if files.is_empty() {
-        bail!("{spec}: no image found (give a file, a folder of images or a glob)");
-    }
-    files.sort();
-    Ok(files)
+    Ok(stereo_cv::files::expand(spec, None)?)
 }
 
 fn stem(p: &Path) -> String {
@@ -52,60 +25,29 @@ fn stem(p: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// Pair left and right files: by equal file name when any names agree, else by the last
-/// number in the name (`left07.jpg` with `right7.jpg`; `stereo_cv::files::pair_by_number`). Returns the pairs (sorted by
-/// name) and the files left without a partner.
+fn to_pairs(pairing: stereo_cv::files::Pairing) -> (Vec<PairPaths>, Vec<PathBuf>) {
+    let pairs = pairing
+        .pairs
+        .into_iter()
+        .map(|(_, left, right)| PairPaths {
+            name: stem(&left),
+            left,
+            right,
+        })
+        .collect();
+    (pairs, pairing.unpaired.into_iter().map(|u| u.file).collect())
+}
+
+/// The pairs of two `--left` / `--right` specs (one file each is a pair whatever the names)
+/// and the files left without a partner.
+pub fn pairs_of(left: &str, right: &str) -> Result<(Vec<PairPaths>, Vec<PathBuf>)> {
+    Ok(to_pairs(stereo_cv::files::pair_specs(left, right)?))
+}
+
+/// Pair left and right files by the toolkit's rule. Returns the pairs (in order of the number
+/// in the left name, then of the name) and the files left without a partner.
 pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>, Vec<PathBuf>)> {
-    if left.len() == 1 && right.len() == 1 {
-        return Ok((
-            vec![PairPaths {
-                name: stem(&left[0]),
-                left: left[0].clone(),
-                right: right[0].clone(),
-            }],
-            vec![],
-        ));
-    }
-    let by_name = |files: &[PathBuf]| -> BTreeMap<String, PathBuf> {
-        files
-            .iter()
-            .filter_map(|p| {
-                p.file_name()
-                    .map(|n| (n.to_string_lossy().into_owned(), p.clone()))
-            })
-            .collect()
-    };
-    let (ln, rn) = (by_name(left), by_name(right));
-    let same_names = ln.keys().any(|k| rn.contains_key(k));
-    let mut pairs = Vec::new();
-    let mut unmatched = Vec::new();
-    if same_names {
-        for (k, l) in &ln {
-            match rn.get(k) {
-                Some(r) => pairs.push(PairPaths {
-                    name: stem(l),
-                    left: l.clone(),
-                    right: r.clone(),
-                }),
-                None => unmatched.push(l.clone()),
-            }
-        }
-        unmatched.extend(
-            rn.iter()
-                .filter(|(k, _)| !ln.contains_key(*k))
-                .map(|(_, p)| p.clone()),
-        );
-    } else {
-        let pairing = stereo_cv::files::pair_by_number(left, right)?;
-        for (_, l, r) in pairing.pairs {
-            pairs.push(PairPaths {
-                name: stem(&l),
-                left: l,
-                right: r,
-            });
-        }
-        unmatched.extend(pairing.unpaired.into_iter().map(|u| u.file));
-    }
+    let (pairs, unmatched) = to_pairs(stereo_cv::files::pair_files(left, right)?);
     if pairs.is_empty() {
         bail!(
             "no left image has a right partner ({} left, {} right files; pairing is by file name or by the number in it)",
