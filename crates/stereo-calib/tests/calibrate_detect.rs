@@ -122,8 +122,7 @@ fn a_view_without_a_board_says_what_was_tried() {
 
 #[test]
 fn a_pair_without_a_board_is_rejected_with_the_side_file_and_attempts() {
-    use stereo_calib::calibrate::solve::DistortionModel;
-    use stereo_calib::calibrate::{calibrate, Settings, SolveOptions, Source};
+    use stereo_calib::calibrate::{calibrate, Settings, Source};
     let Some(src) = require("calib/webcam-9x6-24mm") else {
         return;
     };
@@ -138,24 +137,13 @@ fn a_pair_without_a_board_is_rejected_with_the_side_file_and_attempts() {
     let blank = Mat::new_rows_cols_with_default(360, 640, CV_8UC1, Scalar::all(90.0)).unwrap();
     let path = dir.path().join("right7.jpg");
     assert!(imgcodecs::imwrite(path.to_str().unwrap(), &blank, &opencv::core::Vector::new()).unwrap());
-    let settings = Settings {
-        source: Source::Pairs {
+    let settings = Settings::new(
+        Source::Pairs {
             left: dir.path().join("left*.jpg").display().to_string(),
             right: dir.path().join("right*.jpg").display().to_string(),
         },
-        board: BOARD,
-        detector: Detector::Auto,
-        subpix_window: SubPixWindow::Auto,
-        alpha: 0.0,
-        solve: SolveOptions {
-            refine_intrinsics: true,
-            distortion: DistortionModel::Radtan5,
-            min_pairs: 5,
-            reject_outliers: true,
-        },
-        preview_pairs: 0,
-        threads: 0,
-    };
+        BOARD,
+    );
     let r = calibrate(&settings).unwrap().report;
     assert_eq!((r.pairs_total, r.pairs_used), (7, 6));
     assert_eq!(r.rejected.len(), 1);

@@ -6,9 +6,7 @@
 
 use std::path::Path;
 
-use stereo_calib::calibrate::detect::SubPixWindow;
-use stereo_calib::calibrate::solve::DistortionModel;
-use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
+use stereo_calib::calibrate::{calibrate, Board, Settings, Source};
 use stereo_cv::testdata::require;
 
 const PAIRS: std::ops::RangeInclusive<u32> = 1..=12;
@@ -17,28 +15,17 @@ const PAIRS: std::ops::RangeInclusive<u32> = 1..=12;
 const BASELINE_REL_TOL: f64 = 0.01;
 
 fn settings(dir: &Path) -> Settings {
-    Settings {
-        source: Source::Pairs {
+    Settings::new(
+        Source::Pairs {
             left: dir.join("left*.jpg").display().to_string(),
             right: dir.join("right*.jpg").display().to_string(),
         },
-        board: Board {
+        Board {
             cols: 9,
             rows: 6,
             square_mm: 24.23,
         },
-        detector: Detector::Auto,
-        subpix_window: SubPixWindow::Auto,
-        alpha: 0.0,
-        solve: SolveOptions {
-            refine_intrinsics: true,
-            distortion: DistortionModel::Radtan5,
-            min_pairs: 5,
-            reject_outliers: true,
-        },
-        preview_pairs: 0,
-        threads: 0,
-    }
+    )
 }
 
 #[test]

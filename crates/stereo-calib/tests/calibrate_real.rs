@@ -9,8 +9,7 @@ use std::process::Command;
 
 use camera_model::Calibration;
 use stereo_calib::calibrate::detect::SubPixWindow;
-use stereo_calib::calibrate::solve::DistortionModel;
-use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
+use stereo_calib::calibrate::{calibrate, Board, Settings, Source};
 use stereo_cv::testdata::require;
 
 /// OpenCV 5.1 (Python) on opencv-9x6 with an 11 x 11 cornerSubPix window (data README).
@@ -24,28 +23,19 @@ const BASELINE_REL_TOL: f64 = 0.01;
 const WEBCAM_RMS_MAX_PX: f64 = 0.26;
 
 fn settings(dir: &Path, square_mm: f64, window: SubPixWindow, reject_outliers: bool) -> Settings {
-    Settings {
-        source: Source::Pairs {
-            left: dir.join("left*.jpg").display().to_string(),
-            right: dir.join("right*.jpg").display().to_string(),
-        },
-        board: Board {
-            cols: 9,
-            rows: 6,
-            square_mm,
-        },
-        detector: Detector::Auto,
-        subpix_window: window,
-        alpha: 0.0,
-        solve: SolveOptions {
-            refine_intrinsics: true,
-            distortion: DistortionModel::Radtan5,
-            min_pairs: 5,
-            reject_outliers,
-        },
-        preview_pairs: 0,
-        threads: 0,
-    }
+    let source = Source::Pairs {
+        left: dir.join("left*.jpg").display().to_string(),
+        right: dir.join("right*.jpg").display().to_string(),
+    };
+    let board = Board {
+        cols: 9,
+        rows: 6,
+        square_mm,
+    };
+    let mut settings = Settings::new(source, board);
+    settings.subpix_window = window;
+    settings.solve.reject_outliers = reject_outliers;
+    settings
 }
 
 #[test]

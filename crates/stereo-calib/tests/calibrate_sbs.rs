@@ -9,9 +9,7 @@ use std::path::Path;
 use opencv::core::{Mat, Rect, Scalar, Size, Vector, CV_8UC3};
 use opencv::prelude::*;
 use opencv::{imgcodecs, videoio};
-use stereo_calib::calibrate::detect::SubPixWindow;
-use stereo_calib::calibrate::solve::DistortionModel;
-use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
+use stereo_calib::calibrate::{calibrate, Board, Settings, Source};
 use stereo_cv::testdata::require;
 
 const PAIRS: std::ops::RangeInclusive<u32> = 1..=10;
@@ -27,23 +25,15 @@ const VIDEO_BASELINE_REL_TOL: f64 = 0.02;
 
 fn settings(source: Source) -> Settings {
     Settings {
-        source,
-        board: Board {
-            cols: 9,
-            rows: 6,
-            square_mm: 24.23,
-        },
-        detector: Detector::Auto,
-        subpix_window: SubPixWindow::Auto,
-        alpha: 0.0,
-        solve: SolveOptions {
-            refine_intrinsics: true,
-            distortion: DistortionModel::Radtan5,
-            min_pairs: 5,
-            reject_outliers: true,
-        },
         preview_pairs: 1,
-        threads: 0,
+        ..Settings::new(
+            source,
+            Board {
+                cols: 9,
+                rows: 6,
+                square_mm: 24.23,
+            },
+        )
     }
 }
 

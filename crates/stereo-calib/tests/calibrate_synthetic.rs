@@ -7,10 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use camera_model::{Calibration, StereoRig};
-use stereo_calib::calibrate::detect::SubPixWindow;
 use stereo_calib::calibrate::report::Report;
-use stereo_calib::calibrate::solve::DistortionModel;
-use stereo_calib::calibrate::{calibrate, Board, Detector, Settings, SolveOptions, Source};
+use stereo_calib::calibrate::{calibrate, Board, Settings, Source};
 use stereo_synth::chessboard::{render_chessboard, write_chessboard, ChessboardScene};
 
 /// The bounds for a rendered set.
@@ -29,28 +27,17 @@ fn committed_set() -> PathBuf {
 }
 
 fn settings(dir: &Path) -> Settings {
-    Settings {
-        source: Source::Pairs {
+    Settings::new(
+        Source::Pairs {
             left: dir.join("left_*.png").display().to_string(),
             right: dir.join("right_*.png").display().to_string(),
         },
-        board: Board {
+        Board {
             cols: 9,
             rows: 6,
             square_mm: 25.0,
         },
-        detector: Detector::Auto,
-        subpix_window: SubPixWindow::Auto,
-        alpha: 0.0,
-        solve: SolveOptions {
-            refine_intrinsics: true,
-            distortion: DistortionModel::Radtan5,
-            min_pairs: 5,
-            reject_outliers: true,
-        },
-        preview_pairs: 0,
-        threads: 0,
-    }
+    )
 }
 
 struct Errors {

@@ -17,7 +17,7 @@ use super::inputs::{self, mat_size, PairInput, Unpaired};
 use super::preview;
 use super::quality::{self, QualityInputs};
 use super::report::{BoardReport, CameraReport, PerView, Rejected, Report, Timing};
-use super::solve::{self, PairCorners, SolveOptions};
+use super::solve::{self, DistortionModel, PairCorners, SolveOptions};
 
 /// Where the views come from.
 #[derive(Debug, Clone)]
@@ -49,6 +49,31 @@ pub struct Settings {
     pub preview_pairs: usize,
     /// Worker threads for detection (0: one per core).
     pub threads: usize,
+}
+
+impl Settings {
+    /// Settings with the command line's defaults for everything but the input and the board:
+    /// automatic detector and `cornerSubPix` window, `alpha` 0, intrinsics refined in the
+    /// stereo step, 5-coefficient distortion, at least 5 pairs, outlier rejection on, no
+    /// previews, one detection thread per core. Change fields with struct update syntax:
+    /// `Settings { preview_pairs: 1, ..Settings::new(source, board) }`.
+    pub fn new(source: Source, board: Board) -> Self {
+        Settings {
+            source,
+            board,
+            detector: Detector::Auto,
+            subpix_window: SubPixWindow::Auto,
+            alpha: 0.0,
+            solve: SolveOptions {
+                refine_intrinsics: true,
+                distortion: DistortionModel::Radtan5,
+                min_pairs: 5,
+                reject_outliers: true,
+            },
+            preview_pairs: 0,
+            threads: 0,
+        }
+    }
 }
 
 /// The result of a calibration: the calibration itself, the report, and preview pictures
