@@ -8,11 +8,10 @@ use camera_model::{CropRect, SbsLayout};
 use clap::Parser;
 
 use crate::geometry::BoxPx;
-use crate::health::HealthParams;
-use crate::matcher::load_params;
-use crate::pipeline::{run, DepthSource, InitialBox, Settings};
+use crate::params::TrackParams;
+use crate::pipeline::run;
+use crate::settings::{DepthSource, InitialBox, Settings};
 use crate::source::SourceSpec;
-use crate::tip::TipParams;
 use crate::tracker::TrackerKind;
 
 /// Follow the instrument in stereo laparoscope video and measure the depth of its tip.
@@ -71,12 +70,19 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "csrt")]
     pub tracker: TrackerKind,
     /// Depth-matcher parameter set (stereo-depth TOML, e.g. configs/laparoscope.toml)
-    /// [default: the built-in laparoscope preset].
+    /// [default: the preset named by the tracker's parameter set: laparoscope without the
+    /// median filter].
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Width of the downscaled left view the tracker runs on, px.
-    #[arg(long, value_name = "PX", default_value_t = 600)]
-    pub track_width: u32,
+    /// The tracker's parameter set: every threshold of the tip rule, the health rules, the
+    /// search range and smoothing (TOML, all keys; see configs/forceps-default.toml)
+    /// [default: the shipped forceps-default set].
+    #[arg(long, value_name = "FILE")]
+    pub track_params: Option<PathBuf>,
+    /// Width of the downscaled left view the tracker runs on, px [default: track.width_px of
+    /// the parameter set, 600].
+    #[arg(long, value_name = "PX")]
+    pub track_width: Option<u32>,
     /// Smooth the tip disparity over time (alpha-beta filter, no lag at constant speed).
     #[arg(long)]
     pub smooth: bool,
@@ -139,7 +145,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         (Some(p), _, _) => DepthSource::Calibration {
             // The message already holds its cause: printed once, not as a chain.
             calibration: Box::new(
-                calib_io::load_calibration(&a.calib, None)
+                stereo_calib::formats::load_calibration(&a.calib, None)
                     .map_err(|e| anyhow::anyhow!("{e}"))?,
             ),
             path: p.clone(),
@@ -151,7 +157,11 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         _ => DepthSource::None,
     };
 
-    let matcher = load_params(a.params.as_deref())?;
+    let mut params = TrackParams::load_or_shipped(a.track_params.as_deref())?;
+    if let Some(w) = a.track_width {
+        params.track.width_px = w;
+    }
+    let matcher = params.depth_params(a.params.as_deref())?;
     if let Some(f) = a.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
         bail!("--fps must be positive, got {f}");
     }
@@ -184,13 +194,11 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         depth,
         tracker: a.tracker,
         matcher,
-        track_width_px: a.track_width,
+        params,
         smooth: a.smooth,
         max_frames: a.frames,
         fps: a.fps,
         progress: !a.quiet,
-        health: HealthParams::default(),
-        tip: TipParams::default(),
         tip_offset: !a.no_tip_offset,
     })
 }

@@ -3,9 +3,10 @@
 //! A frame is judged from three signals:
 //! - the tracker's own flag (`update` returned false) → **lost**;
 //! - the appearance: normalised cross-correlation between the box's patch and the patch of
-//!   the last good frame (both resized to 32x32 grey) below
+//!   the last good frame (both resized to [`HealthParams::patch_px`] square, grey) below
 //!   [`HealthParams::min_appearance_ncc`] → **suspect** on the first such frame (a single
-//!   odd frame is common: jaws snapping, a specular flash), **lost** on the second in a row;
+//!   odd frame is common: jaws snapping, a specular flash), **lost** when
+//!   [`HealthParams::appearance_lost_after`] such frames come in a row;
 //! - a disparity jump: the tip disparity differs from the last accepted one by more than
 //!   `max(jump_px, jump_frac * last)` → **suspect** (box kept, the jump is reported but
 //!   not used as the new reference); after [`HealthParams::accept_after`] suspect frames in
@@ -13,9 +14,12 @@
 //!
 //! A lost frame triggers a re-acquisition: the last good patch is searched (template
 //! matching, normalised correlation) in a window [`HealthParams::search_factor`] times the
-//! box around the last good position; a match above [`HealthParams::reacquire_min_score`]
+//! box around the last good position (see [`HealthParams::search_factor_after`] for how it
+//! grows while the loss lasts); a match above [`HealthParams::reacquire_min_score`]
 //! restarts the tracker there and the frame is **reacquired**; otherwise it stays **lost**
 //! (no box, no depth) and the search is repeated on the next frame.
+
+use serde::{Deserialize, Serialize};
 
 /// Per-frame status written to the CSV.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,27 +52,48 @@ impl Status {
     }
 }
 
-/// Thresholds of the health rules.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Thresholds of the health rules: the `[health]` table of the parameter set (documented key
+/// by key in `docs/forceps-track.md`; ranges checked by
+/// [`crate::params::TrackParams::validate`]). `Default` is the shipped set
+/// (`configs/forceps-default.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct HealthParams {
+    /// Patch correlation with the last good patch below this: suspect (-1..1).
     pub min_appearance_ncc: f64,
+    /// This many low-correlation frames in a row: lost.
+    pub appearance_lost_after: usize,
+    /// Side of the square grey patches compared, px (tracking image).
+    pub patch_px: i32,
+    /// A tip disparity jump above `max(jump_px, jump_frac * last)` is suspect, px.
     pub jump_px: f64,
+    /// See `jump_px` (share of the last accepted disparity).
     pub jump_frac: f64,
+    /// A jump that lasts this many frames is accepted as the new level.
     pub accept_after: usize,
+    /// The re-acquisition window is this many times the last good box.
     pub search_factor: f64,
+    /// The window's factor grows by this share of `search_factor` for each further lost frame...
+    pub search_growth_per_frame: f64,
+    /// ...up to this multiple of `search_factor`.
+    pub search_max_growth: f64,
+    /// Normalised template score (-1..1) at which the tracker is restarted.
     pub reacquire_min_score: f64,
 }
 
 impl Default for HealthParams {
+    /// The shipped set's `[health]` table.
     fn default() -> Self {
-        Self {
-            min_appearance_ncc: 0.3,
-            jump_px: 4.0,
-            jump_frac: 0.25,
-            accept_after: 3,
-            search_factor: 3.0,
-            reacquire_min_score: 0.5,
-        }
+        crate::params::TrackParams::shipped_ref().health
+    }
+}
+
+impl HealthParams {
+    /// The search window's factor on the `lost_run`-th lost frame in a row (1, 2, ...):
+    /// `search_factor * min(1 + search_growth_per_frame * (lost_run - 1), search_max_growth)`.
+    pub fn search_factor_after(&self, lost_run: usize) -> f64 {
+        let grown = 1.0 + self.search_growth_per_frame * lost_run.saturating_sub(1) as f64;
+        self.search_factor * grown.min(self.search_max_growth)
     }
 }
 
@@ -119,7 +144,7 @@ impl HealthMonitor {
         }
         if obs.appearance_ncc.is_some_and(|c| c < p.min_appearance_ncc) {
             self.appearance_run += 1;
-            return if self.appearance_run >= 2 {
+            return if self.appearance_run >= p.appearance_lost_after {
                 Verdict::Lost
             } else {
                 Verdict::Suspect
@@ -195,6 +220,18 @@ mod tests {
         assert_eq!(h.judge(&obs(true, 0.9, 45.2)), Verdict::Suspect);
         assert_eq!(h.judge(&obs(true, 0.9, 45.1)), Verdict::Good);
         assert_eq!(h.judge(&obs(true, 0.9, 45.3)), Verdict::Good);
+    }
+
+    #[test]
+    fn search_window_grows_while_the_loss_lasts_up_to_its_bound() {
+        let p = HealthParams {
+            search_factor: 3.0,
+            search_growth_per_frame: 0.5,
+            search_max_growth: 2.0,
+            ..HealthParams::default()
+        };
+        let factors: Vec<f64> = (1..=5).map(|n| p.search_factor_after(n)).collect();
+        assert_eq!(factors, vec![3.0, 4.5, 6.0, 6.0, 6.0]);
     }
 
     #[test]

@@ -6,7 +6,9 @@
 //! ([`matcher`]), take the tip and its disparity from the instrument's pixels ([`tip`]),
 //! judge the tracking health and re-acquire ([`health`]), optionally smooth ([`smooth`]),
 //! and write the CSV, summary, plot and annotated video ([`output`], [`plot`],
-//! [`annotate`]). [`pipeline::run`] ties them together; [`cli`] is the command line.
+//! [`annotate`]). [`pipeline::run`] ties them together, `session` is one frame's step;
+//! [`settings`] is what a run is asked to do, [`params`] the tuning of every rule (a TOML
+//! set in `configs/`); [`cli`] is the command line.
 //! The algorithm and the rules are in `docs/forceps-track.md`.
 //!
 //! # Conventions
@@ -23,13 +25,17 @@ pub mod geometry;
 pub mod health;
 pub mod matcher;
 pub mod output;
+pub mod params;
 pub mod pipeline;
 pub mod plot;
 mod session;
+pub mod settings;
 pub mod smooth;
 pub mod source;
 pub mod tip;
 pub mod tracker;
 
 pub use error::TrackError;
-pub use pipeline::{run, RunError, RunReport, Settings};
+pub use params::TrackParams;
+pub use pipeline::{run, RunError, RunReport};
+pub use settings::{DepthSource, InitialBox, Settings};

@@ -1,6 +1,7 @@
 //! Disparity on a strip of the rectified pair with the depth crate's matcher
-//! ([`stereo_depth::Matcher`], parameter sets from `configs/*.toml`; default the
-//! `laparoscope` preset), and row-major reading of the box's values.
+//! ([`stereo_depth::Matcher`], parameter sets from `configs/*.toml`; without `--params` the
+//! preset named by the `[matcher]` table of the tool's parameter set, [`StripParams`]), and
+//! row-major reading of the box's values.
 //!
 //! `stereo_depth` returns disparity in pixels as `f32` with invalid pixels `+inf`; the tip
 //! rule ([`crate::tip`]) counts only finite, positive values.
@@ -9,27 +10,54 @@ use std::path::Path;
 
 use opencv::core::Mat;
 use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
 use stereo_cv::io::FloatImage;
 use stereo_depth::{DepthParams, Matcher, StageTimes};
 
 use crate::error::{cv, TrackError};
 
-/// The preset used without `--params`.
-pub const DEFAULT_PRESET: &str = "laparoscope";
+/// The `[matcher]` table of the tool's parameter set: which depth parameter set is used
+/// without `--params`, and how the search range follows the tip (see [`StripMatcher`]).
+/// `Default` is the shipped set (`configs/forceps-default.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StripParams {
+    /// The stereo-depth preset used without `--params`.
+    pub preset: String,
+    /// `table.key=value` overrides applied to that preset (not to a `--params` file).
+    pub overrides: Vec<String>,
+    /// First frame: the search range is this share of the view width.
+    pub first_range_frac: f64,
+    /// Later frames: the range is this many times the tip disparity (at least the set's).
+    pub range_per_disparity: f64,
+    /// The range grows again when the tip disparity passes this share of it.
+    pub regrow_at_frac: f64,
+    /// Rows/columns of context around the strip beyond the matcher's own windows, px.
+    pub context_px: i32,
+}
 
-/// Overrides of the default preset: the tip rule's robust fit replaces the median filter
-/// (which costs as much as the matching on a strip).
-pub const DEFAULT_OVERRIDES: &[&str] = &["post.median_size=0"];
+impl Default for StripParams {
+    /// The shipped set's `[matcher]` table.
+    fn default() -> Self {
+        crate::params::TrackParams::shipped_ref().matcher.clone()
+    }
+}
 
-/// Load a parameter file as given, or the default preset with [`DEFAULT_OVERRIDES`].
+impl StripParams {
+    /// The depth parameter set: the file given (`--params`, used as is), or
+    /// [`StripParams::preset`] with [`StripParams::overrides`].
+    pub fn depth_params(&self, path: Option<&Path>) -> Result<DepthParams, TrackError> {
+        Ok(match path {
+            Some(p) => DepthParams::load(p)?,
+            None => DepthParams::preset_with_overrides(&self.preset, &self.overrides)?,
+        })
+    }
+}
+
+/// Load a parameter file as given, or the shipped set's preset with its overrides
+/// ([`StripParams::depth_params`] of the shipped set).
 pub fn load_params(path: Option<&Path>) -> Result<DepthParams, TrackError> {
-    Ok(match path {
-        Some(p) => DepthParams::load(p)?,
-        None => {
-            let o: Vec<String> = DEFAULT_OVERRIDES.iter().map(|s| (*s).to_owned()).collect();
-            DepthParams::preset_with_overrides(DEFAULT_PRESET, &o)?
-        }
-    })
+    StripParams::default().depth_params(path)
 }
 
 /// A matcher built once per run (it keeps OpenCV's buffers between calls), rebuilt only
@@ -40,29 +68,39 @@ pub fn load_params(path: Option<&Path>) -> Result<DepthParams, TrackError> {
 /// box, padding would double the work), and `post.fill_holes` is off (filled holes are not
 /// measurements; the tip rule uses valid disparities only).
 ///
-/// The search range adapts: the first frame is matched with a wide range (a quarter of the
-/// view width), then the range is `max(num_disparities of the set, 1.5 x the tip
-/// disparity)` rounded up to 16, and it grows again whenever the tip disparity passes 80 %
-/// of it (an instrument close to the lens has a large disparity).
+/// The search range adapts ([`StripParams`]; shipped values in brackets): the first frame
+/// is matched with a wide range (`first_range_frac` of the view width [a quarter]), then
+/// the range is `max(num_disparities of the set, range_per_disparity x the tip disparity
+/// [1.5])` rounded up to 16, and it grows again whenever the tip disparity passes
+/// `regrow_at_frac` of it [80 %] (an instrument close to the lens has a large disparity).
 #[derive(Debug)]
 pub struct StripMatcher {
     inner: Matcher,
     /// `num_disparities` of the parameter set as given (the smallest range used).
     base_num: i32,
+    rule: StripParams,
 }
 
+/// Up to a multiple of 16, at least 16 (OpenCV's rule for `numDisparities`).
 fn round_up_16(v: f64) -> i32 {
     ((v.max(16.0) / 16.0).ceil() as i32) * 16
 }
 
 impl StripMatcher {
+    /// A matcher with the shipped range rule ([`StripParams::default`]).
     pub fn new(params: &DepthParams) -> Result<Self, TrackError> {
+        Self::with_rule(params, &StripParams::default())
+    }
+
+    /// A matcher whose search range follows `rule`.
+    pub fn with_rule(params: &DepthParams, rule: &StripParams) -> Result<Self, TrackError> {
         let mut p = params.clone();
         p.prefilter.pad_left = false;
         p.post.fill_holes = false;
         Ok(Self {
             base_num: p.matcher.num_disparities,
             inner: Matcher::new(&p)?,
+            rule: rule.clone(),
         })
     }
 
@@ -85,30 +123,31 @@ impl StripMatcher {
         Ok(())
     }
 
-    /// A wide first search: a quarter of the view width (at least the set's range).
+    /// A wide first search: `first_range_frac` of the view width (at least the set's range).
     pub fn widen_for_first_frame(&mut self, view_width_px: u32) -> Result<(), TrackError> {
-        self.set_num(round_up_16(f64::from(view_width_px) / 4.0).max(self.base_num))
+        let wide = f64::from(view_width_px) * self.rule.first_range_frac;
+        self.set_num(round_up_16(wide).max(self.base_num))
     }
 
     /// Fit the range to a measured tip disparity (see the type's docs).
     pub fn fit_to(&mut self, tip_disparity_px: f64, first: bool) -> Result<(), TrackError> {
         let min = f64::from(self.inner.params().matcher.min_disparity);
-        let needed = round_up_16(1.5 * tip_disparity_px - min).max(self.base_num);
+        let needed = round_up_16(self.rule.range_per_disparity * tip_disparity_px - min).max(self.base_num);
         let range = f64::from(self.search_range_px());
-        if first || tip_disparity_px > 0.8 * range {
+        if first || tip_disparity_px > self.rule.regrow_at_frac * range {
             self.set_num(needed)?;
         }
         Ok(())
     }
 
     /// Rows/columns of context the matcher needs around the box (half block, the median
-    /// and bilateral windows, and some smoothing context).
+    /// and bilateral windows, and `context_px` of smoothing context).
     pub fn margin_px(&self) -> i32 {
         let p = self.inner.params();
         p.matcher.block_size / 2
             + p.post.median_size.max(0) / 2
             + p.prefilter.bilateral_diameter.max(0) / 2
-            + 8
+            + self.rule.context_px
     }
 
     /// Disparity of `left` against `right` (8-bit BGR strips, rectified, same size), px,
@@ -180,7 +219,7 @@ mod tests {
 
     #[test]
     fn search_range_grows_with_the_tip_disparity() {
-        let p = DepthParams::preset(DEFAULT_PRESET).unwrap();
+        let p = DepthParams::preset(&StripParams::default().preset).unwrap();
         let base = p.matcher.num_disparities;
         let mut m = StripMatcher::new(&p).unwrap();
         assert!(!m.params().prefilter.pad_left && !m.params().post.fill_holes);

@@ -1,80 +1,19 @@
 //! One run of the tool: frames in, track rows out. See `docs/forceps-track.md` for the
 //! per-frame algorithm.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
-use camera_model::Calibration;
 use opencv::core::{Mat, Size};
 
 use crate::annotate::Annotator;
 use crate::depth::{DepthModel, Rectifier};
 use crate::error::{cv, TrackError};
 use crate::geometry::{BoxPx, ScaleMap};
-use crate::health::{HealthMonitor, HealthParams, Status};
-use crate::matcher::StripMatcher;
-use crate::output::{CsvWriter, Row, Summary, Timing};
+use crate::health::Status;
+use crate::output::{CsvWriter, Row, Summary};
 use crate::session::Session;
-use crate::smooth::AlphaBeta;
-use crate::source::{mat_size, FrameSource, SourceSpec};
-use crate::tip::TipParams;
-use crate::tracker::TrackerKind;
-use stereo_depth::DepthParams;
-
-/// The tip is looked for in the tracker's box grown by this factor.
-pub const MEASURE_GROWTH: f64 = 1.25;
-
-/// Where metric depth comes from.
-#[derive(Debug, Clone)]
-pub enum DepthSource {
-    /// A calibration (the file name is kept for messages).
-    Calibration {
-        calibration: Box<Calibration>,
-        path: PathBuf,
-    },
-    FocalBaseline {
-        focal_px: f64,
-        baseline_mm: f64,
-    },
-    /// No metric information: relative depth.
-    None,
-}
-
-/// The first box: given, or drawn by the user on the first frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum InitialBox {
-    /// Left-view pixels (after the crop, rectified when a calibration is given).
-    Given(BoxPx),
-    /// Ask the user with OpenCV's `selectROI` (needs a display).
-    Select,
-}
-
-/// Everything one run needs (validated by the CLI).
-#[derive(Debug, Clone)]
-pub struct Settings {
-    pub source: SourceSpec,
-    pub initial_box: InitialBox,
-    pub csv: PathBuf,
-    pub summary: PathBuf,
-    pub plot: Option<PathBuf>,
-    pub annotated: Option<PathBuf>,
-    pub depth: DepthSource,
-    pub tracker: TrackerKind,
-    pub matcher: DepthParams,
-    /// Width of the image the tracker sees, px (the left view is downscaled to it).
-    pub track_width_px: u32,
-    pub smooth: bool,
-    /// Stop after this many frames; an input that ends before is an error.
-    pub max_frames: Option<usize>,
-    /// Frame rate when the input does not say (image sequences).
-    pub fps: Option<f64>,
-    pub progress: bool,
-    pub health: HealthParams,
-    pub tip: TipParams,
-    /// Keep the frame-0 offset between the tip rule's point and the centre of the user's box
-    /// (the user's box is centred on the tip; see docs/forceps-track.md).
-    pub tip_offset: bool,
-}
+use crate::settings::{DepthSource, InitialBox, Settings};
+use crate::source::{mat_size, FrameSource};
 
 /// What a finished run returns.
 #[derive(Debug, Clone)]
@@ -152,34 +91,11 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         )
         .into());
     }
-    let map = ScaleMap::for_width(view, s.track_width_px)?;
+    let map = ScaleMap::for_width(view, s.params.track.width_px)?;
     let fps = source.fps().or(s.fps);
     let announced = source.announced_len();
     let mut source = crate::source::Prefetch::start(source, 3);
-    let mut session = Session {
-        s,
-        view,
-        map,
-        rectifier,
-        matcher: StripMatcher::new(&s.matcher)?,
-        depth,
-        tracker: None,
-        health: HealthMonitor::new(s.health),
-        smoother: s.smooth.then(AlphaBeta::default),
-        template: None,
-        reference_patch: None,
-        last_good_small: None,
-        lost_run: 0,
-        tip_offset: (0.0, 0.0),
-        box_offset: (0.0, 0.0),
-        recent_tips: [None, None],
-        last_box_size: None,
-        parallel_hits: 0,
-        timing: Timing {
-            decode: decode0 * 1e3,
-            ..Timing::default()
-        },
-    };
+    let mut session = Session::new(s, view, map, rectifier, depth, decode0 * 1e3)?;
     let comments = header_comments(s, &session, fps);
     let mut csv = CsvWriter::create(&s.csv, &comments)?;
     let mut annot = match &s.annotated {
@@ -282,7 +198,10 @@ fn header_comments(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec
             fps.map_or("nothing (empty: no frame rate known, give --fps)".into(), |f| format!("{f} frames/s"))
         ),
         if s.smooth {
-            "disparity_px and depth are smoothed by an alpha-beta filter (alpha 0.5, beta 1/6)".into()
+            format!(
+                "disparity_px and depth are smoothed by an alpha-beta filter ({})",
+                session.smoothing_gains()
+            )
         } else {
             "disparity_px is the raw per-frame tip disparity (no smoothing)".into()
         },

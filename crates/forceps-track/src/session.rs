@@ -1,4 +1,8 @@
-//! One frame of the run: track, measure the tip, judge the health, fill the row.
+//! One frame of the run, in four stages: **track** (the tracker, with the tip measured in
+//! the predicted window at the same time), **measure** (the tip in the tracker's window),
+//! **judge** (health verdict, re-acquisition after a loss) and **report** (the tip as the
+//! user placed it, the box, smoothing and depth: the CSV row). Every number of the rules is
+//! a key of the parameter set ([`crate::params`]).
 
 use std::borrow::Cow;
 use std::time::Instant;
@@ -14,11 +18,11 @@ use crate::geometry::{BoxPx, ScaleMap, Strip};
 use crate::health::{HealthMonitor, Observation, Status, Verdict};
 use crate::matcher::{chroma_in, float_values_in, StripMatcher};
 use crate::output::{Row, Summary, Timing};
-use crate::pipeline::{Settings, MEASURE_GROWTH};
+use crate::settings::Settings;
 use crate::smooth::AlphaBeta;
 use crate::source::StereoFrame;
 use crate::tip::{estimate_tip, TipEstimate, TipParams};
-use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d};
+use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d, TrackerKind};
 
 /// The state carried from frame to frame.
 pub(crate) struct Session<'a> {
@@ -33,7 +37,7 @@ pub(crate) struct Session<'a> {
     pub(crate) smoother: Option<AlphaBeta>,
     /// Grey patch (tracking scale) of the last good box, for the search.
     pub(crate) template: Option<Mat>,
-    /// 32x32 patch of the last good box, for the appearance check.
+    /// Square patch (`health.patch_px`) of the last good box, for the appearance check.
     pub(crate) reference_patch: Option<Mat>,
     pub(crate) last_good_small: Option<BoxPx>,
     pub(crate) lost_run: usize,
@@ -50,7 +54,95 @@ pub(crate) struct Session<'a> {
     pub(crate) timing: Timing,
 }
 
-impl Session<'_> {
+/// One frame's images: the (rectified) left view, its downscaled copy the tracker sees, and
+/// that copy in grey.
+struct Views<'f> {
+    left: Cow<'f, Mat>,
+    small: Mat,
+    grey: Mat,
+}
+
+/// What the tracker gives: its own success flag and its box (tracking-image pixels).
+#[derive(Debug, Clone, Copy)]
+struct Tracked {
+    ok: bool,
+    box_small: Option<BoxPx>,
+}
+
+/// The tip measured in the predicted window while the tracker ran, with that window (`None`
+/// without a prediction). Its error is kept: it matters only when the tracker's box is used.
+type Predicted = Result<Option<(Measurement, BoxPx)>, TrackError>;
+
+impl Tracked {
+    /// The tracker's box when the tracker says it is on the instrument.
+    fn good_box(&self) -> Option<BoxPx> {
+        self.box_small.filter(|_| self.ok)
+    }
+}
+
+/// The verdict on a frame: its status, the box kept (tracking-image pixels) and the tip
+/// measured in it (view pixels).
+struct Judged {
+    status: Status,
+    box_small: Option<BoxPx>,
+    measured: Option<Measured>,
+}
+
+/// The tip to report: the point as the user placed it `(u, v)` (view pixels) and the
+/// disparity measured at the rule's point, px.
+struct Reported {
+    u: f64,
+    v: f64,
+    disparity_px: f64,
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl<'a> Session<'a> {
+    /// The state before the first frame: the view's size, the tracking-image scale, the
+    /// rectification and depth model of the run, and the time spent decoding frame 0, ms.
+    pub(crate) fn new(
+        s: &'a Settings,
+        view: ImageSize,
+        map: ScaleMap,
+        rectifier: Rectifier,
+        depth: DepthModel,
+        decode0_ms: f64,
+    ) -> Result<Self, TrackError> {
+        let p = &s.params;
+        Ok(Self {
+            s,
+            view,
+            map,
+            rectifier,
+            matcher: StripMatcher::with_rule(&s.matcher, &p.matcher)?,
+            depth,
+            tracker: None,
+            health: HealthMonitor::new(p.health),
+            smoother: s.smooth.then(|| AlphaBeta::new(p.smooth.alpha)),
+            template: None,
+            reference_patch: None,
+            last_good_small: None,
+            lost_run: 0,
+            tip_offset: (0.0, 0.0),
+            box_offset: (0.0, 0.0),
+            recent_tips: [None, None],
+            last_box_size: None,
+            parallel_hits: 0,
+            timing: Timing {
+                decode: decode0_ms,
+                ..Timing::default()
+            },
+        })
+    }
+
+    /// The smoothing filter's gains, for the CSV header and the summary.
+    pub(crate) fn smoothing_gains(&self) -> String {
+        AlphaBeta::new(self.s.params.smooth.alpha).describe()
+    }
+
     /// Process one frame into a row (everything but `time_s`); also returns the frame's
     /// (rectified) left view, so that the annotated video does not remap it again.
     pub(crate) fn step<'f>(
@@ -58,6 +150,22 @@ impl Session<'_> {
         f: &'f StereoFrame,
         initial: BoxPx,
     ) -> Result<(Row, Cow<'f, Mat>), TrackError> {
+        let views = self.views(f)?;
+        let (tracked, predicted) = self.track(f, &views, initial)?;
+        let t = Instant::now();
+        let appearance_ncc = self.appearance(&views.grey, tracked.good_box())?;
+        self.timing.tip_and_health += ms_since(t);
+        let measured = self.measure_tracked(f, &views, tracked, predicted)?;
+        let judged = self.judge(f, &views, tracked, appearance_ncc, measured)?;
+        let t = Instant::now();
+        self.remember_good(&views.grey, &judged)?;
+        let row = self.report(f.index, initial, judged);
+        self.timing.tip_and_health += ms_since(t);
+        Ok((row, views.left))
+    }
+
+    /// The (rectified) left view and its downscaled grey copy for the tracker.
+    fn views<'f>(&mut self, f: &'f StereoFrame) -> Result<Views<'f>, TrackError> {
         let t = Instant::now();
         let left = self.rectifier.left(&f.left)?;
         let mut small = Mat::default();
@@ -74,200 +182,286 @@ impl Session<'_> {
             || format!("frame {}: downscaling for the tracker", f.index),
         )?;
         let grey = to_grey(&small)?;
-        self.timing.rectify_and_resize += t.elapsed().as_secs_f64() * 1e3;
+        self.timing.rectify_and_resize += ms_since(t);
+        Ok(Views { left, small, grey })
+    }
 
+    /// Track: start the tracker on the user's box (frame 0) or follow the box, and at the
+    /// same time, on a second thread, measure the tip where it is expected from the last two
+    /// frames (the two take about the same time).
+    fn track(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        initial: BoxPx,
+    ) -> Result<(Tracked, Predicted), TrackError> {
         if f.index == 0 {
             self.matcher.widen_for_first_frame(self.view.width)?;
         }
-        // Track, and at the same time (second thread) measure the tip where it is expected
-        // from the last two frames; the two take about the same time.
         let predicted = self.predicted_window();
-        let (tracked, pre) = {
-            let (matcher, rectifier, view, tip) =
-                (&mut self.matcher, &self.rectifier, self.view, &self.s.tip);
-            let (tracker, map, kind) = (&mut self.tracker, self.map, self.s.tracker);
-            let (left_ref, right_ref): (&Mat, &Mat) = (&left, &f.right);
-            std::thread::scope(|sc| {
-                let handle = predicted.map(|w| {
-                    sc.spawn(move || measure_window(matcher, rectifier, view, tip, left_ref, right_ref, w))
-                });
-                let t = Instant::now();
-                let tracked: Result<(bool, Option<BoxPx>), TrackError> = (|| {
-                    if f.index == 0 {
-                        let r = map.to_small(initial).to_rect_round();
-                        *tracker = Some(Tracker2d::start(kind, &small, r)?);
-                        Ok((true, Some(BoxPx::from_rect(r))))
-                    } else if let Some(tr) = tracker.as_mut() {
-                        let (o, r) = tr.update(&small)?;
-                        Ok((o, Some(BoxPx::from_rect(r))))
-                    } else {
-                        Ok((false, None))
-                    }
-                })();
-                let track_ms = t.elapsed().as_secs_f64() * 1e3;
-                let pre = handle.map(|h| {
-                    h.join().unwrap_or_else(|_| {
-                        Err(TrackError::frame(
-                            f.index,
-                            "the disparity thread stopped unexpectedly",
-                        ))
-                    })
-                });
-                (
-                    tracked.map(|r| (r, track_ms)),
-                    pre.transpose().map(|p| p.map(|m| (m, predicted))),
-                )
-            })
-        };
-        let ((ok, mut box_small), track_ms) = tracked?;
+        let (matcher, rectifier, view, tip) =
+            (&mut self.matcher, &self.rectifier, self.view, &self.s.params.tip);
+        let (tracker, map, kind) = (&mut self.tracker, self.map, self.s.tracker);
+        let (left, right): (&Mat, &Mat) = (&views.left, &f.right);
+        let start = (f.index == 0).then(|| map.to_small(initial));
+        let (tracked, track_ms, pre) = std::thread::scope(|sc| {
+            let handle = predicted
+                .map(|w| sc.spawn(move || measure_window(matcher, rectifier, view, tip, left, right, w)));
+            let t = Instant::now();
+            let tracked = follow(tracker, kind, &views.small, start);
+            let track_ms = ms_since(t);
+            let pre = handle.map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(TrackError::frame(
+                        f.index,
+                        "the disparity thread stopped unexpectedly",
+                    ))
+                })
+            });
+            (tracked, track_ms, pre)
+        });
+        let tracked = tracked?;
         self.timing.track += track_ms;
+        let predicted = pre.transpose().map(|m| m.and_then(|m| predicted.map(|w| (m, w))));
+        Ok((tracked, predicted))
+    }
 
-        let t = Instant::now();
-        let patch = match box_small.filter(|_| ok) {
-            Some(b) => appearance_patch(&grey, b)?,
+    /// Correlation of the tracker's box with the last good patch (`None` without a box, a
+    /// reference, or when the box leaves the image).
+    fn appearance(&self, grey: &Mat, good_box: Option<BoxPx>) -> Result<Option<f64>, TrackError> {
+        let side = self.s.params.health.patch_px;
+        let patch = match good_box {
+            Some(b) => appearance_patch(grey, b, side)?,
             None => None,
         };
-        let ncc = match (&patch, &self.reference_patch) {
+        Ok(match (&patch, &self.reference_patch) {
             (Some(a), Some(b)) => Some(appearance_ncc(a, b)?),
             _ => None,
+        })
+    }
+
+    /// Measure: the tip in the tracker's window. The measurement made in parallel is kept
+    /// when its window agrees with the tracker's; else the strip is matched again in the
+    /// tracker's window. The search range then follows the tip's disparity.
+    fn measure_tracked(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        tracked: Tracked,
+        predicted: Predicted,
+    ) -> Result<Option<Measured>, TrackError> {
+        let Some(b) = tracked.good_box() else {
+            return Ok(None);
         };
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        // Keep the parallel measurement when its window agrees with the tracker's; else
-        // measure again in the tracker's window.
-        let mut measured = None;
-        if let Some(b) = box_small.filter(|_| ok) {
-            let window = self.measure_box(b);
-            let reuse = match pre? {
-                Some((m, Some(w))) if window_agrees(&w, &window) => Some(m),
-                _ => None,
-            };
-            measured = match reuse {
-                Some(m) => {
-                    self.parallel_hits += 1;
-                    self.account(m)
-                }
-                None => self.measure(&left, &f.right, window)?,
-            };
-        }
+        let window = self.measure_box(b);
+        let agree_frac = self.s.params.measure.agree_frac;
+        let reuse = match predicted? {
+            Some((m, w)) if window_agrees(&w, &window, agree_frac) => Some(m),
+            _ => None,
+        };
+        let measured = match reuse {
+            Some(m) => {
+                self.parallel_hits += 1;
+                self.account(m)
+            }
+            None => self.measure(&views.left, &f.right, window)?,
+        };
         if let Some((est, _, _)) = &measured {
             self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
         }
+        Ok(measured)
+    }
+
+    /// Judge: the health verdict from the tracker's flag, the appearance and the tip
+    /// disparity; after a loss, the search for the instrument around its last good place.
+    fn judge(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        tracked: Tracked,
+        appearance_ncc: Option<f64>,
+        measured: Option<Measured>,
+    ) -> Result<Judged, TrackError> {
         let t = Instant::now();
         let obs = Observation {
-            tracker_ok: ok,
-            appearance_ncc: ncc,
+            tracker_ok: tracked.ok,
+            appearance_ncc,
             disparity_px: measured.map(|m| f64::from(m.0.disparity_px)),
         };
-        let mut status = match self.health.judge(&obs) {
+        let status = match self.health.judge(&obs) {
             Verdict::Good if f.index == 0 => Status::Init,
             Verdict::Good => Status::Tracked,
             Verdict::Suspect => Status::Suspect,
             Verdict::Lost => Status::Lost,
         };
-        if status == Status::Lost {
-            box_small = None;
-            measured = None;
+        let judged = if status == Status::Lost {
             self.tracker = None;
             self.lost_run += 1;
-            if let (Some(tpl), Some(last)) = (&self.template, self.last_good_small) {
-                let factor = self.s.health.search_factor * (1.0 + 0.5 * (self.lost_run - 1) as f64).min(2.0);
-                if let Some((found, score)) = search_around(&grey, tpl, last, factor)? {
-                    if score >= self.s.health.reacquire_min_score {
-                        self.tracker = Some(Tracker2d::start(self.s.tracker, &small, found.to_rect_round())?);
-                        self.health.reset();
-                        if let Some(sm) = self.smoother.as_mut() {
-                            sm.reset();
-                        }
-                        status = Status::Reacquired;
-                        box_small = Some(found);
-                        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-                        measured = self.measure(&left, &f.right, self.measure_box(found))?;
-                    }
-                }
+            let found = self.reacquire(&views.small, &views.grey)?;
+            self.timing.tip_and_health += ms_since(t);
+            match found {
+                Some(b) => Judged {
+                    status: Status::Reacquired,
+                    box_small: Some(b),
+                    measured: self.measure(&views.left, &f.right, self.measure_box(b))?,
+                },
+                None => Judged {
+                    status: Status::Lost,
+                    box_small: None,
+                    measured: None,
+                },
             }
-        }
-        let t = Instant::now();
-        if matches!(status, Status::Init | Status::Tracked | Status::Reacquired) {
-            if let Some(b) = box_small {
-                self.lost_run = 0;
-                self.last_good_small = Some(b);
-                self.reference_patch = appearance_patch(&grey, b)?;
-                let r = b.clipped(self.map.small).to_rect_round();
-                self.template = Some(cv(Mat::roi(&grey, r).and_then(|m| m.try_clone()), || {
-                    "search template".into()
-                })?);
+        } else {
+            self.timing.tip_and_health += ms_since(t);
+            Judged {
+                status,
+                box_small: tracked.box_small,
+                measured,
             }
+        };
+        Ok(judged)
+    }
+
+    /// Search the last good patch around the last good box (the window grows while the loss
+    /// lasts); a match scoring at least `health.reacquire_min_score` restarts the tracker
+    /// there and forgets the disparity reference and the smoother's state.
+    fn reacquire(&mut self, small: &Mat, grey: &Mat) -> Result<Option<BoxPx>, TrackError> {
+        let (Some(tpl), Some(last)) = (&self.template, self.last_good_small) else {
+            return Ok(None);
+        };
+        let h = &self.s.params.health;
+        let factor = h.search_factor_after(self.lost_run);
+        let Some((found, score)) = search_around(grey, tpl, last, factor)? else {
+            return Ok(None);
+        };
+        if score < h.reacquire_min_score {
+            return Ok(None);
         }
+        self.tracker = Some(Tracker2d::start(self.s.tracker, small, found.to_rect_round())?);
+        self.health.reset();
+        if let Some(sm) = self.smoother.as_mut() {
+            sm.reset();
+        }
+        Ok(Some(found))
+    }
+
+    /// After a good frame: its box becomes the reference for the appearance check and the
+    /// template of the search.
+    fn remember_good(&mut self, grey: &Mat, judged: &Judged) -> Result<(), TrackError> {
+        if !matches!(judged.status, Status::Init | Status::Tracked | Status::Reacquired) {
+            return Ok(());
+        }
+        let Some(b) = judged.box_small else {
+            return Ok(());
+        };
+        self.lost_run = 0;
+        self.last_good_small = Some(b);
+        self.reference_patch = appearance_patch(grey, b, self.s.params.health.patch_px)?;
+        let r = b.clipped(self.map.small).to_rect_round();
+        self.template = Some(cv(Mat::roi(grey, r).and_then(|m| m.try_clone()), || {
+            "search template".into()
+        })?);
+        Ok(())
+    }
+
+    /// Report: the row of the frame. The tip as the user placed it, the box centred on it,
+    /// the (smoothed) disparity and the 3D point.
+    fn report(&mut self, frame: usize, initial: BoxPx, judged: Judged) -> Row {
+        let Judged {
+            status,
+            box_small,
+            measured,
+        } = judged;
         let mut row = Row {
-            frame: f.index,
+            frame,
             status: Some(status),
             ..Row::default()
         };
-        // The tip as the user placed it: the rule's point moved by the frame-0 offset (in the
-        // shaft's frame), and the reported box centred on it.
-        let measured = measured.map(|(est, u, v)| {
-            if status == Status::Init && self.s.tip_offset {
-                let (cu, cv) = initial.centre_uv();
-                let (du, dv) = (cu - u, cv - v);
-                let (a, p) = (est.axis, (-est.axis.1, est.axis.0));
-                self.tip_offset = (du * a.0 + dv * a.1, du * p.0 + dv * p.1);
-            }
-            let (along, across) = self.tip_offset;
-            let (a, p) = (est.axis, (-est.axis.1, est.axis.0));
-            let (du, dv) = (along * a.0 + across * p.0, along * a.1 + across * p.1);
-            // Depth stays the one measured at the rule's point (the visible jaw ends).
-            (est, u + du, v + dv, f64::from(est.disparity_px))
-        });
+        let tip = measured.map(|m| self.place_tip(m, status, initial));
         if let Some(b) = box_small {
-            let full = self.map.to_full(b);
-            let (tc_u, tc_v) = full.centre_uv();
-            let reported = match &measured {
-                Some((_, u, v, _)) => {
-                    self.box_offset = (u - tc_u, v - tc_v);
-                    full.centred_at(*u, *v)
-                }
-                None => full.centred_at(tc_u + self.box_offset.0, tc_v + self.box_offset.1),
-            };
-            row.bbox = Some([reported.x, reported.y, reported.w, reported.h]);
-            self.last_box_size = Some((full.w, full.h));
+            row.bbox = Some(self.report_box(b, tip.as_ref()));
         }
         // Remember the reported tips for the next frame's prediction.
-        self.recent_tips = match (&measured, status) {
+        self.recent_tips = match (&tip, status) {
             (_, Status::Lost | Status::Reacquired) | (None, _) => [None, None],
-            (Some((_, u, v, _)), _) => [Some((*u, *v)), self.recent_tips[0]],
+            (Some(t), _) => [Some((t.u, t.v)), self.recent_tips[0]],
         };
-        if let Some((_, u, v, raw)) = measured {
-            let d = match (self.smoother.as_mut(), status) {
-                (Some(sm), Status::Suspect) => {
-                    sm.predict();
-                    raw
+        match tip {
+            Some(t) => {
+                let d = self.smoothed(t.disparity_px, status);
+                row.tip = Some([t.u, t.v]);
+                row.disparity_px = Some(d);
+                if let Some(p) = self.depth.point_mm(t.u, t.v, d) {
+                    row.depth_mm = Some(p.z);
+                    row.xyz_mm = Some([p.x, p.y, p.z]);
                 }
-                (Some(sm), _) => sm.update(raw),
-                (None, _) => raw,
-            };
-            row.tip = Some([u, v]);
-            row.disparity_px = Some(d);
-            if let Some(p) = self.depth.point_mm(u, v, d) {
-                row.depth_mm = Some(p.z);
-                row.xyz_mm = Some([p.x, p.y, p.z]);
             }
-        } else if status == Status::Lost {
-            if let Some(sm) = self.smoother.as_mut() {
-                sm.reset();
+            None if status == Status::Lost => {
+                if let Some(sm) = self.smoother.as_mut() {
+                    sm.reset();
+                }
             }
+            None => {}
         }
-        self.timing.tip_and_health += t.elapsed().as_secs_f64() * 1e3;
-        Ok((row, left))
+        row
     }
 
+    /// The tip as the user placed it: the rule's point moved by the frame-0 offset (kept in
+    /// the shaft's frame, measured on the first frame from the centre of the user's box).
+    /// Depth stays the one measured at the rule's point (the visible jaw ends).
+    fn place_tip(&mut self, (est, u, v): Measured, status: Status, initial: BoxPx) -> Reported {
+        let (a, p) = (est.axis, (-est.axis.1, est.axis.0));
+        if status == Status::Init && self.s.tip_offset {
+            let (cu, cv) = initial.centre_uv();
+            let (du, dv) = (cu - u, cv - v);
+            self.tip_offset = (du * a.0 + dv * a.1, du * p.0 + dv * p.1);
+        }
+        let (along, across) = self.tip_offset;
+        let (du, dv) = (along * a.0 + across * p.0, along * a.1 + across * p.1);
+        Reported {
+            u: u + du,
+            v: v + dv,
+            disparity_px: f64::from(est.disparity_px),
+        }
+    }
+
+    /// The reported box, `[x, y, w, h]` in view pixel edges: the tracker's box at full
+    /// resolution centred on the tip (or, without a tip this frame, moved by the last
+    /// box-to-tip offset).
+    fn report_box(&mut self, box_small: BoxPx, tip: Option<&Reported>) -> [f64; 4] {
+        let full = self.map.to_full(box_small);
+        let (tc_u, tc_v) = full.centre_uv();
+        let reported = match tip {
+            Some(t) => {
+                self.box_offset = (t.u - tc_u, t.v - tc_v);
+                full.centred_at(t.u, t.v)
+            }
+            None => full.centred_at(tc_u + self.box_offset.0, tc_v + self.box_offset.1),
+        };
+        self.last_box_size = Some((full.w, full.h));
+        [reported.x, reported.y, reported.w, reported.h]
+    }
+
+    /// The disparity through the smoother (with `--smooth`): a suspect frame advances the
+    /// filter without feeding it and reports its raw value.
+    fn smoothed(&mut self, raw_px: f64, status: Status) -> f64 {
+        match (self.smoother.as_mut(), status) {
+            (Some(sm), Status::Suspect) => {
+                sm.predict();
+                raw_px
+            }
+            (Some(sm), _) => sm.update(raw_px),
+            (None, _) => raw_px,
+        }
+    }
     /// Where the tip is looked for: the tracker's box (tracking-image pixels) moved by the
-    /// last offset from its centre to the tip and grown by [`MEASURE_GROWTH`], at full
+    /// last offset from its centre to the tip and grown by `measure.growth`, at full
     /// resolution (the tracker follows the instrument's motion, the tip rule its position).
     pub(crate) fn measure_box(&self, tracker_small: BoxPx) -> BoxPx {
         let full = self.map.to_full(tracker_small);
         let (u, v) = full.centre_uv();
         full.centred_at(u + self.box_offset.0, v + self.box_offset.1)
-            .grown(MEASURE_GROWTH)
+            .grown(self.s.params.measure.growth)
     }
 
     /// Measure the tip in `window` (full-resolution view pixels) on this thread.
@@ -281,7 +475,7 @@ impl Session<'_> {
             &mut self.matcher,
             &self.rectifier,
             self.view,
-            &self.s.tip,
+            &self.s.params.tip,
             left,
             right_raw,
             window,
@@ -301,7 +495,7 @@ impl Session<'_> {
     }
 
     /// Where the tip should be in this frame: the last reported tip moved by its last
-    /// motion, in a window of the last box's size grown by [`MEASURE_GROWTH`] (`None`
+    /// motion, in a window of the last box's size grown by `measure.growth` (`None`
     /// without two recent tips).
     fn predicted_window(&self) -> Option<BoxPx> {
         let (last, prev, size) = (self.recent_tips[0]?, self.recent_tips[1]?, self.last_box_size?);
@@ -309,7 +503,7 @@ impl Session<'_> {
         Some(
             BoxPx::new(0.0, 0.0, size.0, size.1)
                 .centred_at(u, v)
-                .grown(MEASURE_GROWTH),
+                .grown(self.s.params.measure.growth),
         )
     }
 
@@ -339,7 +533,7 @@ impl Session<'_> {
             rectified_by_tool: self.rectifier.remaps(),
             smoothing: s
                 .smooth
-                .then(|| "alpha-beta (alpha 0.5, beta 1/6) on the tip disparity".into()),
+                .then(|| format!("alpha-beta ({}) on the tip disparity", self.smoothing_gains())),
             csv: s.csv.display().to_string(),
             error: None,
             parallel_measurements: self.parallel_hits,
@@ -368,11 +562,43 @@ pub(crate) struct Measurement {
     times: [f64; 5],
 }
 
-/// Two windows agree when their centres are within a fifth of the window's smaller side.
-fn window_agrees(a: &BoxPx, b: &BoxPx) -> bool {
+/// Start the tracker on `start` (the user's box in tracking-image pixels, frame 0) or follow
+/// its box into `small` (`ok: false` and no box without a tracker, after a loss).
+fn follow(
+    tracker: &mut Option<Tracker2d>,
+    kind: TrackerKind,
+    small: &Mat,
+    start: Option<BoxPx>,
+) -> Result<Tracked, TrackError> {
+    if let Some(b) = start {
+        let r = b.to_rect_round();
+        *tracker = Some(Tracker2d::start(kind, small, r)?);
+        return Ok(Tracked {
+            ok: true,
+            box_small: Some(BoxPx::from_rect(r)),
+        });
+    }
+    Ok(match tracker.as_mut() {
+        Some(tr) => {
+            let (ok, r) = tr.update(small)?;
+            Tracked {
+                ok,
+                box_small: Some(BoxPx::from_rect(r)),
+            }
+        }
+        None => Tracked {
+            ok: false,
+            box_small: None,
+        },
+    })
+}
+
+/// Two windows agree when their centres are within `agree_frac` (`measure.agree_frac`) of
+/// the window `b`'s smaller side.
+fn window_agrees(a: &BoxPx, b: &BoxPx, agree_frac: f64) -> bool {
     let (au, av) = a.centre_uv();
     let (bu, bv) = b.centre_uv();
-    (au - bu).hypot(av - bv) <= 0.2 * b.w.min(b.h)
+    (au - bu).hypot(av - bv) <= agree_frac * b.w.min(b.h)
 }
 
 /// Disparity of the strip around `window` (full-resolution view pixels), then the tip rule.

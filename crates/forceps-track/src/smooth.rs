@@ -7,7 +7,8 @@
 //! d         = predicted + alpha * r
 //! v         = v + beta * r
 //! ```
-//! With `alpha = 0.5`, `beta = alpha^2 / (2 - alpha) = 1/6` (Benedict-Bordner, the least
+//! `alpha` is the `[smooth]` table's key of the parameter set ([`crate::params`]). With the
+//! shipped `alpha = 0.5`, `beta = alpha^2 / (2 - alpha) = 1/6` (Benedict-Bordner, the least
 //! noise for a given tracking of manoeuvres) the filter follows a tip moving at constant
 //! speed with **no steady-state lag** (the velocity term predicts the motion) while halving
 //! the noise of a still tip. It runs on disparity so that X, Y and Z stay consistent; it is
@@ -25,14 +26,16 @@ pub struct AlphaBeta {
 }
 
 impl Default for AlphaBeta {
+    /// The filter with the shipped set's `smooth.alpha`.
     fn default() -> Self {
-        Self::new(0.5)
+        Self::new(crate::params::TrackParams::shipped_ref().smooth.alpha)
     }
 }
 
 impl AlphaBeta {
     /// Benedict-Bordner filter with the given `alpha` (0 < alpha <= 1).
     pub fn new(alpha: f64) -> Self {
+        // beta = alpha^2 / (2 - alpha) is the definition of the Benedict-Bordner filter.
         Self {
             alpha,
             beta: alpha * alpha / (2.0 - alpha),
@@ -64,6 +67,17 @@ impl AlphaBeta {
                 d
             }
         }
+    }
+
+    /// The gains as text: `alpha 0.5, beta 1/6` (beta as a unit fraction when it is one).
+    pub fn describe(&self) -> String {
+        let inverse = (1.0 / self.beta).round();
+        let beta = if inverse >= 1.0 && (1.0 / inverse - self.beta).abs() <= 1e-12 {
+            format!("1/{inverse}")
+        } else {
+            format!("{:.4}", self.beta)
+        };
+        format!("alpha {}, beta {beta}", self.alpha)
     }
 
     /// Advance one frame without a measurement; returns the prediction.
@@ -126,6 +140,13 @@ mod tests {
             .collect();
         let rms = (errs[20..].iter().map(|e| e * e).sum::<f64>() / (errs.len() - 20) as f64).sqrt();
         assert!(rms < 0.8 * NOISE_PX, "rms {rms}");
+    }
+
+    #[test]
+    fn gains_are_described_as_written_in_the_docs() {
+        assert_eq!(AlphaBeta::new(0.5).describe(), "alpha 0.5, beta 1/6");
+        assert_eq!(AlphaBeta::new(0.4).describe(), "alpha 0.4, beta 1/10");
+        assert_eq!(AlphaBeta::new(0.3).describe(), "alpha 0.3, beta 0.0529");
     }
 
     #[test]

@@ -1,15 +1,21 @@
 //! The tip's disparity and position from the disparities (and colours) inside the tracked box.
 //!
+//! Every number of the rule is a key of [`TipParams`] (the `[tip]` table of the tool's
+//! parameter set, [`crate::params`]).
+//!
 //! 1. Only valid (finite, positive) disparities count; invalid ones are never averaged in.
 //! 2. The instrument is in front of the tissue, so it has the larger disparities: the valid
-//!    values are split in two by Otsu's threshold on their histogram (0.25 px bins). When
+//!    values are split in two by Otsu's threshold on their histogram
+//!    ([`TipParams::hist_bin_px`] bins). When
 //!    the two classes are not clearly apart (means closer than [`TipParams::min_gap_px`]),
 //!    the box is taken to show one surface and every valid pixel counts.
 //! 3. The instrument's outline: semi-global matching spreads the instrument's disparity a
 //!    few pixels onto the tissue around it and fills the gap between open jaws. When the
 //!    box's colours split clearly into a grey (metal, low chroma `max(B,G,R) - min(B,G,R)`)
 //!    and a coloured (tissue) class (Otsu on the chroma, class means at least
-//!    [`TipParams::min_chroma_gap`] apart), only the grey pixels of the near class are kept.
+//!    [`TipParams::min_chroma_gap`] apart), only the grey pixels of the near class are kept
+//!    (when there are at least [`TipParams::min_grey_px`] of them, and at least
+//!    [`TipParams::min_grey_frac`] of the class).
 //! 4. The shaft enters the box through its border: the *entry* is the mean of the mask
 //!    pixels on the border, the *axis* runs from the entry to the mask's centroid (when the
 //!    mask does not touch the border: the mask's principal axis, pointed away from the border
@@ -17,42 +23,68 @@
 //!    the axis at the widest empty gap (at least [`TipParams::min_jaw_gap_px`]): two parts
 //!    are two open jaws, and the **tip** is the midpoint of their ends; otherwise the tip is
 //!    the end of the mask. An *end* is the mean of the pixels farthest along the axis (the
-//!    last [`TipParams::tip_quantile`] of the projections, at least 3).
+//!    last [`TipParams::tip_quantile`] of the projections, at least
+//!    [`TipParams::end_min_px`]).
 //! 5. The tip disparity is the value at the tip of an affine fit `d = a + b u + c v` over the
 //!    instrument's pixels (exact for a planar object, and the jaws open in a plane that holds
-//!    the tip), refitted once without the pixels more than 1.5 px off; when the fit is
-//!    ill-posed it is the median of the instrument pixels within
+//!    the tip), refitted once without the pixels more than [`TipParams::plane_outlier_px`]
+//!    off; when the fit is ill-posed it is the median of the instrument pixels within
 //!    [`TipParams::tip_radius_frac`] of the box size around the tip.
+//! 6. The counts that make each step trustworthy (fewest valid pixels, fewest pixels per
+//!    jaw, per end, for the fit) are keys of [`TipParams`] too.
 
 use camera_model::nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
-/// Tuning of the tip rule.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Tuning of the tip rule: the `[tip]` table of the parameter set (documented key by key in
+/// `docs/forceps-track.md`; ranges checked by [`crate::params::TrackParams::validate`]).
+/// `Default` is the shipped set (`configs/forceps-default.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TipParams {
-    /// Two clusters must have means this far apart to be told apart, px.
-    pub min_gap_px: f32,
+    /// Fewest valid disparities in the window for an estimate.
+    pub min_valid_px: usize,
     /// Smallest share of the box that must have a valid disparity.
     pub min_valid_frac: f32,
-    /// Share of instrument pixels (farthest along the axis) averaged into the tip.
-    pub tip_quantile: f32,
-    /// Radius around the tip for its disparity, as a share of the box's smaller side.
-    pub tip_radius_frac: f32,
+    /// Bin width of the disparity histogram split by Otsu's threshold, px.
+    pub hist_bin_px: f32,
+    /// Two clusters must have means this far apart to be told apart, px.
+    pub min_gap_px: f32,
     /// Grey and coloured classes must have mean chromas this far apart (0..255).
     pub min_chroma_gap: f64,
+    /// Fewest grey pixels for the colour outline to be used.
+    pub min_grey_px: usize,
+    /// Smallest share of the near class that must be grey for the colour outline.
+    pub min_grey_frac: f64,
     /// Smallest empty gap across the axis that separates two jaws, px.
     pub min_jaw_gap_px: f64,
+    /// Share of the distal pixels' across-axis positions left out at each side before the
+    /// gap between the jaws is looked for.
+    pub jaw_gap_trim_frac: f64,
+    /// Fewest distal pixels for the jaw split.
+    pub jaw_split_min_px: usize,
+    /// Fewest pixels in each of the two jaws.
+    pub jaw_min_px: usize,
+    /// Smallest share of the distal pixels in each of the two jaws.
+    pub jaw_min_frac: f64,
+    /// Share of instrument pixels (farthest along the axis) averaged into the tip.
+    pub tip_quantile: f32,
+    /// Fewest pixels averaged into an end.
+    pub end_min_px: usize,
+    /// Fewest instrument pixels for the affine disparity fit.
+    pub plane_min_px: usize,
+    /// The affine fit is redone without the pixels whose residual exceeds this, px.
+    pub plane_outlier_px: f64,
+    /// Radius around the tip for its disparity, as a share of the box's smaller side.
+    pub tip_radius_frac: f32,
+    /// Fewest pixels within that radius for their median (else the instrument's median).
+    pub tip_radius_min_px: usize,
 }
 
 impl Default for TipParams {
+    /// The shipped set's `[tip]` table.
     fn default() -> Self {
-        Self {
-            min_gap_px: 1.5,
-            min_valid_frac: 0.05,
-            tip_quantile: 0.03,
-            tip_radius_frac: 0.2,
-            min_chroma_gap: 25.0,
-            min_jaw_gap_px: 2.0,
-        }
+        crate::params::TrackParams::shipped_ref().tip
     }
 }
 
@@ -104,10 +136,10 @@ pub fn estimate_tip(
         return None;
     }
     let valid: Vec<f32> = values.iter().copied().filter(|d| is_valid(*d)).collect();
-    if valid.len() < 16 || (valid.len() as f32) < p.min_valid_frac * values.len() as f32 {
+    if valid.len() < p.min_valid_px || (valid.len() as f32) < p.min_valid_frac * values.len() as f32 {
         return None;
     }
-    let threshold = split_near_far(&valid, p.min_gap_px);
+    let threshold = split_near_far(&valid, p.min_gap_px, p.hist_bin_px);
     let lower = threshold.unwrap_or(f32::NEG_INFINITY);
     let mut pts: Vec<(f64, f64, f32)> = Vec::new();
     for v in 0..height {
@@ -129,7 +161,8 @@ pub fn estimate_tip(
                 .copied()
                 .filter(|q| c[q.1 as usize * width + q.0 as usize] < t)
                 .collect();
-            if grey.len() >= 16 && grey.len() * 5 >= pts.len() {
+            // (the share compared as a ratio: exact for any pixel count)
+            if grey.len() >= p.min_grey_px && grey.len() as f64 / pts.len() as f64 >= p.min_grey_frac {
                 pts = grey;
                 colour_outline = true;
             }
@@ -138,7 +171,7 @@ pub fn estimate_tip(
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
     let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
-    let plane = affine_at(&pts, tip_u, tip_v).filter(|f| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
+    let plane = affine_at(&pts, tip_u, tip_v, p).filter(|f| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
     let disparity_px = match plane {
         Some(f) => f[0] as f32,
         _ => {
@@ -148,7 +181,7 @@ pub fn estimate_tip(
                 .filter(|(u, v, _)| (u - tip_u).powi(2) + (v - tip_v).powi(2) <= r * r)
                 .map(|p| p.2)
                 .collect();
-            if near.len() >= 8 {
+            if near.len() >= p.tip_radius_min_px {
                 median(&mut near)?
             } else {
                 instrument_disparity_px
@@ -198,9 +231,12 @@ pub fn otsu_u8(values: &[u8], min_gap: f64) -> Option<u8> {
 }
 
 /// `[a, b, c]` of the least-squares affine fit `d = a + b (u - u0) + c (v - v0)`, refitted
-/// once without residuals above 1.5 px; `None` when ill-posed.
-fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64) -> Option<[f64; 3]> {
-    const OUTLIER_PX: f64 = 1.5;
+/// once without residuals above [`TipParams::plane_outlier_px`]; `None` when ill-posed
+/// (fewer than [`TipParams::plane_min_px`] points, or a singular normal matrix).
+fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64, p: &TipParams) -> Option<[f64; 3]> {
+    // Numerical, not tuned: the normal matrix counts as singular when its determinant is
+    // this small relative to n^3 (the points lie on a line).
+    const SINGULAR_REL: f64 = 1e-6;
     let fit = |keep: &dyn Fn(&(f64, f64, f32)) -> bool| -> Option<Vector3<f64>> {
         let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
         let mut n = 0usize;
@@ -210,7 +246,7 @@ fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64) -> Option<[f64; 3]> {
             b += x * f64::from(q.2);
             n += 1;
         }
-        if n < 30 || a.determinant().abs() < 1e-6 * (n as f64).powi(3) {
+        if n < p.plane_min_px || a.determinant().abs() < SINGULAR_REL * (n as f64).powi(3) {
             return None;
         }
         a.lu().solve(&b)
@@ -219,7 +255,7 @@ fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64) -> Option<[f64; 3]> {
     let resid = |q: &(f64, f64, f32)| {
         (f64::from(q.2) - (first[0] + first[1] * (q.0 - u0) + first[2] * (q.1 - v0))).abs()
     };
-    let second = fit(&|q| resid(q) <= OUTLIER_PX).unwrap_or(first);
+    let second = fit(&|q| resid(q) <= p.plane_outlier_px).unwrap_or(first);
     Some([second[0], second[1], second[2]])
 }
 
@@ -238,22 +274,22 @@ pub fn median(values: &mut [f32]) -> Option<f32> {
     Some(*m)
 }
 
-/// Otsu's threshold between far (tissue) and near (instrument) disparities: the lowest
-/// disparity of the near class, or `None` when the classes are not `min_gap_px` apart.
-pub fn split_near_far(valid: &[f32], min_gap_px: f32) -> Option<f32> {
-    const BIN_PX: f32 = 0.25;
+/// Otsu's threshold between far (tissue) and near (instrument) disparities on a histogram
+/// of `bin_px` bins: the lowest disparity of the near class, or `None` when the classes are
+/// not `min_gap_px` apart.
+pub fn split_near_far(valid: &[f32], min_gap_px: f32, bin_px: f32) -> Option<f32> {
     let lo = valid.iter().copied().fold(f32::INFINITY, f32::min);
     let hi = valid.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     if hi - lo < min_gap_px || !(hi - lo).is_finite() {
         return None;
     }
-    let bins = ((hi - lo) / BIN_PX) as usize + 1;
+    let bins = ((hi - lo) / bin_px) as usize + 1;
     let mut hist = vec![0u64; bins];
     for &d in valid {
-        hist[(((d - lo) / BIN_PX) as usize).min(bins - 1)] += 1;
+        hist[(((d - lo) / bin_px) as usize).min(bins - 1)] += 1;
     }
     let total = valid.len() as f64;
-    let centre = |i: usize| f64::from(lo) + (i as f64 + 0.5) * f64::from(BIN_PX);
+    let centre = |i: usize| f64::from(lo) + (i as f64 + 0.5) * f64::from(bin_px);
     let sum_all: f64 = hist.iter().enumerate().map(|(i, &c)| c as f64 * centre(i)).sum();
     let (mut w0, mut s0) = (0.0, 0.0);
     let mut best = (f64::NEG_INFINITY, 0usize, 0.0, 0.0);
@@ -271,7 +307,7 @@ pub fn split_near_far(valid: &[f32], min_gap_px: f32) -> Option<f32> {
         }
     }
     let (_, i, m0, m1) = best;
-    (best.0.is_finite() && m1 - m0 >= f64::from(min_gap_px)).then(|| lo + (i + 1) as f32 * BIN_PX)
+    (best.0.is_finite() && m1 - m0 >= f64::from(min_gap_px)).then(|| lo + (i + 1) as f32 * bin_px)
 }
 
 fn tip_point(
@@ -330,7 +366,7 @@ fn tip_point(
         let mut order: Vec<usize> = idx.to_vec();
         order.sort_by(|a, b| along[*b].total_cmp(&along[*a]));
         let k = ((f64::from(p.tip_quantile) * idx.len() as f64).ceil() as usize)
-            .clamp(3.min(idx.len()), idx.len());
+            .clamp(p.end_min_px.min(idx.len()), idx.len());
         let (sx, sy) = order[..k]
             .iter()
             .fold((0.0, 0.0), |acc, &i| (acc.0 + pts[i].0, acc.1 + pts[i].1));
@@ -342,17 +378,11 @@ fn tip_point(
     sorted_along.sort_by(f64::total_cmp);
     let mid = sorted_along[sorted_along.len() / 2];
     let distal: Vec<usize> = all.iter().copied().filter(|&i| along[i] >= mid).collect();
-    if let Some(split) = widest_gap(
-        &distal.iter().map(|&i| across[i]).collect::<Vec<_>>(),
-        p.min_jaw_gap_px,
-    ) {
+    if let Some(split) = widest_gap(&distal.iter().map(|&i| across[i]).collect::<Vec<_>>(), p) {
         let (a, b): (Vec<usize>, Vec<usize>) = distal.iter().partition(|&&i| across[i] < split);
-        let min_part = distal.len() / 10;
-        if a.len() >= min_part.max(5) && b.len() >= min_part.max(5) {
-            let (ea, eb) = (
-                jaw_end(pts, &a, dir, p.tip_quantile),
-                jaw_end(pts, &b, dir, p.tip_quantile),
-            );
+        let min_part = ((p.jaw_min_frac * distal.len() as f64).floor() as usize).max(p.jaw_min_px);
+        if a.len() >= min_part && b.len() >= min_part {
+            let (ea, eb) = (jaw_end(pts, &a, dir, p), jaw_end(pts, &b, dir, p));
             return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, true, dir);
         }
     }
@@ -362,7 +392,7 @@ fn tip_point(
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
 /// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face.
-fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), quantile: f32) -> (f64, f64) {
+fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), p: &TipParams) -> (f64, f64) {
     let n = idx.len() as f64;
     let cx = idx.iter().map(|&i| pts[i].0).sum::<f64>() / n;
     let cy = idx.iter().map(|&i| pts[i].1).sum::<f64>() / n;
@@ -383,22 +413,26 @@ fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), quantile: f3
         .map(|&i| (pts[i].0 * axis.0 + pts[i].1 * axis.1, i))
         .collect();
     order.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let k = ((f64::from(quantile) * n).ceil() as usize).clamp(3.min(idx.len()), idx.len());
+    let k = ((f64::from(p.tip_quantile) * n).ceil() as usize).clamp(p.end_min_px.min(idx.len()), idx.len());
     let (sx, sy) = order[..k]
         .iter()
         .fold((0.0, 0.0), |acc, &(_, i)| (acc.0 + pts[i].0, acc.1 + pts[i].1));
     (sx / k as f64, sy / k as f64)
 }
 
-/// Centre of the widest run of empty 1 px bins (at least `min_gap` wide) between the 5 %
-/// and 95 % quantiles of `values`.
-fn widest_gap(values: &[f64], min_gap: f64) -> Option<f64> {
-    if values.len() < 10 {
+/// Centre of the widest run of empty 1 px bins (the pixel grid's; at least
+/// [`TipParams::min_jaw_gap_px`] wide) between the [`TipParams::jaw_gap_trim_frac`] and
+/// `1 - jaw_gap_trim_frac` quantiles of `values`.
+fn widest_gap(values: &[f64], p: &TipParams) -> Option<f64> {
+    let min_gap = p.min_jaw_gap_px;
+    if values.len() < p.jaw_split_min_px.max(1) {
         return None;
     }
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
-    let (lo, hi) = (v[v.len() / 20], v[v.len() * 19 / 20]);
+    let n = v.len();
+    let quantile = |q: f64| v[((q * n as f64).floor() as usize).min(n - 1)];
+    let (lo, hi) = (quantile(p.jaw_gap_trim_frac), quantile(1.0 - p.jaw_gap_trim_frac));
     let bins = (hi - lo).ceil() as usize + 1;
     if bins < 3 {
         return None;
@@ -547,8 +581,8 @@ mod tests {
     fn otsu_separates_two_surfaces() {
         let mut v: Vec<f32> = vec![10.0; 300];
         v.extend(std::iter::repeat_n(18.0, 100));
-        let t = split_near_far(&v, 1.5).unwrap();
+        let t = split_near_far(&v, 1.5, 0.25).unwrap();
         assert!(t > 10.0 && t <= 18.0);
-        assert!(split_near_far(&[5.0, 5.5, 6.0], 1.5).is_none());
+        assert!(split_near_far(&[5.0, 5.5, 6.0], 1.5, 0.25).is_none());
     }
 }

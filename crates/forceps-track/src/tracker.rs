@@ -72,12 +72,9 @@ impl Tracker2d {
     }
 }
 
-/// Side of the square patches compared by [`appearance_ncc`].
-const PATCH_PX: i32 = 32;
-
-/// The box's content as a `PATCH_PX` square grey patch (`None` when the box leaves the
-/// image).
-pub fn appearance_patch(grey: &Mat, b: BoxPx) -> Result<Option<Mat>, TrackError> {
+/// The box's content as a `side_px` square grey patch, for [`appearance_ncc`] (`None` when
+/// the box leaves the image). The run uses `health.patch_px` of the parameter set.
+pub fn appearance_patch(grey: &Mat, b: BoxPx, side_px: i32) -> Result<Option<Mat>, TrackError> {
     let r = b.to_rect_round();
     if !BoxPx::from_rect(r).fits_in(mat_size(grey)) {
         return Ok(None);
@@ -88,7 +85,7 @@ pub fn appearance_patch(grey: &Mat, b: BoxPx) -> Result<Option<Mat>, TrackError>
         imgproc::resize(
             &roi,
             &mut out,
-            Size::new(PATCH_PX, PATCH_PX),
+            Size::new(side_px, side_px),
             0.0,
             0.0,
             imgproc::INTER_AREA,
@@ -259,14 +256,14 @@ mod tests {
     #[test]
     fn patch_correlation_drops_for_a_different_content() {
         let g = to_grey(&scene(0)).unwrap();
-        let a = appearance_patch(&g, BoxPx::new(110.0, 88.0, 44.0, 36.0))
+        let a = appearance_patch(&g, BoxPx::new(110.0, 88.0, 44.0, 36.0), 32)
             .unwrap()
             .unwrap();
         let mut other = Mat::default();
         opencv::core::bitwise_not(&a, &mut other, &opencv::core::no_array()).unwrap();
         assert!(appearance_ncc(&a, &a).unwrap() > 0.99);
         assert!(appearance_ncc(&a, &other).unwrap() < 0.3);
-        assert!(appearance_patch(&g, BoxPx::new(300.0, 0.0, 44.0, 36.0))
+        assert!(appearance_patch(&g, BoxPx::new(300.0, 0.0, 44.0, 36.0), 32)
             .unwrap()
             .is_none());
     }
