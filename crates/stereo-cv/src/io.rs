@@ -19,6 +19,7 @@ pub fn read_image(path: &Path, flags: i32) -> Result<Mat, CvError> {
     let name = path
         .to_str()
         .ok_or_else(|| CvError::file(path, "path is not valid UTF-8"))?;
+    check_image_file(path, flags)?;
     let mat = imgcodecs::imread(name, flags).cv_context(|| format!("reading {}", path.display()))?;
     if mat.empty() {
         return Err(CvError::file(
@@ -27,6 +28,51 @@ pub fn read_image(path: &Path, flags: i32) -> Result<Mat, CvError> {
         ));
     }
     Ok(mat)
+}
+
+/// Damage OpenCV's decoders pass over with at most a line on stderr, refused before decoding:
+/// a JPEG cut short (no end-of-image marker in its last bytes: libjpeg fills the missing rows
+/// with grey) and a float map (PFM: a disparity or depth map) read as an 8-bit camera image
+/// (OpenCV would scale it to 0..255 without a word).
+fn check_image_file(path: &Path, flags: i32) -> Result<(), CvError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |source| CvError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut head = [0u8; 3];
+    let n = file.read(&mut head).map_err(io)?;
+    let head = &head[..n];
+    let wants_8bit = flags != imgcodecs::IMREAD_UNCHANGED && flags & imgcodecs::IMREAD_ANYDEPTH == 0;
+    if wants_8bit
+        && head.len() == 3
+        && (head.starts_with(b"Pf") || head.starts_with(b"PF"))
+        && head[2].is_ascii_whitespace()
+    {
+        return Err(CvError::file(
+            path,
+            "is a PFM float map (a disparity or depth map?), not a camera image",
+        ));
+    }
+    if head == [0xFF, 0xD8, 0xFF] {
+        // Entropy-coded JPEG data never holds FF D9 (a 0xFF byte is stuffed as FF 00), so the
+        // end-of-image marker in the last bytes is found only in a whole file; a few trailing
+        // bytes after it (padding, a vendor trailer) are allowed.
+        const TAIL: u64 = 4096;
+        let start = len.saturating_sub(TAIL);
+        file.seek(SeekFrom::Start(start)).map_err(io)?;
+        let mut tail = Vec::with_capacity(TAIL as usize);
+        file.read_to_end(&mut tail).map_err(io)?;
+        if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
+            return Err(CvError::file(
+                path,
+                format!("truncated JPEG: no end-of-image marker in its last {TAIL} bytes ({len} bytes in all); the file was cut short"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Write `bytes` to `path` atomically: a temporary file in the same folder, flushed, then
@@ -161,6 +207,12 @@ impl FloatImage {
 
 /// Read a single-channel PFM (`Pf`) file; both byte orders.
 pub fn read_pfm(path: &Path) -> Result<FloatImage, CvError> {
+    if path.is_dir() {
+        return Err(CvError::file(path, "is a folder; a PFM file was expected"));
+    }
+    if !path.exists() {
+        return Err(CvError::file(path, "no such file"));
+    }
     let bytes = std::fs::read(path).map_err(|source| CvError::Io {
         path: path.to_path_buf(),
         source,
@@ -168,53 +220,101 @@ pub fn read_pfm(path: &Path) -> Result<FloatImage, CvError> {
     parse_pfm(&bytes).map_err(|m| CvError::file(path, m))
 }
 
-fn parse_pfm(bytes: &[u8]) -> Result<FloatImage, String> {
+/// The largest side a PFM may announce: more than any camera delivers, and small enough that
+/// `width * height * 4` cannot overflow on any platform.
+pub const PFM_MAX_SIDE_PX: usize = 1 << 16;
+
+/// Parse the bytes of a single-channel PFM (`Pf`) file: magic, width, height and scale as
+/// whitespace-separated ASCII tokens, one whitespace byte, then exactly `width * height`
+/// 32-bit floats, bottom row first, little-endian when the scale is negative. Anything else
+/// (a zero, NaN or infinite scale, a side of 0 or above [`PFM_MAX_SIDE_PX`], missing or
+/// trailing bytes) is an error saying what was found; nothing is allocated before the data
+/// is known to be there.
+pub fn parse_pfm(bytes: &[u8]) -> Result<FloatImage, String> {
     // Header: three whitespace-separated tokens after the magic, then one whitespace byte.
     let mut pos = 0;
-    let mut tokens = Vec::new();
+    let mut tokens: Vec<&[u8]> = Vec::with_capacity(4);
     while tokens.len() < 4 {
         while pos < bytes.len() && bytes[pos].is_ascii_whitespace() {
             pos += 1;
         }
         let start = pos;
-        while pos < bytes.len() && !bytes[pos].is_ascii_whitespace() {
+        // A header token is short; stop early on binary garbage.
+        while pos < bytes.len() && !bytes[pos].is_ascii_whitespace() && pos - start < 64 {
             pos += 1;
         }
         if start == pos {
-            return Err("truncated PFM header".into());
+            return Err("truncated PFM header (expected 'Pf', width, height and scale)".into());
         }
-        tokens.push(String::from_utf8_lossy(&bytes[start..pos]).into_owned());
+        tokens.push(&bytes[start..pos]);
+        if tokens.len() == 1 {
+            match tokens[0] {
+                b"Pf" => {}
+                b"PF" => {
+                    return Err(
+                        "colour PFM (PF) found; a single-channel disparity PFM (Pf) was expected".into(),
+                    )
+                }
+                other => {
+                    return Err(format!(
+                        "not a PFM file (magic '{}', expected 'Pf')",
+                        String::from_utf8_lossy(other)
+                    ))
+                }
+            }
+        }
+    }
+    if pos >= bytes.len() || !bytes[pos].is_ascii_whitespace() {
+        return Err("truncated PFM header (no whitespace byte after the scale)".into());
     }
     pos += 1; // the single whitespace byte after the scale
-    match tokens[0].as_str() {
-        "Pf" => {}
-        "PF" => return Err("colour PFM (PF) found; a single-channel disparity PFM (Pf) was expected".into()),
-        other => return Err(format!("not a PFM file (magic '{other}', expected 'Pf')")),
+    let text = |t: &[u8]| String::from_utf8_lossy(t).into_owned();
+    let side = |t: &[u8], name: &str| -> Result<usize, String> {
+        let value: usize = std::str::from_utf8(t)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| format!("bad PFM {name} '{}' (expected a whole number)", text(t)))?;
+        if value == 0 || value > PFM_MAX_SIDE_PX {
+            return Err(format!(
+                "PFM {name} {value} is out of range (1..={PFM_MAX_SIDE_PX} px)"
+            ));
+        }
+        Ok(value)
+    };
+    let width = side(tokens[1], "width")?;
+    let height = side(tokens[2], "height")?;
+    let scale: f64 = std::str::from_utf8(tokens[3])
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| format!("bad PFM scale '{}' (expected a number)", text(tokens[3])))?;
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(format!(
+            "PFM scale {scale} is not allowed (a finite, non-zero number whose sign gives the byte order)"
+        ));
     }
-    let width: usize = tokens[1]
-        .parse()
-        .map_err(|_| format!("bad PFM width '{}'", tokens[1]))?;
-    let height: usize = tokens[2]
-        .parse()
-        .map_err(|_| format!("bad PFM height '{}'", tokens[2]))?;
-    let scale: f64 = tokens[3]
-        .parse()
-        .map_err(|_| format!("bad PFM scale '{}'", tokens[3]))?;
     let little = scale < 0.0;
-    let need = width * height * 4;
-    let body = bytes.get(pos..).unwrap_or_default();
+    let need = width
+        .checked_mul(height)
+        .and_then(|n| n.checked_mul(4))
+        .ok_or_else(|| format!("PFM size {width}x{height} is too large"))?;
+    let body = &bytes[pos..];
     if body.len() < need {
         return Err(format!(
             "PFM data truncated: {width}x{height} needs {need} bytes, found {}",
             body.len()
         ));
     }
+    if body.len() > need {
+        return Err(format!(
+            "PFM has {} bytes after the {width}x{height} data (a damaged or concatenated file)",
+            body.len() - need
+        ));
+    }
     let mut img = FloatImage::new(width, height, 0.0);
-    for row in 0..height {
+    for (row, chunk) in body.chunks_exact(width * 4).enumerate() {
         let v = height - 1 - row; // stored bottom row first
-        for u in 0..width {
-            let i = (row * width + u) * 4;
-            let b = [body[i], body[i + 1], body[i + 2], body[i + 3]];
+        for (u, b) in chunk.chunks_exact(4).enumerate() {
+            let b = [b[0], b[1], b[2], b[3]];
             img.set(
                 u,
                 v,
@@ -263,6 +363,92 @@ mod tests {
         std::fs::write(&path, b"Pf\n4 4\n-1\n\0\0").unwrap();
         let e = read_pfm(&path).unwrap_err().to_string();
         assert!(e.contains("bad.pfm") && e.contains("truncated"), "{e}");
+    }
+
+    /// Issue 10, item 3: a header whose byte count wraps was a panic.
+    #[test]
+    fn huge_pfm_header_is_an_error_not_a_panic() {
+        for header in [
+            "Pf\n2147483648 2147483648\n-1\n",
+            "Pf\n18446744073709551615 18446744073709551615\n-1\n",
+            "Pf\n4611686018427387904 4\n-1\n",
+        ] {
+            let e = parse_pfm(header.as_bytes()).unwrap_err();
+            assert!(
+                e.contains("out of range") || e.contains("bad PFM"),
+                "{header}: {e}"
+            );
+        }
+    }
+
+    /// Issue 10, item 10: scale 0 / NaN / inf and trailing or missing bytes were accepted.
+    #[test]
+    fn pfm_scale_and_size_must_be_exact() {
+        let data = [0u8; 16];
+        for (scale, what) in [
+            ("0", "scale 0"),
+            ("nan", "scale NaN"),
+            ("inf", "scale inf"),
+            ("-0.0", "scale -0"),
+        ] {
+            let mut bytes = format!("Pf\n2 2\n{scale}\n").into_bytes();
+            bytes.extend_from_slice(&data);
+            let e = parse_pfm(&bytes).unwrap_err();
+            assert!(e.contains("scale"), "{what}: {e}");
+        }
+        let mut bytes = b"Pf\n2 2\n-1\n".to_vec();
+        bytes.extend_from_slice(&data);
+        assert!(parse_pfm(&bytes).is_ok());
+        bytes.push(0);
+        assert!(parse_pfm(&bytes).unwrap_err().contains("after the 2x2 data"));
+        bytes.truncate(bytes.len() - 2);
+        assert!(parse_pfm(&bytes).unwrap_err().contains("truncated"));
+        assert!(parse_pfm(b"Pf\n0 2\n-1\n").unwrap_err().contains("width 0"));
+        assert!(parse_pfm(b"Pf\n2 2\n-1").unwrap_err().contains("truncated"));
+    }
+
+    /// Issue 10, item 10: a JPEG cut to a third decoded (grey rows) with exit 0.
+    #[test]
+    fn truncated_jpeg_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut img =
+            Mat::new_rows_cols_with_default(120, 160, opencv::core::CV_8UC3, opencv::core::Scalar::all(0.0))
+                .unwrap();
+        opencv::core::randu(
+            &mut img,
+            &opencv::core::Scalar::all(0.0),
+            &opencv::core::Scalar::all(255.0),
+        )
+        .unwrap();
+        let whole = dir.path().join("whole.jpg");
+        write_image(&whole, &img).unwrap();
+        assert!(read_image(&whole, imgcodecs::IMREAD_COLOR).is_ok());
+        let bytes = std::fs::read(&whole).unwrap();
+        let cut = dir.path().join("cut.jpg");
+        std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+        let e = read_image(&cut, imgcodecs::IMREAD_COLOR).unwrap_err().to_string();
+        assert!(e.contains("cut.jpg") && e.contains("truncated JPEG"), "{e}");
+    }
+
+    /// Issue 10, item 10: disparity PFMs given as --left/--right ran with exit 0.
+    #[test]
+    fn pfm_is_not_a_camera_image() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("disparity.pfm");
+        write_pfm(&path, &FloatImage::new(8, 4, 3.0)).unwrap();
+        let e = read_image(&path, imgcodecs::IMREAD_COLOR)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("disparity.pfm") && e.contains("not a camera image"),
+            "{e}"
+        );
+        let e = read_image(&path, imgcodecs::IMREAD_GRAYSCALE)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a camera image"), "{e}");
+        // Read as data (ground truth), it is fine.
+        assert!(read_image(&path, imgcodecs::IMREAD_UNCHANGED).is_ok());
     }
 
     #[test]
