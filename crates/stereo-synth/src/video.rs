@@ -11,7 +11,7 @@ use std::path::Path;
 
 use camera_model::{Calibration, SbsLayout, StereoRig};
 use nalgebra::{Point2, Point3, Vector3};
-use opencv::core::{Mat, Rect, Scalar, Size, CV_8UC3};
+use opencv::core::{Mat, Scalar, Size, CV_8UC3};
 use opencv::prelude::*;
 use opencv::videoio::{VideoWriter, VideoWriterTrait, VideoWriterTraitConst};
 use rand::Rng;
@@ -346,8 +346,7 @@ impl VideoRenderer {
         let (fw, fh) = self.frame_size;
         let mut sbs = Mat::new_rows_cols_with_default(fh as i32, fw as i32, CV_8UC3, Scalar::all(0.0))?;
         for (img, r) in [(&left, self.layout.left), (&right, self.layout.right)] {
-            let rect = Rect::new(r.x as i32, r.y as i32, r.width as i32, r.height as i32);
-            let mut roi = Mat::roi_mut(&mut sbs, rect)?;
+            let mut roi = Mat::roi_mut(&mut sbs, stereo_cv::mat::crop_rect(r))?;
             img.copy_to(&mut roi)?;
         }
         let tip = forceps.tip();
