@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::error::read_text;
-use super::{euroc, kitti, middlebury, opencv_yaml, ros, yaml, Format, FormatError};
+use super::{euroc, kalibr, kitti, middlebury, opencv_yaml, ros, yaml, Format, FormatError};
 
 /// Replace a folder by the files of its format: ROS `left.yaml`, `right.yaml`; EuRoC
 /// `cam0/sensor.yaml`, `cam1/sensor.yaml`.
@@ -57,6 +57,9 @@ fn detect_one(path: &Path) -> Result<Format, FormatError> {
     let yaml_name = ext == "yaml" || ext == "yml";
     match yaml::parse(path, &text) {
         Ok(doc) => {
+            if kalibr::looks_like(&doc) {
+                return Ok(Format::Kalibr);
+            }
             if euroc::looks_like(&doc) {
                 return Ok(Format::Euroc);
             }
@@ -69,7 +72,7 @@ fn detect_one(path: &Path) -> Result<Format, FormatError> {
             Err(FormatError::Undetected {
                 path: path.to_path_buf(),
                 reason: format!(
-                    "{} without the keys of OpenCV (M1, R, T ...), ROS (camera_matrix, projection_matrix) or EuRoC (T_BS, intrinsics)",
+                    "{} without the keys of OpenCV (M1, R, T ...), ROS (camera_matrix, projection_matrix), EuRoC (T_BS, intrinsics) or Kalibr (cam0, cam1)",
                     if doc.xml { "XML" } else { "YAML" }
                 ),
             })

@@ -31,7 +31,7 @@ pub enum FormatError {
     #[error("{format} files store the rectification (R1 R2 P1 P2 Q), and this calibration has none: compute it first (stereoRectify; stereo_cv::rectify::with_rectification)")]
     NoRectification { format: &'static str },
     /// A format name that is not one of the known ones.
-    #[error("unknown calibration format '{name}': expected one of native|toml, opencv|opencv-yaml, ros, kitti, middlebury, euroc")]
+    #[error("unknown calibration format '{name}': expected one of native|toml, opencv|opencv-yaml, opencv-xml, ros, kitti, middlebury, euroc, kalibr")]
     UnknownFormat { name: String },
     /// The format of the input could not be told from the file names and contents.
     #[error("{}: cannot tell the calibration format: {reason} (give it with --format)", path.display())]

@@ -58,6 +58,20 @@ fn read_sensor(path: &Path) -> Result<Sensor, FormatError> {
             return Err(doc.err("sensor_type", format!("expected 'camera', found {v:?}")));
         }
     }
+    let camera = pinhole_camera(&doc, "distortion_coefficients")?;
+    let t: Matrix4<f64> = doc.matrix_shape("T_BS", 4, 4)?.to_smatrix();
+    check_rigid(&doc, "T_BS", &t)?;
+    Ok(Sensor {
+        camera,
+        t_body_sensor: t,
+        index: cam_index(path, &doc),
+    })
+}
+
+/// A pinhole camera with radial-tangential distortion as EuRoC and Kalibr describe it:
+/// `camera_model: pinhole`, `intrinsics: [fu, fv, cu, cv]`, `distortion_model:
+/// radial-tangential` (or `radtan`), 4 coefficients under `coeffs_key`, `resolution: [w, h]`.
+pub(crate) fn pinhole_camera(doc: &YamlDoc, coeffs_key: &str) -> Result<CameraModel, FormatError> {
     let model = doc.str("camera_model", "pinhole")?;
     if model != "pinhole" {
         return Err(doc.err(
@@ -74,8 +88,8 @@ fn read_sensor(path: &Path) -> Result<Sensor, FormatError> {
             format!("'{dmodel}' is not supported: expected radial-tangential"),
         ));
     }
-    let coeffs = doc.numbers("distortion_coefficients", Some(4), "4 numbers [k1, k2, p1, p2]")?;
-    let distortion = Distortion::new(coeffs).map_err(|e| doc.err("distortion_coefficients", e))?;
+    let coeffs = doc.numbers(coeffs_key, Some(4), "4 numbers [k1, k2, p1, p2]")?;
+    let distortion = Distortion::new(coeffs).map_err(|e| doc.err(coeffs_key, e))?;
     let res = doc.numbers("resolution", Some(2), "2 integers [width, height]")?;
     if res
         .iter()
@@ -84,30 +98,27 @@ fn read_sensor(path: &Path) -> Result<Sensor, FormatError> {
         return Err(doc.err("resolution", "expected 2 positive integers [width, height]"));
     }
     let size = ImageSize::new(res[0] as u32, res[1] as u32).map_err(|e| doc.err("resolution", e))?;
-    let t: Matrix4<f64> = doc.matrix_shape("T_BS", 4, 4)?.to_smatrix();
+    Ok(CameraModel::new(size, intrinsics, distortion))
+}
+
+/// Check that `t` (metres) is a rigid transform: last row `[0, 0, 0, 1]`, a rotation block.
+pub(crate) fn check_rigid(doc: &YamlDoc, key: &str, t: &Matrix4<f64>) -> Result<(), FormatError> {
     let last = t.row(3);
     if last[0] != 0.0 || last[1] != 0.0 || last[2] != 0.0 || last[3] != 1.0 {
-        return Err(doc.err(
-            "T_BS",
-            "expected a rigid transform whose last row is [0, 0, 0, 1]",
-        ));
+        return Err(doc.err(key, "expected a rigid transform whose last row is [0, 0, 0, 1]"));
     }
     let r: Matrix3<f64> = t.fixed_view::<3, 3>(0, 0).into_owned();
     let off = (r.transpose() * r - Matrix3::identity()).abs().max();
     if off > ROTATION_TOLERANCE || r.determinant() < 0.0 {
         return Err(doc.err(
-            "T_BS",
+            key,
             format!(
                 "its 3x3 block is not a rotation (|R^T R - I| = {off:.2e}, det = {:.6})",
                 r.determinant()
             ),
         ));
     }
-    Ok(Sensor {
-        camera: CameraModel::new(size, intrinsics, distortion),
-        t_body_sensor: t,
-        index: cam_index(path, &doc),
-    })
+    Ok(())
 }
 
 /// Read a `sensor.yaml` pair, in either order when the folder names or comments say which

@@ -1,6 +1,6 @@
 //! Calibration files, shared by every tool: the native TOML format (from `camera-model`),
-//! OpenCV FileStorage YAML and XML, ROS `camera_info`, KITTI, Middlebury 2014 and
-//! EuRoC/Kalibr files. Every format, its keys, units and conversion rules are described in
+//! OpenCV FileStorage YAML and XML, ROS `camera_info`, KITTI, Middlebury 2014, EuRoC
+//! `sensor.yaml` pairs and Kalibr `camchain.yaml`. Every format, its keys, units and conversion rules are described in
 //! `docs/calibration-formats.md`. This crate is pure Rust: it does not link OpenCV.
 //!
 //! Tools read their `--calib FILE` through [`load_calibration`]; exports go through
@@ -20,6 +20,7 @@ mod detect;
 mod error;
 pub mod euroc;
 pub mod filestorage;
+pub mod kalibr;
 pub mod kitti;
 pub mod middlebury;
 pub mod opencv_yaml;
@@ -53,11 +54,13 @@ pub enum Format {
     Middlebury,
     /// EuRoC MAV / Kalibr `sensor.yaml` pair (import only).
     Euroc,
+    /// Kalibr `camchain.yaml` (`cam0`, `cam1` with `T_cn_cnm1`).
+    Kalibr,
 }
 
 impl Format {
     /// Every format, in the order of the docs.
-    pub const ALL: [Format; 7] = [
+    pub const ALL: [Format; 8] = [
         Format::Native,
         Format::OpencvYaml,
         Format::OpencvXml,
@@ -65,6 +68,7 @@ impl Format {
         Format::Kitti,
         Format::Middlebury,
         Format::Euroc,
+        Format::Kalibr,
     ];
 
     /// The name used on the command line.
@@ -77,6 +81,7 @@ impl Format {
             Format::Kitti => "kitti",
             Format::Middlebury => "middlebury",
             Format::Euroc => "euroc",
+            Format::Kalibr => "kalibr",
         }
     }
 
@@ -90,6 +95,7 @@ impl Format {
             Format::Kitti => "KITTI",
             Format::Middlebury => "Middlebury 2014",
             Format::Euroc => "EuRoC/Kalibr",
+            Format::Kalibr => "Kalibr camchain",
         }
     }
 
@@ -97,7 +103,7 @@ impl Format {
     pub fn can_write(self) -> bool {
         matches!(
             self,
-            Format::Native | Format::OpencvYaml | Format::OpencvXml | Format::Ros
+            Format::Native | Format::OpencvYaml | Format::OpencvXml | Format::Ros | Format::Kalibr
         )
     }
 
@@ -129,6 +135,7 @@ impl std::str::FromStr for Format {
             "kitti" => Ok(Format::Kitti),
             "middlebury" => Ok(Format::Middlebury),
             "euroc" => Ok(Format::Euroc),
+            "kalibr" | "camchain" => Ok(Format::Kalibr),
             _ => Err(FormatError::UnknownFormat { name: s.to_owned() }),
         }
     }
@@ -214,6 +221,10 @@ pub fn load_calibration_with(
             count(&[2])?;
             euroc::read_pair(&paths[0], &paths[1])?
         }
+        Format::Kalibr => {
+            count(&[1])?;
+            kalibr::read(&paths[0])?
+        }
     };
     if let Some(given) = options.image_size {
         if given != calib.rig.left.size {
@@ -262,9 +273,12 @@ pub fn save_calibration(paths: &[PathBuf], format: Format, calib: &Calibration) 
             }
         }
         (Format::Ros, _) => Err(bad_count("1 (a folder) or 2")),
+        (Format::Kalibr, [p]) => kalibr::write(p, calib),
+        (Format::Kalibr, _) => Err(bad_count("1")),
         (Format::Kitti | Format::Middlebury | Format::Euroc, _) => Err(FormatError::Unsupported {
             format: format.title(),
-            message: "this format is import only: write native, opencv-yaml, opencv-xml or ros".into(),
+            message: "this format is import only: write native, opencv-yaml, opencv-xml, ros or kalibr"
+                .into(),
         }),
     }
 }

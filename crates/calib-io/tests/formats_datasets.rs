@@ -217,3 +217,86 @@ fn euroc_pair_gives_the_published_110_mm_baseline_in_either_order() {
     let p = rig.left_to_right(&camera_model::nalgebra::Point3::origin());
     assert!((p.coords - rig.t_right_left_mm).norm() < EXACT);
 }
+
+/// A camchain as Kalibr writes it (block lists, keys in alphabetical order), made from the
+/// EuRoC fixture's rig: both imports must describe the same rig.
+#[test]
+fn kalibr_camchain_matches_the_euroc_import_of_the_same_rig_and_round_trips() {
+    use calib_io::{kalibr, save_calibration};
+    let euroc = fixture("euroc");
+    let from_euroc = load_calibration(&[euroc], None).unwrap();
+    let rig = &from_euroc.rig;
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.17e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let cam = |c: &camera_model::CameraModel, overlap: u32, topic: &str| {
+        let k = &c.intrinsics;
+        format!(
+            "  cam_overlaps: [{overlap}]\n  camera_model: pinhole\n  distortion_coeffs: [{}]\n  distortion_model: radtan\n  intrinsics: [{}]\n  resolution: [{}, {}]\n  rostopic: {topic}\n",
+            list(c.distortion.coeffs()),
+            list(&[k.fx, k.fy, k.cx, k.cy]),
+            c.size.width,
+            c.size.height
+        )
+    };
+    let mut text = format!(
+        "cam0:\n{}cam1:\n  T_cn_cnm1:\n",
+        cam(&rig.left, 1, "/cam0/image_raw")
+    );
+    for r in 0..3 {
+        let row = [
+            rig.r_right_left[(r, 0)],
+            rig.r_right_left[(r, 1)],
+            rig.r_right_left[(r, 2)],
+            rig.t_right_left_mm[r] / 1000.0,
+        ];
+        text.push_str(&format!("  - [{}]\n", list(&row)));
+    }
+    text.push_str("  - [0.0, 0.0, 0.0, 1.0]\n");
+    text.push_str(&cam(&rig.right, 0, "/cam1/image_raw"));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("camchain.yaml");
+    std::fs::write(&path, &text).unwrap();
+    assert_eq!(
+        Format::detect(std::slice::from_ref(&path)).unwrap(),
+        Format::Kalibr
+    );
+    let got = load_calibration(std::slice::from_ref(&path), None).unwrap();
+    assert!(got.rectification.is_none());
+    assert_eq!(got.rig.left, rig.left);
+    assert_eq!(got.rig.right, rig.right);
+    assert!((got.rig.r_right_left - rig.r_right_left).abs().max() < 1e-15);
+    assert!((got.rig.t_right_left_mm - rig.t_right_left_mm).abs().max() < 1e-12);
+
+    // Our own writer: exact round trip, and it names its topics.
+    let ours = dir.path().join("ours-camchain.yaml");
+    save_calibration(std::slice::from_ref(&ours), Format::Kalibr, &got).unwrap();
+    let back = kalibr::read(&ours).unwrap();
+    assert_eq!(back, got);
+    assert!(std::fs::read_to_string(&ours)
+        .unwrap()
+        .contains("rostopic: /cam1/image_raw"));
+
+    // What Kalibr cannot hold or we cannot read is refused by name.
+    let fisheye = dir.path().join("fisheye.yaml");
+    std::fs::write(
+        &fisheye,
+        text.replacen("distortion_model: radtan", "distortion_model: equidistant", 1),
+    )
+    .unwrap();
+    let e = load_calibration(&[fisheye], None).unwrap_err().to_string();
+    assert!(e.contains("cam0") && e.contains("equidistant"), "{e}");
+    let no_t = dir.path().join("no-t.yaml");
+    std::fs::write(&no_t, text.replace("T_cn_cnm1", "T_other")).unwrap();
+    let e = load_calibration(&[no_t], Some(Format::Kalibr))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cam1") && e.contains("T_cn_cnm1"), "{e}");
+    let mut k3 = got.clone();
+    k3.rig.left.distortion = camera_model::Distortion::new(vec![0.1, 0.01, 0.0, 0.0, 0.02]).unwrap();
+    let e = kalibr::to_string(&k3).unwrap_err().to_string();
+    assert!(e.contains("radtan") && e.contains("left"), "{e}");
+}

@@ -14,9 +14,10 @@ use calib_io::{load_calibration_with, name_has, ros, save_calibration, Format, K
     stereo-calib convert --from calib.txt --to rig.toml            (KITTI -> native)\n  \
     stereo-calib convert --from rig.toml --to rig.yml              (native -> OpenCV YAML)\n  \
     stereo-calib convert --from rig.toml --to rig.xml              (native -> OpenCV XML)\n  \
+    stereo-calib convert --from rig.toml --to camchain.yaml        (native -> Kalibr camchain)\n  \
     stereo-calib convert --from intrinsics.yml --from extrinsics.yml --image-size 640x480 --to rig.toml\n  \
     stereo-calib convert --from rig.toml --to ros/ --to-format ros  (left.yaml, right.yaml)\n\
-    Formats: native|toml, opencv|opencv-yaml, opencv-xml, ros, kitti, middlebury, euroc (see docs/calibration-formats.md).")]
+    Formats: native|toml, opencv|opencv-yaml, opencv-xml, ros, kitti, middlebury, euroc, kalibr (see docs/calibration-formats.md).")]
 pub struct ConvertArgs {
     /// Input file, twice for two-file formats (OpenCV intrinsics + extrinsics, ROS left +
     /// right, EuRoC cam0 + cam1), or a folder (ROS left.yaml/right.yaml, EuRoC cam0/cam1).
@@ -30,7 +31,8 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = parse_format)]
     pub format: Option<Format>,
     /// Output format (default: from the output name: .toml native, .yml/.yaml OpenCV, a
-    /// .xml OpenCV XML, a folder ROS, two names with left/right ROS).
+    /// .xml OpenCV XML, a .yaml named camchain Kalibr, a folder ROS, two names with
+    /// left/right ROS).
     #[arg(long = "to-format", value_parser = parse_format)]
     pub to_format: Option<Format>,
     /// Image size WxH for inputs that have none (OpenCV's sample files, KITTI).
@@ -72,6 +74,7 @@ fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
     let xml = |p: &PathBuf| ext_of(p) == "xml";
     match to {
         [p] if ext_of(p) == "toml" => Ok(Format::Native),
+        [p] if yaml(p) && name_has(p, "camchain") => Ok(Format::Kalibr),
         [p] if yaml(p) => Ok(Format::OpencvYaml),
         [p] if xml(p) => Ok(Format::OpencvXml),
         [p] if p.is_dir() || p.extension().is_none() => Ok(Format::Ros),
@@ -79,7 +82,7 @@ fn output_format(to: &[PathBuf]) -> anyhow::Result<Format> {
         [a, b] if yaml(a) && yaml(b) => Ok(Format::OpencvYaml),
         [a, b] if xml(a) && xml(b) => Ok(Format::OpencvXml),
         _ => bail!(
-            "cannot tell the output format of {}: give --to-format (native, opencv-yaml, opencv-xml or ros)",
+            "cannot tell the output format of {}: give --to-format (native, opencv-yaml, opencv-xml, ros or kalibr)",
             to.iter()
                 .map(|p| p.display().to_string())
                 .collect::<Vec<_>>()
@@ -111,7 +114,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
     };
     if !out_format.can_write() {
         bail!(
-            "{} is import only: write native, opencv-yaml, opencv-xml or ros",
+            "{} is import only: write native, opencv-yaml, opencv-xml, ros or kalibr",
             out_format.title()
         );
     }
