@@ -6,7 +6,6 @@
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::thread::JoinHandle;
 
-use super::reader::Reader;
 use super::StereoFrame;
 use crate::CvError;
 
@@ -21,16 +20,17 @@ pub(super) struct Ahead {
 }
 
 impl Ahead {
-    /// Start decoding `reader` on a thread, at most `depth` frames ahead of the caller.
-    pub(super) fn start(mut reader: Reader, depth: usize) -> Self {
+    /// Start calling `next` (the reader's `next_frame`) on a thread, at most `depth` frames
+    /// ahead of the caller.
+    pub(super) fn start(mut next: impl FnMut() -> Message + Send + 'static, depth: usize) -> Self {
         let (tx, rx) = sync_channel(depth.max(1));
         let thread = std::thread::Builder::new()
             .name("stereo-source".into())
             .spawn(move || loop {
-                let next = reader.next_frame();
-                let last = !matches!(next, Ok(Some(_)));
+                let message = next();
+                let last = !matches!(message, Ok(Some(_)));
                 // A closed channel: the source was dropped, nobody wants more frames.
-                if tx.send(next).is_err() || last {
+                if tx.send(message).is_err() || last {
                     break;
                 }
             });
@@ -86,5 +86,79 @@ impl Ahead {
                 )))
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::core::Mat;
+
+    fn frame(index: usize) -> StereoFrame {
+        StereoFrame {
+            index,
+            name: format!("f{index}"),
+            timestamp_ns: None,
+            left: Mat::default(),
+            right: Mat::default(),
+            files: None,
+        }
+    }
+
+    #[test]
+    fn frames_then_the_end() {
+        let mut n = 0;
+        let mut a = Ahead::start(
+            move || {
+                n += 1;
+                Ok((n <= 3).then(|| frame(n)))
+            },
+            2,
+        );
+        let got: Vec<usize> = std::iter::from_fn(|| a.next_frame().unwrap())
+            .map(|f| f.index)
+            .collect();
+        assert_eq!(got, vec![1, 2, 3]);
+        assert!(a.next_frame().unwrap().is_none());
+    }
+
+    #[test]
+    fn a_decoder_that_dies_is_an_error_not_an_end() {
+        let mut n = 0;
+        let mut a = Ahead::start(
+            move || {
+                n += 1;
+                if n == 3 {
+                    panic!("decoder crashed on purpose");
+                }
+                Ok(Some(frame(n)))
+            },
+            1,
+        );
+        assert_eq!(a.next_frame().unwrap().unwrap().index, 1);
+        assert_eq!(a.next_frame().unwrap().unwrap().index, 2);
+        let e = a.next_frame().unwrap_err().to_string();
+        assert!(
+            e.contains("died after 2 frames") && e.contains("decoder crashed on purpose"),
+            "{e}"
+        );
+        assert!(a.next_frame().unwrap().is_none());
+    }
+
+    #[test]
+    fn an_error_is_the_last_message() {
+        let mut n = 0;
+        let mut a = Ahead::start(
+            move || {
+                n += 1;
+                match n {
+                    1 => Ok(Some(frame(1))),
+                    _ => Err(CvError::Invalid("frame 2 is unreadable".into())),
+                }
+            },
+            4,
+        );
+        assert!(a.next_frame().unwrap().is_some());
+        assert!(a.next_frame().unwrap_err().to_string().contains("frame 2"));
     }
 }

@@ -191,14 +191,17 @@ impl StereoSource {
                 "frame rate: must be a positive number of frames/s, got {f}"
             )));
         }
-        let reader = reader::Reader::open(input, options)?;
+        let mut reader = reader::Reader::open(input, options)?;
         let fps = options.frame_rate_hz.or(reader.video_fps());
         let announced = reader.announced_len();
         let unpaired = reader.unpaired().to_vec();
         let frames = if options.read_ahead == 0 {
             Frames::Here(Box::new(reader))
         } else {
-            Frames::Ahead(ahead::Ahead::start(reader, options.read_ahead))
+            Frames::Ahead(ahead::Ahead::start(
+                move || reader.next_frame(),
+                options.read_ahead,
+            ))
         };
         Ok(Self {
             fps,
@@ -232,8 +235,8 @@ impl StereoSource {
     /// what to do with the rest). No effect when it already reads ahead or `frames` is 0.
     pub fn read_ahead(self, frames: usize) -> Self {
         match self.frames {
-            Frames::Here(reader) if frames > 0 => Self {
-                frames: Frames::Ahead(ahead::Ahead::start(*reader, frames)),
+            Frames::Here(mut reader) if frames > 0 => Self {
+                frames: Frames::Ahead(ahead::Ahead::start(move || reader.next_frame(), frames)),
                 ..self
             },
             _ => self,
