@@ -28,6 +28,7 @@ pub fn with_rectification(calib: &Calibration) -> Result<Calibration, CvError> {
 /// Rectify a rig with OpenCV (`CALIB_ZERO_DISPARITY`). `alpha` as in OpenCV: 0 keeps only
 /// valid pixels, 1 keeps every source pixel, -1 lets OpenCV choose.
 pub fn stereo_rectify(rig: &StereoRig, alpha: f64) -> Result<Rectification, CvError> {
+    check_rig(rig)?;
     let size = Size::new(rig.left.size.width as i32, rig.left.size.height as i32);
     let k1 = to_mat(&rig.left.intrinsics.matrix())?;
     let k2 = to_mat(&rig.right.intrinsics.matrix())?;
@@ -78,6 +79,46 @@ pub fn stereo_rectify(rig: &StereoRig, alpha: f64) -> Result<Rectification, CvEr
         valid_left: PixelRect::new(roi1.x, roi1.y, roi1.width, roi1.height),
         valid_right: PixelRect::new(roi2.x, roi2.y, roi2.width, roi2.height),
     })
+}
+
+/// What `stereoRectify` would otherwise assert on (`nt > 0.0`) or turn into NaN maps: the
+/// rig's translation must be finite and non-zero, the rotation and camera matrices finite,
+/// the focal lengths positive.
+fn check_rig(rig: &StereoRig) -> Result<(), CvError> {
+    let t = &rig.t_right_left_mm;
+    if !t.iter().all(|x| x.is_finite()) {
+        return Err(invalid(format!(
+            "the calibration's translation right-from-left is [{}, {}, {}] mm: every entry must be a finite number",
+            t.x, t.y, t.z
+        )));
+    }
+    if t.norm() <= 0.0 {
+        return Err(invalid(
+            "the calibration's baseline is 0 mm (translation right-from-left is zero): the two cameras must be apart"
+                .into(),
+        ));
+    }
+    if !rig.r_right_left.iter().all(|x| x.is_finite()) {
+        return Err(invalid(
+            "the calibration's rotation right-from-left has a non-finite entry".into(),
+        ));
+    }
+    for (side, cam) in [("left", &rig.left), ("right", &rig.right)] {
+        let k = cam.intrinsics.matrix();
+        if !(k.iter().all(|x| x.is_finite()) && k[(0, 0)] > 0.0 && k[(1, 1)] > 0.0) {
+            return Err(invalid(format!(
+                "the {side} camera's focal lengths are fx {} px, fy {} px: they must be positive finite numbers",
+                k[(0, 0)],
+                k[(1, 1)]
+            )));
+        }
+        if !cam.distortion.coeffs().iter().all(|x| x.is_finite()) {
+            return Err(invalid(format!(
+                "the {side} camera's distortion has a non-finite coefficient"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Pixel maps that turn raw left/right images into rectified ones (`CV_32FC1` x/y maps).
@@ -189,6 +230,7 @@ impl Rectifier {
                 "the calibration is for {cams} images but the images are {size}"
             )));
         }
+        check_rig(&calib.rig)?;
         let rectification = match &calib.rectification {
             Some(r) => r.clone(),
             None => stereo_rectify(&calib.rig, alpha)?,
