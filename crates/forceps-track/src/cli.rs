@@ -145,8 +145,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         (Some(p), _, _) => DepthSource::Calibration {
             // The message already holds its cause: printed once, not as a chain.
             calibration: Box::new(
-                calib_io::load_calibration(&a.calib, None)
-                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+                calib_io::load_calibration(&a.calib, None).map_err(|e| anyhow::anyhow!("{e}"))?,
             ),
             path: p.clone(),
         },
