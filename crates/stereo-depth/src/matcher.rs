@@ -93,6 +93,7 @@ impl Matcher {
         check_pair(left, right)?;
         let p = &self.params;
         let (w, h) = (left.cols(), left.rows());
+        p.check_image(w, h)?;
         let mut times = StageTimes::default();
 
         // Pre-filtering: channels, bilateral, scale, left padding.

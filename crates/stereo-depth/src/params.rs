@@ -279,6 +279,13 @@ impl DepthParams {
                 "must be a positive multiple of 16",
             );
         }
+        if m.num_disparities > MAX_NUM_DISPARITIES {
+            return bad(
+                "matcher.num_disparities",
+                m.num_disparities.to_string(),
+                &format!("must be at most {MAX_NUM_DISPARITIES} (and less than the image width)"),
+            );
+        }
         if m.min_disparity.abs() > 4096 {
             return bad(
                 "matcher.min_disparity",
@@ -450,6 +457,57 @@ impl DepthParams {
         )
     }
 
+    /// Check the disparity range and the block size against the images they meet (OpenCV
+    /// crashes, aborts or allocates without bound otherwise): at the matching resolution,
+    /// the search span `max(min + num, 0) - min(min, 0)` must be less than the image width,
+    /// and the block must fit in the image. `width_px` x `height_px` is the input size.
+    pub fn check_image(&self, width_px: i32, height_px: i32) -> Result<(), DepthError> {
+        let m = &self.matcher;
+        let s = self.prefilter.scale.min(1.0);
+        let (w, h) = if s < 1.0 {
+            (
+                ((f64::from(width_px) * s).round() as i32).max(1),
+                ((f64::from(height_px) * s).round() as i32).max(1),
+            )
+        } else {
+            (width_px, height_px)
+        };
+        let at_scale = if s < 1.0 {
+            format!(" at prefilter.scale {s} ({w}x{h} px)")
+        } else {
+            String::new()
+        };
+        let origin = format!("{width_px}x{height_px} image");
+        let (min_d, num_d) = self.matching_range();
+        let span = i64::from(min_d + num_d).max(0) - i64::from(min_d).min(0);
+        if span >= i64::from(w) {
+            let key = if min_d < 0 && -i64::from(min_d) >= i64::from(w) / 2 {
+                ("matcher.min_disparity", m.min_disparity.to_string())
+            } else {
+                ("matcher.num_disparities", m.num_disparities.to_string())
+            };
+            return Err(DepthError::ParamValue {
+                origin,
+                key: key.0.into(),
+                value: key.1,
+                rule: format!(
+                    "the disparity search from min_disparity {} to min_disparity + num_disparities {} spans {span} px{at_scale}, which must be less than the image width ({w} px)",
+                    m.min_disparity,
+                    i64::from(m.min_disparity) + i64::from(m.num_disparities),
+                ),
+            });
+        }
+        if m.block_size > w.min(h) {
+            return Err(DepthError::ParamValue {
+                origin,
+                key: "matcher.block_size".into(),
+                value: m.block_size.to_string(),
+                rule: format!("the matching block must fit in the image{at_scale} ({w}x{h} px)"),
+            });
+        }
+        Ok(())
+    }
+
     /// The disparity search range `(min_disparity, num_disparities)` at the matching
     /// resolution: the configured range is in input pixels, and `prefilter.scale` shrinks
     /// it (rounded outwards, the count to a multiple of 16).
@@ -470,6 +528,9 @@ impl DepthParams {
         toml::to_string_pretty(self).unwrap_or_default()
     }
 }
+
+/// Largest `matcher.num_disparities` accepted at all (the image width bounds it further).
+pub const MAX_NUM_DISPARITIES: i32 = 1 << 16;
 
 /// Names of the shipped presets.
 pub fn preset_names() -> Vec<&'static str> {

@@ -1,0 +1,210 @@
+//! Bad input for `stereo-depth` (issue 10): every case ends with a one-line error naming the
+//! parameter or the file and the rule, a non-zero exit, no signal, no panic and no input
+//! changed.
+
+// Test helpers unwrap like the tests themselves (clippy only exempts `#[test]` bodies).
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use opencv::core::{Mat, Scalar, CV_8UC1};
+use opencv::prelude::*;
+use stereo_cv::io::{write_image, write_pfm, FloatImage};
+
+fn tool() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stereo-depth"))
+}
+
+/// A textured 320x240 grey pair (the right view shifted by 4 px), written into `dir`.
+fn pair(dir: &Path) -> (PathBuf, PathBuf) {
+    let mut noise = Mat::new_rows_cols_with_default(240, 324, CV_8UC1, Scalar::all(0.0)).unwrap();
+    let mut rng = opencv::core::RNG::new(7).unwrap();
+    rng.fill(
+        &mut noise,
+        opencv::core::RNG_UNIFORM,
+        &Scalar::all(0.0),
+        &Scalar::all(255.0),
+        false,
+    )
+    .unwrap();
+    let left = Mat::roi(&noise, opencv::core::Rect::new(4, 0, 320, 240))
+        .unwrap()
+        .try_clone()
+        .unwrap();
+    let right = Mat::roi(&noise, opencv::core::Rect::new(0, 0, 320, 240))
+        .unwrap()
+        .try_clone()
+        .unwrap();
+    let (l, r) = (dir.join("left.png"), dir.join("right.png"));
+    write_image(&l, &left).unwrap();
+    write_image(&r, &right).unwrap();
+    (l, r)
+}
+
+/// Run on the pair with extra arguments; the output folder is `dir/out`.
+fn run_on_pair(extra: &[&str]) -> (Output, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let out = tool()
+        .arg("--left")
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .args(["--rectified", "--preset", "default", "-o"])
+        .arg(dir.path().join("out"))
+        .args(extra)
+        .output()
+        .unwrap();
+    (out, dir)
+}
+
+/// A clean refusal: exit status 1 (not a signal, not a panic's 101), a message containing
+/// every one of `needles`, no OpenCV assertion text.
+fn assert_refused(out: &Output, needles: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "status {:?}, stderr: {err}",
+        out.status
+    );
+    for n in needles {
+        assert!(err.contains(n), "missing '{n}' in: {err}");
+    }
+    assert!(!err.contains("Assertion") && !err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn a_good_pair_runs() {
+    let (out, _dir) = run_on_pair(&[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // A wide negative range that still fits the width is legal and runs.
+    let (out, _dir) = run_on_pair(&["--min-disparity=-288", "--num-disparities", "16"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Issue 10, item 1: -321 was a SIGSEGV, -400 and -1000 an uncaught cv::Exception.
+#[test]
+fn issue_10_min_disparity_beyond_the_width_is_refused() {
+    for min in ["-321", "-400", "-1000"] {
+        let (out, _dir) = run_on_pair(&[&format!("--min-disparity={min}"), "--num-disparities", "16"]);
+        assert_refused(&out, &["matcher.min_disparity", min, "image width (320 px)"]);
+    }
+}
+
+/// Issue 10, item 4: 100000 disparities ran for minutes allocating gigabytes.
+#[test]
+fn issue_10_num_disparities_beyond_the_width_is_refused() {
+    for num in ["100000", "320", "1024"] {
+        let (out, _dir) = run_on_pair(&["--num-disparities", num]);
+        assert_refused(&out, &["matcher.num_disparities", num]);
+    }
+    let (out, _dir) = run_on_pair(&["--num-disparities", "320"]);
+    assert_refused(&out, &["spans 320 px", "image width (320 px)"]);
+}
+
+#[test]
+fn a_block_larger_than_the_image_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = Mat::new_rows_cols_with_default(8, 64, CV_8UC1, Scalar::all(90.0)).unwrap();
+    let (l, r) = (dir.path().join("l.png"), dir.path().join("r.png"));
+    write_image(&l, &small).unwrap();
+    write_image(&r, &small).unwrap();
+    let out = tool()
+        .arg("--left")
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .args([
+            "--rectified",
+            "--preset",
+            "fast",
+            "--num-disparities",
+            "16",
+            "--block-size",
+            "11",
+            "-o",
+        ])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_refused(&out, &["matcher.block_size", "11", "64x8"]);
+}
+
+/// Issue 10, item 3: a header whose byte count wraps was a panic in `eval`.
+#[test]
+fn issue_10_eval_on_a_wrapping_pfm_header_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("huge.pfm");
+    std::fs::write(&bad, b"Pf\n2147483648 2147483648\n-1\n\0\0\0\0").unwrap();
+    let good = dir.path().join("gt.pfm");
+    write_pfm(&good, &FloatImage::new(4, 4, 2.0)).unwrap();
+    let out = tool()
+        .args(["eval", "--disparity"])
+        .arg(&bad)
+        .arg("--gt")
+        .arg(&good)
+        .output()
+        .unwrap();
+    assert_refused(&out, &["huge.pfm", "out of range"]);
+}
+
+/// Issue 10, item 10: a PFM with scale 0 / NaN or trailing bytes was read as data.
+#[test]
+fn issue_10_eval_on_a_damaged_pfm_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("gt.pfm");
+    write_pfm(&good, &FloatImage::new(2, 2, 2.0)).unwrap();
+    let body = [0u8; 16];
+    for (name, header, extra) in [
+        ("scale0.pfm", "Pf\n2 2\n0\n", 0),
+        ("nan.pfm", "Pf\n2 2\nnan\n", 0),
+        ("trailing.pfm", "Pf\n2 2\n-1\n", 5),
+    ] {
+        let path = dir.path().join(name);
+        let mut bytes = header.as_bytes().to_vec();
+        bytes.extend_from_slice(&body);
+        bytes.extend(std::iter::repeat_n(0u8, extra));
+        std::fs::write(&path, bytes).unwrap();
+        let out = tool()
+            .args(["eval", "--disparity"])
+            .arg(&path)
+            .arg("--gt")
+            .arg(&good)
+            .output()
+            .unwrap();
+        assert_refused(&out, &[name]);
+    }
+}
+
+/// Issue 10, items 8 and 10: a folder given as a PFM said "pfm: no such file"; disparity PFMs
+/// given as --left/--right ran with exit 0.
+#[test]
+fn issue_10_pfm_inputs_in_the_wrong_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("gt.pfm");
+    write_pfm(&good, &FloatImage::new(8, 8, 2.0)).unwrap();
+    let folder = dir.path().join("estimates.pfm");
+    std::fs::create_dir(&folder).unwrap();
+    let out = tool()
+        .args(["eval", "--disparity"])
+        .arg(&folder)
+        .arg("--gt")
+        .arg(&good)
+        .output()
+        .unwrap();
+    assert_refused(&out, &["estimates.pfm", "is a folder"]);
+
+    let out = tool()
+        .arg("--left")
+        .arg(&good)
+        .arg("--right")
+        .arg(&good)
+        .args(["--rectified", "-o"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_refused(&out, &["gt.pfm", "not a camera image"]);
+}
