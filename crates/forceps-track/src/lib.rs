@@ -24,6 +24,7 @@ mod error;
 pub mod geometry;
 pub mod health;
 pub mod matcher;
+mod measure;
 pub mod output;
 pub mod params;
 pub mod pipeline;

@@ -1,0 +1,81 @@
+//! Measuring the tip in one window: the disparity of the strip of the rectified pair around
+//! the window ([`crate::matcher`]), then the tip rule ([`crate::tip`]). Runs on the frame's
+//! thread or on the second thread while the tracker runs ([`crate::session`]).
+
+use std::time::Instant;
+
+use camera_model::ImageSize;
+use opencv::core::Mat;
+use opencv::prelude::*;
+
+use crate::depth::Rectifier;
+use crate::error::{cv, TrackError};
+use crate::geometry::{BoxPx, Strip};
+use crate::matcher::{chroma_in, float_values_in, StripMatcher};
+use crate::tip::{estimate_tip, TipEstimate, TipParams};
+
+/// The tip found in one window, view pixels: estimate, `u`, `v`.
+pub(crate) type Measured = (TipEstimate, f64, f64);
+
+/// A measurement and its stage times, ms: disparity total, its prefilter, match and post
+/// parts, and the tip rule.
+pub(crate) struct Measurement {
+    pub(crate) tip: Option<Measured>,
+    pub(crate) times: [f64; 5],
+}
+
+/// Two windows agree when their centres are within `agree_frac` (`measure.agree_frac`) of
+/// the window `b`'s smaller side.
+pub(crate) fn window_agrees(a: &BoxPx, b: &BoxPx, agree_frac: f64) -> bool {
+    let (au, av) = a.centre_uv();
+    let (bu, bv) = b.centre_uv();
+    (au - bu).hypot(av - bv) <= agree_frac * b.w.min(b.h)
+}
+
+/// Disparity of the strip around `window` (full-resolution view pixels), then the tip rule.
+pub(crate) fn measure_window(
+    matcher: &mut StripMatcher,
+    rectifier: &Rectifier,
+    view: ImageSize,
+    tip: &TipParams,
+    left: &Mat,
+    right_raw: &Mat,
+    window: BoxPx,
+) -> Result<Measurement, TrackError> {
+    let t = Instant::now();
+    let mut times = [0.0; 5];
+    let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
+        return Ok(Measurement { tip: None, times });
+    };
+    let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
+        "left strip".into()
+    })?;
+    let r = rectifier.right_part(right_raw, strip.rect)?;
+    let (disp, stages) = matcher.compute(&l, &r)?;
+    times[0] = t.elapsed().as_secs_f64() * 1e3;
+    times[1] = stages.prefilter_ms;
+    times[2] = stages.match_ms;
+    times[3] = stages.post_ms;
+    let t = Instant::now();
+    let bis = strip.box_in_strip;
+    let values = float_values_in(&disp, bis)?;
+    let chroma = if l.channels() == 3 {
+        Some(chroma_in(&l, bis)?)
+    } else {
+        None
+    };
+    let est = estimate_tip(
+        &values,
+        chroma.as_deref(),
+        bis.width as usize,
+        bis.height as usize,
+        tip,
+    );
+    times[4] = t.elapsed().as_secs_f64() * 1e3;
+    let tip = est.map(|e| {
+        let u = f64::from(strip.rect.x + bis.x) + e.tip_u;
+        let v = f64::from(strip.rect.y + bis.y) + e.tip_v;
+        (e, u, v)
+    });
+    Ok(Measurement { tip, times })
+}
