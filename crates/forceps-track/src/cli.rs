@@ -30,7 +30,8 @@ pub struct Args {
     /// Right crop rectangle X,Y,W,H (overrides the layout's).
     #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
     pub right_roi: Option<CropRect>,
-    /// Left video, or folder of left images (paired with --right by the number in the names).
+    /// Left video, or folder of left images (paired with --right by equal names without
+    /// left/right, or by the number in the names).
     #[arg(long, value_name = "PATH", requires = "right")]
     pub left: Option<PathBuf>,
     /// Right video, or folder of right images.

@@ -79,7 +79,8 @@ pub struct CalibrateArgs {
 /// Where the views come from (one of three forms).
 #[derive(clap::Args, Debug)]
 pub struct InputArgs {
-    /// Left images: a glob ('DIR/left*.jpg') or a folder. Paired with --right by the number in the names.
+    /// Left images: a glob ('DIR/left*.jpg') or a folder. Paired with --right by equal names
+    /// without left/right, or by the number in the names.
     #[arg(long, requires = "right")]
     pub left: Option<String>,
     /// Right images: a glob or a folder.
