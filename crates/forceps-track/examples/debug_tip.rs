@@ -50,7 +50,7 @@ fn main() {
         &Default::default(),
     )
     .unwrap();
-    let t = forceps_track::tip::otsu_u8(&chroma, 25.0);
+    let t = forceps_track::tip::otsu_u8(&chroma, forceps_track::tip::TipParams::default().min_chroma_gap);
     println!("{est:?}");
     let (w, h) = (bis.width, bis.height);
     let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0)).unwrap();
