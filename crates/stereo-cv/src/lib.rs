@@ -2,8 +2,10 @@
 //!
 //! Every `Mat` <-> nalgebra conversion lives in [`mat`] (with the one `mat_size` and the one
 //! crop of a layout rectangle); image, PFM and output-file helpers in [`io`]; disparity
-//! colouring in [`color`]; OpenCV's rectification of a [`camera_model::StereoRig`] and the one
-//! calibration -> maps / `Q` / focal / baseline step ([`rectify::Rectifier`]) in [`rectify`].
+//! colouring in [`color`]; the one rule for output paths (never an input; a folder of ground
+//! truth or of another tool's outputs only with `--force`) in [`outputs`]; OpenCV's
+//! rectification of a [`camera_model::StereoRig`] and the one calibration -> maps / `Q` /
+//! focal / baseline step ([`rectify::Rectifier`]) in [`rectify`].
 //!
 //! The stereo input layer every tool reads through: [`source`] (frames from image pairs, two
 //! videos or a side-by-side video, decoded ahead on a thread) and [`files`] (expanding globs
@@ -19,6 +21,7 @@ mod error;
 pub mod files;
 pub mod io;
 pub mod mat;
+pub mod outputs;
 pub mod rectify;
 pub mod source;
 pub mod testdata;
