@@ -23,9 +23,13 @@ pub struct Args {
 /// Options every kind takes.
 #[derive(Debug, ClapArgs)]
 pub struct Common {
-    /// Output folder (created if missing).
+    /// Output folder (created if missing). A folder that holds a set already (its
+    /// `scene.toml`) or another tool's outputs is refused unless --force.
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into --out even when it holds a set or another tool's outputs.
+    #[arg(long)]
+    pub force: bool,
     /// Random seed: the same seed and parameters give the same files, bit for bit.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -204,6 +208,27 @@ fn apply_sensor(sensor: &mut crate::render::Sensor, common: &Common) {
     set(&mut sensor.noise_sigma, common.noise_sigma);
 }
 
+/// The toolkit's rule for output folders (`stereo_cv::outputs`), before any rendering:
+/// `--out` never replaces an input (`--config`, `--rig`, `--layout`), and a folder holding a
+/// set or another tool's outputs needs `--force`.
+fn check_out(common: &Common, writes: &[&str], inputs: &[(&str, Option<&Path>)]) -> Result<()> {
+    use stereo_cv::outputs::{check_outputs, Input, Output, Tool};
+    let mut all: Vec<Input> = inputs
+        .iter()
+        .filter_map(|(arg, p)| p.map(|p| Input::new(*arg, p)))
+        .collect();
+    if let Some(c) = &common.config {
+        all.push(Input::new("--config", c));
+    }
+    check_outputs(
+        Tool::StereoSynth,
+        &all,
+        &[Output::folder("--out", &common.out, writes.iter().copied())],
+        common.force,
+    )?;
+    Ok(())
+}
+
 /// Run one command.
 pub fn run(args: Args) -> Result<()> {
     match args.kind {
@@ -235,6 +260,20 @@ pub fn run(args: Args) -> Result<()> {
             s.unrectified |= unrectified;
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            check_out(
+                &common,
+                &[
+                    "left.png",
+                    "right.png",
+                    "disparity.pfm",
+                    "depth.pfm",
+                    "occlusion.png",
+                    "textured.png",
+                    "calib.toml",
+                    "scene.toml",
+                ],
+                &[("--rig", rig.as_deref())],
+            )?;
             crate::render::ensure_dir(&common.out)?;
             let pair = match &rig {
                 Some(path) => {
@@ -271,6 +310,17 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.supersample, supersample);
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            check_out(
+                &common,
+                &[
+                    "truth.toml",
+                    "truth.yml",
+                    "board_poses.csv",
+                    "corners.csv",
+                    "scene.toml",
+                ],
+                &[],
+            )?;
             crate::render::ensure_dir(&common.out)?;
             let set_ = render_chessboard(&s, common.seed)?;
             write_chessboard(&common.out, &set_)?;
@@ -294,8 +344,8 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.frames, frames);
             set(&mut s.fps, fps);
             set(&mut s.scale, scale);
-            if let Some(path) = layout {
-                s.layout = camera_model::SbsLayout::load(&path)?;
+            if let Some(path) = &layout {
+                s.layout = camera_model::SbsLayout::load(path)?;
             }
             if let Some((w, h)) = frame_size {
                 s.frame_width = w;
@@ -305,6 +355,18 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.supersample, supersample);
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            check_out(
+                &common,
+                &[
+                    "video.mp4",
+                    "layout.toml",
+                    "calib.toml",
+                    "ground_truth.csv",
+                    "init_bbox.txt",
+                    "scene.toml",
+                ],
+                &[("--layout", layout.as_deref())],
+            )?;
             crate::render::ensure_dir(&common.out)?;
             let truth = write_video(&common.out, &s, common.seed)?;
             eprintln!("{} frames written to {}", truth.len(), common.out.display());
@@ -336,6 +398,21 @@ pub fn run(args: Args) -> Result<()> {
             s.write_depth |= depth;
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            check_out(
+                &common,
+                &[
+                    "image_l",
+                    "image_r",
+                    "depth_l",
+                    "calib.txt",
+                    "poses.txt",
+                    "poses_tum.txt",
+                    "times.txt",
+                    "calib.toml",
+                    "scene.toml",
+                ],
+                &[],
+            )?;
             crate::render::ensure_dir(&common.out)?;
             let poses = write_sequence(&common.out, &s, common.seed)?;
             eprintln!("{} frames written to {}", poses.len(), common.out.display());
