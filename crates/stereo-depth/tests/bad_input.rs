@@ -208,3 +208,68 @@ fn issue_10_pfm_inputs_in_the_wrong_place() {
         .unwrap();
     assert_refused(&out, &["gt.pfm", "not a camera image"]);
 }
+
+fn depth_into(l: &Path, r: &Path, out: &Path, extra: &[&str]) -> Output {
+    tool()
+        .arg("--left")
+        .arg(l)
+        .arg("--right")
+        .arg(r)
+        .args(["--rectified", "--preset", "default", "-o"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// Issue 10, item 2: `-o` on the folder of the inputs, or of a stereo-synth pair, replaced
+/// `disparity.png` or the truth `disparity.pfm` with exit 0.
+#[test]
+fn issue_10_output_folder_of_the_inputs_or_of_a_truth_set_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let truth = dir.path().join("disparity.pfm");
+    write_pfm(&truth, &FloatImage::new(320, 240, 4.0)).unwrap();
+    std::fs::write(dir.path().join("scene.toml"), "seed = 1\n").unwrap();
+    let before = std::fs::read(&truth).unwrap();
+    let out = depth_into(&l, &r, dir.path(), &[]);
+    assert_refused(&out, &["-o", "is the folder of the input --left", "--force"]);
+    assert_eq!(std::fs::read(&truth).unwrap(), before);
+    assert!(!dir.path().join("disparity.png").exists());
+
+    // Inputs copied elsewhere: the set's ground truth still stops it.
+    let other = tempfile::tempdir().unwrap();
+    let (l2, r2) = pair(other.path());
+    let out = depth_into(&l2, &r2, dir.path(), &[]);
+    assert_refused(&out, &["ground truth", "scene.toml"]);
+    assert_eq!(std::fs::read(&truth).unwrap(), before);
+}
+
+#[test]
+fn issue_10_an_input_inside_the_output_folder_is_never_replaced() {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let named = dir.path().join("disparity.png");
+    std::fs::copy(&l, &named).unwrap();
+    let before = std::fs::read(&named).unwrap();
+    let out = depth_into(&named, &r, dir.path(), &["--force"]);
+    assert_refused(&out, &["would replace the input --left"]);
+    assert_eq!(std::fs::read(&named).unwrap(), before);
+    // An input file given as -o says that -o takes a folder.
+    let out = depth_into(&l, &r, &l, &[]);
+    assert_refused(&out, &["is a file; -o takes a folder"]);
+}
+
+#[test]
+fn a_tools_own_output_folder_can_be_written_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let out_dir = dir.path().join("out");
+    assert!(depth_into(&l, &r, &out_dir, &[]).status.success());
+    let again = depth_into(&l, &r, &out_dir, &[]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+}

@@ -34,6 +34,30 @@ struct Setup {
     ply: bool,
 }
 
+/// What one pair writes into its folder.
+const PAIR_OUTPUTS: [&str; 7] = [
+    "disparity.pfm",
+    "disparity.png",
+    "disparity_color.png",
+    "depth.pfm",
+    "cloud.ply",
+    "summary.json",
+    "params.toml",
+];
+
+/// The toolkit's rule for outputs (`stereo_cv::outputs`), before any work: `-o` never
+/// replaces an input, and is not the inputs' folder, a stereo-synth set or another tool's
+/// output folder unless `--force`. `images` are the input images; `writes` what goes in `-o`.
+fn check_output(args: &ComputeArgs, images: &[(&str, &Path)], writes: &[String]) -> Result<()> {
+    use stereo_cv::outputs::{check_outputs, Input, Output, Tool};
+    let mut inputs: Vec<Input> = images.iter().map(|(arg, p)| Input::new(*arg, p)).collect();
+    inputs.extend(args.calib.iter().map(|p| Input::new("--calib", p)));
+    inputs.extend(args.params.iter().map(|p| Input::new("--params", p)));
+    inputs.extend(args.layout.iter().map(|p| Input::new("--layout", p)));
+    let out = Output::folder("-o", &args.output, writes.iter().map(PathBuf::from));
+    Ok(check_outputs(Tool::StereoDepth, &inputs, &[out], args.force)?)
+}
+
 pub fn run(args: &ComputeArgs) -> Result<()> {
     let (params, params_name) = load_params(args)?;
     if let Some(n) = args.threads {
@@ -47,16 +71,34 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             .as_ref()
             .ok_or_else(|| anyhow!("--sbs needs --layout"))?;
         let layout = SbsLayout::load(layout_path)?;
+        let mut writes: Vec<String> = PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect();
+        writes.push("frame_000000".into());
+        check_output(args, &[("--sbs", sbs.as_path())], &writes)?;
         return run_sbs(args, params, params_name, sbs, &layout);
     }
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
         bail!("give --left and --right, or --sbs with --layout");
     };
     let (pairs, unmatched) = pairs_of(l, r)?;
+    let images: Vec<(&str, &Path)> = pairs
+        .iter()
+        .flat_map(|p| [("--left", p.left.as_path()), ("--right", p.right.as_path())])
+        .collect();
+    let writes: Vec<String> = if pairs.len() > 1 {
+        let mut w: Vec<String> = pairs.iter().map(|p| p.name.clone()).collect();
+        w.push("params.toml".into());
+        w
+    } else {
+        PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect()
+    };
+    check_output(args, &images, &writes)?;
     for p in &unmatched {
         eprintln!("stereo-depth: warning: {} has no partner, skipped", p.display());
     }
     let first = read_image(&pairs[0].left, imgcodecs::IMREAD_COLOR)?;
+    // The range and block against the image once, before a batch starts.
+    let size = mat_size(&first);
+    params.check_image(size.width as i32, size.height as i32)?;
     let setup = make_setup(args, params, params_name, mat_size(&first))?;
     run_batch(args, &setup, &pairs)
 }

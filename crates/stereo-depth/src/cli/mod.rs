@@ -87,9 +87,14 @@ pub struct ComputeArgs {
     /// Override any key: --set post.median_size=3 (repeatable; values in TOML syntax).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Output folder (per pair; a batch gets one sub-folder per left image).
+    /// Output folder (per pair; a batch gets one sub-folder per left image). Never the
+    /// folder of an input, a stereo-synth set or another tool's output folder (unless --force).
     #[arg(short = 'o', long)]
     pub output: PathBuf,
+    /// Write into -o even when it is the inputs' folder, a stereo-synth set or another tool's
+    /// output folder (an input file itself is never replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Also write cloud.ply (needs depth: --calib, or --focal-px and --baseline-mm).
     #[arg(long)]
     pub ply: bool,
