@@ -6,6 +6,7 @@
 //! - [`params`]: [`DepthParams`], the TOML parameter set, its presets and validation.
 //! - [`matcher`]: [`Matcher`], built once, `compute(left, right)` per frame.
 //! - [`post`]: the post-processing steps on float disparity images.
+//! - [`tune`]: parameter tuning, by hand in a window or by a seeded search.
 //!
 //! # Conventions
 //! See `docs/conventions.md`. Pixel origin at the centre of the top-left pixel, `u` right,
@@ -23,6 +24,7 @@ pub mod output;
 pub mod params;
 pub mod post;
 pub mod refine;
+pub mod tune;
 
 pub use error::DepthError;
 pub use matcher::{Matcher, StageTimes};

@@ -9,6 +9,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Compute(a) => cli::run_compute(a),
         Command::Eval(a) => cli::run_eval(a),
+        Command::Tune(a) => cli::run_tune(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -134,7 +134,9 @@ impl Matcher {
         times.prefilter_ms = ms(t1 - t0);
 
         // Matching.
-        let mut raw_left = Mat::default();
+        // StereoBM leaves some pixels of its output unwritten (OpenCV 4.6): start from
+        // OpenCV's own "invalid" value so that no pixel carries stale memory.
+        let mut raw_left = invalid_fixed(&l, (min_d - 1) * 16)?;
         self.left
             .compute(&l, &r, &mut raw_left)
             .ctx("StereoMatcher::compute (left)")?;
@@ -142,7 +144,7 @@ impl Matcher {
         times.match_ms = ms(t2 - t1);
         let raw_right = match self.right.as_mut() {
             Some(rm) => {
-                let mut out = Mat::default();
+                let mut out = invalid_fixed(&l, -(min_d + num_d) * 16)?;
                 rm.compute(&r, &l, &mut out)
                     .ctx("StereoMatcher::compute (right)")?;
                 Some(out)
@@ -212,6 +214,17 @@ impl Matcher {
         times.total_ms = ms(t0.elapsed());
         Ok((disp, times))
     }
+}
+
+/// A `CV_16S` image of `like`'s size filled with `value` (OpenCV's x16 fixed point).
+fn invalid_fixed(like: &Mat, value: i32) -> Result<Mat, DepthError> {
+    Mat::new_rows_cols_with_default(
+        like.rows(),
+        like.cols(),
+        core::CV_16S,
+        core::Scalar::all(f64::from(value)),
+    )
+    .ctx("allocating the disparity")
 }
 
 fn ms(d: std::time::Duration) -> f64 {

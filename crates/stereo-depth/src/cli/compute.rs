@@ -131,20 +131,25 @@ fn load_params(args: &ComputeArgs) -> Result<(DepthParams, String)> {
 }
 
 fn load_calib(args: &ComputeArgs, size: ImageSize) -> Result<Calibration> {
+    load_calibration(&args.calib, args.calib_format.as_deref(), &args.kitti_pair, size)
+}
+
+/// `--calib` files (with `--calib-format` and `--kitti-pair`) for images of `size`.
+pub(super) fn load_calibration(
+    calib: &[PathBuf],
+    calib_format: Option<&str>,
+    kitti_pair: &str,
+    size: ImageSize,
+) -> Result<Calibration> {
     use calib_io::{load_calibration_with, Format, LoadOptions};
-    let format = args
-        .calib_format
-        .as_deref()
-        .map(str::parse::<Format>)
-        .transpose()?;
+    let format = calib_format.map(str::parse::<Format>).transpose()?;
     let options = LoadOptions {
         image_size: Some(size),
-        kitti_pair: args
-            .kitti_pair
+        kitti_pair: kitti_pair
             .parse()
             .map_err(|e: String| anyhow!("--kitti-pair: {e}"))?,
     };
-    Ok(load_calibration_with(&args.calib, format, &options)?)
+    Ok(load_calibration_with(calib, format, &options)?)
 }
 
 fn make_setup(

@@ -1,8 +1,9 @@
-//! The `stereo-depth` command line: `compute` (the default) and `eval`.
+//! The `stereo-depth` command line: `compute` (the default), `eval` and `tune`.
 
 mod compute;
 mod eval;
 pub mod inputs;
+mod tune;
 
 use std::path::PathBuf;
 
@@ -10,6 +11,7 @@ use clap::{Args, Parser, Subcommand};
 
 pub use compute::run as run_compute;
 pub use eval::run as run_eval;
+pub use tune::{run as run_tune, TuneArgs};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -28,14 +30,26 @@ pub enum Command {
     Compute(Box<ComputeArgs>),
     /// Compare a disparity map with ground truth; prints JSON.
     Eval(EvalArgs),
+    /// Find matcher parameters: a window with a trackbar per parameter, or `--auto`.
+    Tune(Box<TuneArgs>),
 }
 
 /// Subcommand names (and help flags) that must not get `compute` inserted before them.
-pub const SUBCOMMANDS: &[&str] = &["compute", "eval", "help", "-h", "--help", "-V", "--version"];
+pub const SUBCOMMANDS: &[&str] = &[
+    "compute",
+    "eval",
+    "tune",
+    "help",
+    "-h",
+    "--help",
+    "-V",
+    "--version",
+];
 
 #[derive(Args, Debug, Clone)]
 pub struct ComputeArgs {
-    /// Left image: a file, a folder of images or a glob (a batch is paired by name).
+    /// Left image: a file, a folder of images or a glob (a batch is paired by equal names
+    /// without left/right, or by the number in the names).
     #[arg(long, requires = "right", conflicts_with = "sbs")]
     pub left: Option<String>,
     /// Right image(s), as for --left.
