@@ -17,9 +17,9 @@ NEAR_PX = 10.0
 
 
 def rows(path):
-    with open(path) as f:
-        lines = [l for l in f if not l.startswith("#")]
-    return list(csv.DictReader(lines))
+    # Plain CSV (forceps-track writes no comment lines; its notes are in the JSON summary).
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
 
 
 def num(r, k):

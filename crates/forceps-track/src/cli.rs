@@ -47,6 +47,11 @@ pub struct Args {
     /// JSON summary [default: the CSV name with .json].
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    /// Also write the tip as a TUM trajectory (`timestamp tx ty tz qx qy qz qw`, metres, in
+    /// the left camera frame; timestamp = frame / frame rate), for evo and ROS tools. Needs
+    /// metric depth (--calib, or --focal-px and --baseline-mm).
+    #[arg(long, value_name = "FILE")]
+    pub tum: Option<PathBuf>,
     /// Depth-over-time plot PNG [default: the CSV name with .depth.png].
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
@@ -156,6 +161,9 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         },
         _ => DepthSource::None,
     };
+    if a.tum.is_some() && matches!(depth, DepthSource::None) {
+        bail!("--tum needs metric depth: give --calib FILE, or --focal-px and --baseline-mm");
+    }
 
     let mut params = TrackParams::load_or_shipped(a.track_params.as_deref())?;
     if let Some(w) = a.track_width {
@@ -181,6 +189,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
             .summary
             .clone()
             .unwrap_or_else(|| a.output.with_extension("json")),
+        tum: a.tum.clone(),
         plot: if a.no_plot {
             None
         } else {

@@ -1,5 +1,8 @@
-//! The track CSV (written row by row, flushed after each, under a temporary name that is
-//! renamed when the run ends, also when it ends with an error) and the JSON summary.
+//! The track CSV (plain CSV: one header line, then one row per frame, no comment lines;
+//! written row by row, flushed after each, under a temporary name that is renamed when the
+//! run ends, also when it ends with an error), the JSON summary (which also says what the
+//! columns mean for this run: units, tracker, matcher, frame rate, smoothing) and the TUM
+//! trajectory of the tip.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -12,7 +15,7 @@ use crate::health::Status;
 
 /// The CSV header line.
 pub const CSV_COLUMNS: &str =
-    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,disparity_px,depth_mm,x_mm,y_mm,z_mm";
+    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,tip_confidence,disparity_px,depth_mm,x_mm,y_mm,z_mm";
 
 /// One frame of the track. Box and tip in (rectified) left-view pixels: the box in
 /// pixel-edge coordinates (`box_x..box_x + box_w`), the tip in pixel-centre coordinates.
@@ -23,6 +26,8 @@ pub struct Row {
     pub status: Option<Status>,
     pub bbox: Option<[f64; 4]>,
     pub tip: Option<[f64; 2]>,
+    /// The tip measurement's support, 0..=1 ([`crate::tip::TipEstimate::confidence`]).
+    pub tip_confidence: Option<f64>,
     pub disparity_px: Option<f64>,
     pub depth_mm: Option<f64>,
     pub xyz_mm: Option<[f64; 3]>,
@@ -37,7 +42,7 @@ impl Row {
         let t = self.tip.map_or([None; 2], |t| t.map(Some));
         let p = self.xyz_mm.map_or([None; 3], |p| p.map(Some));
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.frame,
             opt(self.time_s, 4),
             self.status.map(|s| s.as_str()).unwrap_or(""),
@@ -47,6 +52,7 @@ impl Row {
             opt(b[3], 2),
             opt(t[0], 2),
             opt(t[1], 2),
+            opt(self.tip_confidence, 3),
             opt(self.disparity_px, 3),
             opt(self.depth_mm, 2),
             opt(p[0], 2),
@@ -65,8 +71,8 @@ pub struct CsvWriter {
 }
 
 impl CsvWriter {
-    /// Create the temporary file and write the `#` comment lines and the header.
-    pub fn create(path: &Path, comments: &[String]) -> Result<Self, TrackError> {
+    /// Create the temporary file and write the header line.
+    pub fn create(path: &Path) -> Result<Self, TrackError> {
         let io = |source| TrackError::Io {
             path: path.to_path_buf(),
             source,
@@ -76,9 +82,6 @@ impl CsvWriter {
         }
         let tmp = stereo_cv::io::temp_path_for(path);
         let mut out = BufWriter::new(File::create(&tmp).map_err(io)?);
-        for c in comments {
-            writeln!(out, "# {c}").map_err(io)?;
-        }
         writeln!(out, "{CSV_COLUMNS}").map_err(io)?;
         out.flush().map_err(io)?;
         Ok(Self {
@@ -146,7 +149,18 @@ pub struct Summary {
     pub track_width_px: u32,
     pub rectified_by_tool: bool,
     pub smoothing: Option<String>,
+    /// Frame rate of the input (the video's, or `--fps`); `time_s` of the CSV is
+    /// `frame / frame_rate_fps` (empty when unknown).
+    pub frame_rate_fps: Option<f64>,
+    /// How the views were made row-aligned: `"calibration"` (remapped by `--calib`),
+    /// `"calibration (already rectified)"`, or `"none"` (taken as rectified).
+    pub rectification: String,
+    /// What the CSV's columns mean in this run (coordinates, depth model, tracker, matcher,
+    /// frame rate, smoothing), one sentence each.
+    pub notes: Vec<String>,
     pub csv: String,
+    /// The TUM trajectory file (`--tum`), when written.
+    pub tum: Option<String>,
     /// The error that stopped the run early (`None` for a complete run).
     pub error: Option<String>,
     /// Frames whose tip was measured on the second thread while the tracker ran (the
@@ -171,6 +185,31 @@ pub struct Timing {
     pub output: f64,
 }
 
+/// The tip as a TUM trajectory (`timestamp tx ty tz qx qy qz qw`, metres, one line per
+/// frame with a 3D tip, in the (rectified) left camera frame; the orientation is unknown and
+/// written as the identity quaternion), for evo and ROS tools. `timestamp` is the row's
+/// `time_s`; rows without a time or a point are left out.
+pub fn tum_text(rows: &[Row]) -> String {
+    let mut out = String::from("# timestamp tx ty tz qx qy qz qw\n");
+    for r in rows {
+        if let (Some(t), Some([x, y, z])) = (r.time_s, r.xyz_mm) {
+            out.push_str(&format!(
+                "{t:.6} {:.6} {:.6} {:.6} 0 0 0 1\n",
+                x / 1e3,
+                y / 1e3,
+                z / 1e3
+            ));
+        }
+    }
+    out
+}
+
+/// Write [`tum_text`] to `path` (temporary file, then renamed).
+pub fn write_tum(path: &Path, rows: &[Row]) -> Result<(), TrackError> {
+    stereo_cv::io::write_atomic(path, tum_text(rows).as_bytes())?;
+    Ok(())
+}
+
 impl Summary {
     pub fn write(&self, path: &Path) -> Result<(), TrackError> {
         let json = serde_json::to_string_pretty(self)
@@ -193,14 +232,14 @@ mod tests {
         };
         let line = r.to_csv();
         assert_eq!(line.split(',').count(), CSV_COLUMNS.split(',').count());
-        assert_eq!(line, "3,,lost,,,,,,,,,,,");
+        assert_eq!(line, "3,,lost,,,,,,,,,,,,");
     }
 
     #[test]
     fn rows_are_kept_when_finished_early() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.csv");
-        let mut w = CsvWriter::create(&path, &["note".into()]).unwrap();
+        let mut w = CsvWriter::create(&path).unwrap();
         w.push(&Row {
             frame: 0,
             ..Row::default()
@@ -209,7 +248,39 @@ mod tests {
         assert!(!path.exists(), "the final name appears only when finished");
         drop(w);
         let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(text.lines().count(), 3, "{text}");
-        assert!(text.starts_with("# note\nframe,time_s"));
+        assert_eq!(text.lines().count(), 2, "{text}");
+        assert!(text.starts_with("frame,time_s"), "plain CSV: the header first");
+    }
+
+    #[test]
+    fn tum_lines_are_metres_at_the_row_time_and_skip_rows_without_a_point() {
+        let rows = [
+            Row {
+                frame: 0,
+                time_s: Some(0.0),
+                xyz_mm: Some([1.0, -2.0, 60.0]),
+                ..Row::default()
+            },
+            Row {
+                frame: 1,
+                time_s: Some(0.04),
+                ..Row::default()
+            },
+            Row {
+                frame: 2,
+                time_s: Some(0.08),
+                xyz_mm: Some([0.5, 0.0, 61.5]),
+                ..Row::default()
+            },
+        ];
+        let text = tum_text(&rows);
+        let lines: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+        assert_eq!(
+            lines,
+            [
+                "0.000000 0.001000 -0.002000 0.060000 0 0 0 1",
+                "0.080000 0.000500 0.000000 0.061500 0 0 0 1"
+            ]
+        );
     }
 }

@@ -93,11 +93,21 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     }
     let map = ScaleMap::for_width(view, s.params.track.width_px)?;
     let fps = source.fps().or(s.fps);
+    if let (Some(p), None) = (&s.tum, fps) {
+        return Err(TrackError::invalid(
+            "--tum",
+            format!(
+                "{}: a TUM trajectory needs timestamps, and the input gives no frame rate: give --fps",
+                p.display()
+            ),
+        )
+        .into());
+    }
     let announced = source.announced_len();
     let mut source = crate::source::Prefetch::start(source, 3);
     let mut session = Session::new(s, view, map, rectifier, depth, decode0 * 1e3)?;
-    let comments = header_comments(s, &session, fps);
-    let mut csv = CsvWriter::create(&s.csv, &comments)?;
+    let notes = column_notes(s, &session, fps);
+    let mut csv = CsvWriter::create(&s.csv)?;
     let mut annot = match &s.annotated {
         Some(p) => Some(Annotator::create(
             p,
@@ -140,6 +150,16 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
     let mut summary = session.summary(&rows, seconds, s);
+    summary.frame_rate_fps = fps;
+    summary.notes = notes;
+    // Written whether or not the run failed, like the CSV: the rows computed so far.
+    let tum_written = match &s.tum {
+        Some(p) => {
+            summary.tum = Some(p.display().to_string());
+            crate::output::write_tum(p, &rows)
+        }
+        None => Ok(()),
+    };
     let finished = csv.finish();
     // Finished whether or not the run failed: keep the frames written so far, like the CSV.
     let annot_done = annot.map_or(Ok(()), Annotator::finish);
@@ -171,6 +191,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
             finished.map_err(|e| partial(&rows, s, e))?;
             annot_done.map_err(|e| partial(&rows, s, e))?;
             summary_written.map_err(|e| partial(&rows, s, e))?;
+            tum_written.map_err(|e| partial(&rows, s, e))?;
             Ok(RunReport { summary, rows })
         }
     }
@@ -184,9 +205,11 @@ fn partial(rows: &[Row], s: &Settings, error: TrackError) -> PartialRun {
     }
 }
 
-fn header_comments(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec<String> {
+/// What the CSV's columns mean in this run, for the summary's `notes`.
+fn column_notes(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec<String> {
     vec![
         "forceps-track: one row per frame; box in left-view pixel edges (box_x..box_x+box_w), tip in pixel centres".into(),
+        "tip_confidence: share of the window with a valid disparity times the share of the instrument's pixels on the tip's affine disparity fit (0..1)".into(),
         session.depth.describe(),
         format!(
             "tracker {:?} on a {} tracking image; disparity: stereo-depth matcher on the box's strip (pad_left and fill_holes off), at least {} disparities from {} (the range adapts to the tip), block {}; time_s from {}",

@@ -94,6 +94,7 @@ struct Reported {
     u: f64,
     v: f64,
     disparity_px: f64,
+    confidence: f64,
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -390,6 +391,7 @@ impl<'a> Session<'a> {
             Some(t) => {
                 let d = self.smoothed(t.disparity_px, status);
                 row.tip = Some([t.u, t.v]);
+                row.tip_confidence = Some(t.confidence);
                 row.disparity_px = Some(d);
                 if let Some(p) = self.depth.point_mm(t.u, t.v, d) {
                     row.depth_mm = Some(p.z);
@@ -422,6 +424,7 @@ impl<'a> Session<'a> {
             u: u + du,
             v: v + dv,
             disparity_px: f64::from(est.disparity_px),
+            confidence: est.confidence,
         }
     }
 
@@ -531,10 +534,20 @@ impl<'a> Session<'a> {
             tracker: format!("{:?}", s.tracker).to_lowercase(),
             track_width_px: self.map.small.width,
             rectified_by_tool: self.rectifier.remaps(),
+            rectification: match (&s.depth, self.rectifier.remaps()) {
+                (crate::settings::DepthSource::Calibration { .. }, true) => "calibration".into(),
+                (crate::settings::DepthSource::Calibration { .. }, false) => {
+                    "calibration (already rectified: not remapped)".into()
+                }
+                _ => "none (the views are taken as rectified)".into(),
+            },
             smoothing: s
                 .smooth
                 .then(|| format!("alpha-beta ({}) on the tip disparity", self.smoothing_gains())),
             csv: s.csv.display().to_string(),
+            tum: None,
+            frame_rate_fps: None,
+            notes: Vec::new(),
             error: None,
             parallel_measurements: self.parallel_hits,
             timing_ms_per_frame: Timing {

@@ -43,6 +43,8 @@ pub struct Settings {
     pub initial_box: InitialBox,
     pub csv: PathBuf,
     pub summary: PathBuf,
+    /// The tip as a TUM trajectory in metres (`--tum`).
+    pub tum: Option<PathBuf>,
     pub plot: Option<PathBuf>,
     pub annotated: Option<PathBuf>,
     pub depth: DepthSource,

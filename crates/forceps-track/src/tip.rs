@@ -110,6 +110,10 @@ pub struct TipEstimate {
     /// Affine disparity fit around the tip: `d(u, v) = a + b (u - tip_u) + c (v - tip_v)`
     /// (`None` when the fit was ill-posed).
     pub plane: Option<[f64; 3]>,
+    /// How much the measurement supports the tip, 0..=1: the share of the window's pixels
+    /// with a valid disparity times the share of the instrument's pixels that agree with the
+    /// affine fit within [`TipParams::plane_outlier_px`] (0 without a fit).
+    pub confidence: f64,
 }
 
 impl TipEstimate {
@@ -171,7 +175,10 @@ pub fn estimate_tip(
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
     let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
-    let plane = affine_at(&pts, tip_u, tip_v, p).filter(|f| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
+    let fit = affine_at(&pts, tip_u, tip_v, p).filter(|(f, _)| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
+    let plane = fit.map(|(f, _)| f);
+    let inlier_frac = fit.map_or(0.0, |(_, inliers)| inliers as f64 / pts.len() as f64);
+    let confidence = (valid.len() as f64 / values.len() as f64 * inlier_frac).clamp(0.0, 1.0);
     let disparity_px = match plane {
         Some(f) => f[0] as f32,
         _ => {
@@ -200,6 +207,7 @@ pub fn estimate_tip(
         two_jaws,
         axis,
         plane,
+        confidence,
     })
 }
 
@@ -231,9 +239,10 @@ pub fn otsu_u8(values: &[u8], min_gap: f64) -> Option<u8> {
 }
 
 /// `[a, b, c]` of the least-squares affine fit `d = a + b (u - u0) + c (v - v0)`, refitted
-/// once without residuals above [`TipParams::plane_outlier_px`]; `None` when ill-posed
-/// (fewer than [`TipParams::plane_min_px`] points, or a singular normal matrix).
-fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64, p: &TipParams) -> Option<[f64; 3]> {
+/// once without residuals above [`TipParams::plane_outlier_px`], and the number of points
+/// within that residual of the final fit; `None` when ill-posed (fewer than
+/// [`TipParams::plane_min_px`] points, or a singular normal matrix).
+fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64, p: &TipParams) -> Option<([f64; 3], usize)> {
     // Numerical, not tuned: the normal matrix counts as singular when its determinant is
     // this small relative to n^3 (the points lie on a line).
     const SINGULAR_REL: f64 = 1e-6;
@@ -256,7 +265,14 @@ fn affine_at(pts: &[(f64, f64, f32)], u0: f64, v0: f64, p: &TipParams) -> Option
         (f64::from(q.2) - (first[0] + first[1] * (q.0 - u0) + first[2] * (q.1 - v0))).abs()
     };
     let second = fit(&|q| resid(q) <= p.plane_outlier_px).unwrap_or(first);
-    Some([second[0], second[1], second[2]])
+    let inliers = pts
+        .iter()
+        .filter(|q| {
+            (f64::from(q.2) - (second[0] + second[1] * (q.0 - u0) + second[2] * (q.1 - v0))).abs()
+                <= p.plane_outlier_px
+        })
+        .count();
+    Some(([second[0], second[1], second[2]], inliers))
 }
 
 /// A usable disparity: finite and positive.

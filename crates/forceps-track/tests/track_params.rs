@@ -34,7 +34,11 @@ fn track(v: &DrawnVideo, csv: &Path, extra: &[&str]) -> String {
     args.extend_from_slice(extra);
     let (ok, err) = run_tool(&args);
     assert!(ok, "{err}");
-    std::fs::read_to_string(csv).unwrap()
+    format!(
+        "{}{}",
+        std::fs::read_to_string(csv).unwrap(),
+        read_notes(csv).join("\n")
+    )
 }
 
 #[test]

@@ -41,16 +41,43 @@ impl CsvRow {
     }
 }
 
-/// Read the track CSV (skipping `#` comment lines).
+/// The `notes` of the JSON summary next to a track CSV (what the columns mean in that run).
+pub fn read_notes(csv: &Path) -> Vec<String> {
+    let json = csv.with_extension("json");
+    let text = std::fs::read_to_string(&json).unwrap_or_else(|e| panic!("{}: {e}", json.display()));
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["notes"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{}: no notes array", json.display()))
+        .iter()
+        .map(|n| n.as_str().unwrap().to_owned())
+        .collect()
+}
+
+/// Read the track CSV, which must be plain CSV (a header line, then rows, no comment lines,
+/// every row as wide as the header), and the notes of its JSON summary ([`read_notes`]).
 pub fn read_csv(path: &Path) -> (Vec<String>, Vec<CsvRow>) {
     let text = std::fs::read_to_string(path).unwrap();
-    let comments: Vec<String> = text
-        .lines()
-        .filter(|l| l.starts_with('#'))
-        .map(str::to_owned)
-        .collect();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let mut lines = text.lines();
     let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
+    assert_eq!(
+        header[0],
+        "frame",
+        "plain CSV starts with its header: {}",
+        path.display()
+    );
+    let lines: Vec<&str> = lines.collect();
+    for l in &lines {
+        assert!(!l.starts_with('#'), "comment line in {}: {l}", path.display());
+        assert_eq!(
+            l.split(',').count(),
+            header.len(),
+            "row width in {}: {l}",
+            path.display()
+        );
+    }
+    let comments = read_notes(path);
+    let lines = lines.into_iter();
     let rows = lines
         .map(|l| {
             CsvRow(
