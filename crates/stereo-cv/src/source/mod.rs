@@ -46,7 +46,8 @@
 //! let input = StereoInput::pair("cam0/data", "cam1/data");
 //! let mut source = StereoSource::open(&input, &SourceOptions::default())?;
 //! while let Some(frame) = source.next_frame()? {
-//!     println!("{} {} {:?} {}", frame.index, frame.name, frame.timestamp_ns, frame.left.cols());
+//!     let size = stereo_cv::mat::mat_size(&frame.left);
+//!     println!("{} {} {:?} {size}", frame.index, frame.name, frame.timestamp_ns);
 //! }
 //! # Ok(()) }
 //! ```
