@@ -105,16 +105,21 @@ mod tests {
         }
     }
 
-    #[test]
-    fn frames_then_the_end() {
+    /// An `Ahead` whose decoder answers its `n`-th call (from 1) with `answer(n)`.
+    fn ahead(answer: impl Fn(usize) -> Message + Send + 'static, depth: usize) -> Ahead {
         let mut n = 0;
-        let mut a = Ahead::start(
+        Ahead::start(
             move || {
                 n += 1;
-                Ok((n <= 3).then(|| frame(n)))
+                answer(n)
             },
-            2,
-        );
+            depth,
+        )
+    }
+
+    #[test]
+    fn frames_then_the_end() {
+        let mut a = ahead(|n| Ok((n <= 3).then(|| frame(n))), 2);
         let got: Vec<usize> = std::iter::from_fn(|| a.next_frame().unwrap())
             .map(|f| f.index)
             .collect();
@@ -124,14 +129,10 @@ mod tests {
 
     #[test]
     fn a_decoder_that_dies_is_an_error_not_an_end() {
-        let mut n = 0;
-        let mut a = Ahead::start(
-            move || {
-                n += 1;
-                if n == 3 {
-                    panic!("decoder crashed on purpose");
-                }
-                Ok(Some(frame(n)))
+        let mut a = ahead(
+            |n| match n {
+                3 => panic!("decoder crashed on purpose"),
+                _ => Ok(Some(frame(n))),
             },
             1,
         );
@@ -147,18 +148,15 @@ mod tests {
 
     #[test]
     fn an_error_is_the_last_message() {
-        let mut n = 0;
-        let mut a = Ahead::start(
-            move || {
-                n += 1;
-                match n {
-                    1 => Ok(Some(frame(1))),
-                    _ => Err(CvError::Invalid("frame 2 is unreadable".into())),
-                }
+        let mut a = ahead(
+            |n| match n {
+                1 => Ok(Some(frame(1))),
+                _ => Err(CvError::Invalid("frame 2 is unreadable".into())),
             },
             4,
         );
         assert!(a.next_frame().unwrap().is_some());
         assert!(a.next_frame().unwrap_err().to_string().contains("frame 2"));
+        assert!(a.next_frame().unwrap().is_none());
     }
 }
