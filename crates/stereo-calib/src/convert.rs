@@ -41,6 +41,31 @@ pub struct ConvertArgs {
     /// KITTI pair to import: grey (P0/P1) or colour (P2/P3).
     #[arg(long = "kitti-pair", default_value = "grey", value_parser = parse_pair)]
     pub kitti_pair: KittiPair,
+    /// Write a ROS folder even when it is a stereo-synth set or another tool's output folder
+    /// (an input file is never replaced).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The toolkit's rule for outputs (`stereo_cv::outputs`), before reading: `--to` is never a
+/// `--from` file (a folder input counts with every file in it).
+fn check_outputs(args: &ConvertArgs, out_format: Format) -> anyhow::Result<()> {
+    use stereo_cv::outputs::{self, Input, Output, Tool};
+    let mut inputs = Vec::new();
+    for p in &args.from {
+        inputs.push(Input::new("--from", p));
+        if p.is_dir() {
+            for entry in std::fs::read_dir(p).into_iter().flatten().flatten() {
+                inputs.push(Input::new("--from", entry.path()));
+            }
+        }
+    }
+    let outs: Vec<Output> = match (out_format, args.to.as_slice()) {
+        (Format::Ros, [dir]) => vec![Output::folder("--to", dir, [ros::LEFT_FILE, ros::RIGHT_FILE])],
+        (_, to) => to.iter().map(|p| Output::file("--to", p)).collect(),
+    };
+    outputs::check_outputs(Tool::StereoCalib, &inputs, &outs, args.force)?;
+    Ok(())
 }
 
 fn parse_format(s: &str) -> Result<Format, String> {
@@ -118,6 +143,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
             out_format.title()
         );
     }
+    check_outputs(&args, out_format)?;
     let options = LoadOptions {
         image_size: args.image_size,
         kitti_pair: args.kitti_pair,

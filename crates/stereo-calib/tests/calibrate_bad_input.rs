@@ -211,3 +211,127 @@ fn strict_mode_fails_a_poor_calibration_but_still_writes_it() {
         .contains("5 pairs used < 6"));
     assert_ne!(std::fs::read_to_string(out.join("calib.toml")).unwrap(), OLD);
 }
+
+/// Two pairs of the shipped synthetic set, copied into `dir`.
+fn synthetic_pairs(dir: &Path) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../calib-data/synthetic-9x6");
+    for n in ["01", "02"] {
+        for side in ["left", "right"] {
+            let name = format!("{side}_{n}.png");
+            std::fs::copy(src.join(&name), dir.join(&name)).unwrap();
+        }
+    }
+}
+
+fn calibrate_with(dir: &Path, outputs: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.join("left_*.png"))
+        .arg("--right")
+        .arg(dir.join("right_*.png"))
+        .args(["--board", "9x6", "--square-mm", "25", "-q"])
+        .args(outputs)
+        .output()
+        .unwrap()
+}
+
+/// Issue 10, item 2: `-o` equal to an input image replaced it.
+#[test]
+fn issue_10_an_output_never_replaces_an_input_image() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    let image = dir.path().join("left_02.png");
+    let before = std::fs::read(&image).unwrap();
+    for flag in ["-o", "--report", "--opencv-yaml"] {
+        let o = calibrate_with(dir.path(), &[flag.as_ref(), image.as_os_str()]);
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(&format!("{flag} ")) && err.contains("is the input --left"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read(&image).unwrap(), before);
+    }
+    // Previews into the images' folder would mix with the views.
+    let o = calibrate_with(dir.path(), &["--preview".as_ref(), dir.path().as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--preview") && err.contains("folder of the input"),
+        "{err}"
+    );
+}
+
+/// Issue 10, item 8: "File exists (os error 17)" for an output folder that is a file, and a
+/// file output that is a folder.
+#[test]
+fn issue_10_file_and_folder_outputs_of_the_wrong_kind_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    let out = tempfile::tempdir().unwrap();
+    let file = out.path().join("ros");
+    std::fs::write(&file, "x").unwrap();
+    let o = calibrate_with(dir.path(), &["--ros-dir".as_ref(), file.as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("is a file; --ros-dir takes a folder"), "{err}");
+    let o = calibrate_with(dir.path(), &["-o".as_ref(), out.path().as_os_str()]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("is a folder; -o takes a file name"), "{err}");
+}
+
+/// Issue 10, item 2: `convert` onto its own input replaced it.
+#[test]
+fn issue_10_convert_onto_its_own_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../calib-data/synthetic-9x6/truth.toml");
+    let rig = dir.path().join("rig.toml");
+    std::fs::copy(&src, &rig).unwrap();
+    let before = std::fs::read(&rig).unwrap();
+    let convert = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+            .arg("convert")
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = convert(&[
+        "--from".as_ref(),
+        rig.as_os_str(),
+        "--to".as_ref(),
+        rig.as_os_str(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--to") && err.contains("is the input --from"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&rig).unwrap(), before);
+    // A ROS folder converted into itself.
+    let ros = dir.path().join("ros");
+    assert!(convert(&[
+        "--from".as_ref(),
+        rig.as_os_str(),
+        "--to".as_ref(),
+        ros.as_os_str(),
+        "--to-format".as_ref(),
+        "ros".as_ref()
+    ])
+    .status
+    .success());
+    let left = std::fs::read(ros.join("left.yaml")).unwrap();
+    let o = convert(&[
+        "--from".as_ref(),
+        ros.as_os_str(),
+        "--to".as_ref(),
+        ros.as_os_str(),
+        "--to-format".as_ref(),
+        "ros".as_ref(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("would replace the input --from"), "{err}");
+    assert_eq!(std::fs::read(ros.join("left.yaml")).unwrap(), left);
+}

@@ -68,7 +68,9 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub strict: bool,
     /// Write the outputs even when the fit is meaningless (stereo RMS above
-    /// 3 px, usually a wrong --board); by default that is an error and nothing is written.
+    /// 3 px, usually a wrong --board), or into the folder of the input images, a stereo-synth
+    /// set or another tool's output folder; by default those are errors and nothing is
+    /// written. An input file itself is never replaced.
     #[arg(long)]
     pub force: bool,
     /// Do not print the summary.
@@ -239,9 +241,51 @@ pub fn write_outputs(args: &CalibrateArgs, outcome: &Outcome) -> anyhow::Result<
 /// `--board` that matches a sub-pattern of the real board): refused unless `--force`.
 pub const MEANINGLESS_RMS_PX: f64 = 3.0;
 
+/// The toolkit's rule for outputs (`stereo_cv::outputs`), before any detection: no output
+/// replaces an input image, video or layout; a folder output (`--ros-dir`, `--preview`) is
+/// not the images' folder, a stereo-synth set or another tool's output folder unless
+/// `--force`.
+pub fn check_outputs(args: &CalibrateArgs) -> anyhow::Result<()> {
+    use stereo_cv::outputs::{self, Input, Output, Tool};
+    let mut inputs = Vec::new();
+    let specs = [
+        ("--left", args.input.left.as_deref()),
+        ("--right", args.input.right.as_deref()),
+        ("--sbs", args.input.sbs.as_deref()),
+    ];
+    for (arg, spec) in specs {
+        if let Some(spec) = spec {
+            // A spec that matches nothing is reported by the pipeline with its own message.
+            for f in stereo_cv::files::expand(spec, None).unwrap_or_default() {
+                inputs.push(Input::new(arg, f));
+            }
+        }
+    }
+    inputs.extend(args.input.sbs_video.iter().map(|p| Input::new("--sbs-video", p)));
+    inputs.extend(args.input.layout.iter().map(|p| Input::new("--layout", p)));
+    let o = &args.output;
+    let mut outs = Vec::new();
+    outs.extend(o.output.iter().map(|p| Output::file("-o", p)));
+    outs.extend(o.opencv_yaml.iter().map(|p| Output::file("--opencv-yaml", p)));
+    outs.extend(o.report.iter().map(|p| Output::file("--report", p)));
+    outs.extend(
+        o.ros_dir
+            .iter()
+            .map(|p| Output::folder("--ros-dir", p, [ros::LEFT_FILE, ros::RIGHT_FILE])),
+    );
+    outs.extend(
+        o.preview
+            .iter()
+            .map(|p| Output::folder("--preview", p, Vec::<PathBuf>::new())),
+    );
+    outputs::check_outputs(Tool::StereoCalib, &inputs, &outs, args.force)?;
+    Ok(())
+}
+
 /// Run `stereo-calib calibrate`.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let settings = settings(&args)?;
+    check_outputs(&args)?;
     let outcome = pipeline::calibrate(&settings)?;
     let r = &outcome.report;
     if r.rms_px > MEANINGLESS_RMS_PX && !args.force {
