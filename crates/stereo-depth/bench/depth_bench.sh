@@ -1,20 +1,47 @@
 #!/usr/bin/env bash
-# stereo-depth benchmark: every preset on the shared cones and KITTI pairs next to OpenCV's
-# Python SGBM (usual settings, and with WLS) in the same run, then the kitti-clip-a batch
-# throughput. Prints markdown (the source of docs/benchmarks-depth.md).
+# stereo-depth benchmark: every preset on the shared cones and KITTI pairs, beside three Python
+# OpenCV peers (plain SGBM, SGBM + WLS, SGBM + WLS + background filling) in the same run and
+# with the same OpenCV thread count, then the kitti-clip-a batch throughput. Writes JSON
+# (default docs/bench/depth.json); scripts/bench_report.py turns it into the tables of docs/.
 #
-# Run from the repository root:   crates/stereo-depth/bench/depth_bench.sh [RUNS]
-# Needs the Python peer's venv:   python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
+# Run from anywhere:   crates/stereo-depth/bench/depth_bench.sh [RUNS] [OUT.json]
+# Peers: Debian's python3-opencv (the same OpenCV 4.6 build as the tool; installed by
+# scripts/bench.sh) and, when .venv/bin/python exists, the pip wheel as a second column.
 # Shared data: STEREO_DATA, default ../shared/data.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 RUNS="${1:-7}"
+OUT="${2:-docs/bench/depth.json}"
 DATA="${STEREO_DATA:-../shared/data}"
-PY="${PYTHON:-.venv/bin/python}"
+THREADS="${BENCH_THREADS:-$(nproc)}"
+export LOAD_BEFORE="$(cut -d' ' -f1 /proc/loadavg)"
 cargo build --release -q -p stereo-depth --example depth_bench
-PEER="$(mktemp)"
-trap 'rm -f "$PEER"' EXIT
-"$PY" crates/stereo-depth/bench/peer.py "$DATA" "$RUNS" > "$PEER"
-echo "Machine: $(nproc) cores; $(date -u +%Y-%m-%d); median of $RUNS runs per row."
-echo
-STEREO_DATA="$DATA" ./target/release/examples/depth_bench --runs "$RUNS" --peer "$PEER"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+peers=()
+/usr/bin/python3 crates/stereo-depth/bench/peer.py "$DATA" "$RUNS" "$THREADS" > "$tmp/peer-debian.json"
+peers+=("$tmp/peer-debian.json")
+if [ -x .venv/bin/python ]; then
+    .venv/bin/python crates/stereo-depth/bench/peer.py "$DATA" "$RUNS" "$THREADS" > "$tmp/peer-wheel.json"
+    peers+=("$tmp/peer-wheel.json")
+fi
+STEREO_DATA="$DATA" ./target/release/examples/depth_bench --runs "$RUNS" --threads "$THREADS" > "$tmp/tool.json"
+mkdir -p "$(dirname "$OUT")"
+python3 - "$tmp/tool.json" "$OUT" "${peers[@]}" <<'PY'
+import json, os, sys, datetime
+tool = json.load(open(sys.argv[1]))
+peers = [json.load(open(p)) for p in sys.argv[3:]]
+out = {
+    "benchmark": "depth",
+    "date": datetime.date.today().isoformat(),
+    "cores": os.cpu_count(),
+    "load_before": float(os.environ["LOAD_BEFORE"]),
+    "tool": tool,
+    "peers": peers,
+}
+tmp = sys.argv[2] + ".partial"
+with open(tmp, "w") as f:
+    json.dump(out, f, indent=1)
+os.replace(tmp, sys.argv[2])
+print("depth benchmark written to", sys.argv[2])
+PY

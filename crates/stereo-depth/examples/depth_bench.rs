@@ -1,15 +1,16 @@
-//! Benchmark of every preset on the shared Middlebury cones and KITTI pairs, next to the
-//! Python OpenCV peer (its JSON from `bench/peer.py`), as a markdown table; then the
-//! kitti-clip-a batch throughput, parallel (rayon, one OpenCV thread per worker) against a
-//! sequential loop of the same per-pair work. Run through `bench/depth_bench.sh`.
+//! Benchmark of every preset on the shared Middlebury cones and KITTI pairs (error over all
+//! pixels with ground truth, error over the estimated pixels, density, median time per pair),
+//! then the kitti-clip-a batch throughput, parallel (rayon, one OpenCV thread per worker)
+//! against a sequential loop of the same per-pair work. Prints JSON; `bench/depth_bench.sh`
+//! runs it beside the Python peers and `scripts/bench_report.py` makes the tables.
 //!
-//! `cargo run --release -p stereo-depth --example depth_bench -- [--runs N] [--peer peer.json]
+//! `cargo run --release -p stereo-depth --example depth_bench -- [--runs N] [--threads N]
 //! [--only PRESET] [--set KEY=VALUE ...] [--no-batch]` (`--only`/`--set` for tuning a preset).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use opencv::core::Mat;
 use opencv::imgcodecs;
 use rayon::prelude::*;
@@ -42,13 +43,9 @@ fn main() -> Result<()> {
             .cloned()
     };
     let runs: usize = opt("--runs").map(|s| s.parse()).transpose()?.unwrap_or(7);
-    let peer: Option<serde_json::Value> = opt("--peer")
-        .map(|p| -> Result<serde_json::Value> {
-            Ok(serde_json::from_str(
-                &std::fs::read_to_string(&p).with_context(|| p.clone())?,
-            )?)
-        })
-        .transpose()?;
+    if let Some(t) = opt("--threads") {
+        opencv::core::set_num_threads(t.parse()?)?;
+    }
     let only = opt("--only");
     let sets: Vec<String> = args
         .windows(2)
@@ -78,29 +75,8 @@ fn main() -> Result<()> {
             rule: ErrorRule::KITTI_D1,
         },
     ];
-    println!("| pair | tool | preset | error (all, invalid = error) | density | ms/pair | time vs Python plain SGBM |");
-    println!("|---|---|---|---|---|---|---|");
+    let mut rows = Vec::new();
     for pair in &pairs {
-        let peer_ms = peer.as_ref().and_then(|p| p[pair.name]["plain"]["ms"].as_f64());
-        if let Some(p) = &peer {
-            for (key, label) in [
-                ("plain", "plain SGBM (usual settings)"),
-                ("wls", "SGBM + WLS (lambda 8000, sigma 1.5)"),
-            ] {
-                let r = &p[pair.name][key];
-                if let (Some(e), Some(d), Some(ms)) =
-                    (r["error"].as_f64(), r["density"].as_f64(), r["ms"].as_f64())
-                {
-                    let ratio = peer_ms.map_or(String::from("-"), |b| format!("{:.2}x", ms / b));
-                    println!(
-                        "| {} | Python OpenCV {} | {label} | {} {e:.2} % | {d:.1} % | {ms:.1} | {ratio} |",
-                        pair.name,
-                        p["opencv"].as_str().unwrap_or("?"),
-                        pair.metric
-                    );
-                }
-            }
-        }
         for preset in preset_names() {
             if only.as_deref().is_some_and(|o| o != preset) {
                 continue;
@@ -113,42 +89,48 @@ fn main() -> Result<()> {
             let mut report = None;
             m.compute_timed(&pair.left, &pair.right)?; // warm-up
             for _ in 0..runs {
+                // Colour in, grey conversion inside the timed call (as the Python peers).
                 let t = Instant::now();
                 let (d, _) = m.compute_timed(&pair.left, &pair.right)?;
                 times.push(t.elapsed().as_secs_f64() * 1e3);
                 report = Some(evaluate(&d, &pair.gt, pair.rule)?);
             }
-            let ms = median(times);
-            let ratio = peer_ms.map_or(String::from("-"), |b| format!("{:.2}x", ms / b));
             if let Some(r) = report {
-                println!(
-                    "| {} | stereo-depth (OpenCV {}) | {preset} | {} {:.2} % | {:.1} % | {ms:.1} | {ratio} |",
-                    pair.name,
-                    opencv::core::CV_VERSION,
-                    pair.metric,
-                    r.error_all_pct,
-                    r.density_pct
-                );
+                rows.push(serde_json::json!({
+                    "pair": pair.name,
+                    "metric": pair.metric,
+                    "preset": preset,
+                    "error_all_pct": r.error_all_pct,
+                    "error_estimated_pct": r.error_covered_pct,
+                    "density_pct": r.density_pct,
+                    "ms": median(times),
+                }));
             }
         }
     }
-    if args.iter().any(|a| a == "--no-batch") {
-        return Ok(());
-    }
-    batch_throughput(&data.join("sequences/kitti-clip-a"))
+    let batch = if args.iter().any(|a| a == "--no-batch") {
+        serde_json::Value::Null
+    } else {
+        batch_throughput(&data.join("sequences/kitti-clip-a"))?
+    };
+    let out = serde_json::json!({
+        "tool": "stereo-depth",
+        "opencv": opencv::core::CV_VERSION,
+        "threads": opencv::core::get_num_threads()?,
+        "runs": runs,
+        "rows": rows,
+        "batch": batch,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
 }
-
 /// kitti-clip-a: 51 pairs, the default preset, decode + match per pair (no file output).
-fn batch_throughput(dir: &Path) -> Result<()> {
-    let mut names: Vec<PathBuf> = std::fs::read_dir(dir.join("image_l"))
-        .with_context(|| dir.display().to_string())?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    names.sort();
-    let pairs: Vec<(PathBuf, PathBuf)> = names
-        .iter()
-        .filter_map(|l| l.file_name().map(|n| (l.clone(), dir.join("image_r").join(n))))
-        .collect();
+fn batch_throughput(dir: &Path) -> Result<serde_json::Value> {
+    let pairing = stereo_cv::files::pair_specs(
+        &dir.join("image_l").display().to_string(),
+        &dir.join("image_r").display().to_string(),
+    )?;
+    let pairs: Vec<(PathBuf, PathBuf)> = pairing.pairs.into_iter().map(|(_, l, r)| (l, r)).collect();
     let params = DepthParams::preset("default")?;
     let work = |m: &mut Matcher, (l, r): &(PathBuf, PathBuf)| -> Result<f64> {
         let left = read_image(l, imgcodecs::IMREAD_COLOR)?;
@@ -190,23 +172,12 @@ fn batch_throughput(dir: &Path) -> Result<()> {
         par = par.max(parallel()?);
     }
     opencv::core::set_num_threads(cv_threads)?;
-    println!();
-    println!(
-        "kitti-clip-a, {} pairs, default preset, decode + match ({} rayon workers; best of 3 interleaved rounds):",
-        pairs.len(),
-        rayon::current_num_threads()
-    );
-    println!();
-    println!("| run | pairs/s | parallel speed-up |");
-    println!("|---|---|---|");
-    println!(
-        "| sequential loop, OpenCV's own threads ({cv_threads}) | {seq_cv:.2} | {:.2}x |",
-        par / seq_cv
-    );
-    println!(
-        "| sequential loop, 1 OpenCV thread | {seq_1:.2} | {:.2}x |",
-        par / seq_1
-    );
-    println!("| rayon batch, 1 OpenCV thread per worker | {par:.2} | - |");
-    Ok(())
+    Ok(serde_json::json!({
+        "pairs": pairs.len(),
+        "workers": rayon::current_num_threads(),
+        "sequential_cv_threads": cv_threads,
+        "sequential_pairs_per_s": seq_cv,
+        "sequential_1_thread_pairs_per_s": seq_1,
+        "parallel_pairs_per_s": par,
+    }))
 }

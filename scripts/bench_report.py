@@ -1,0 +1,155 @@
+#!/usr/bin/env python3
+"""Make the benchmark tables of docs/benchmarks.md and the README's figures from the JSON files
+the benchmarks write (docs/bench/*.json): nothing in those tables is typed by hand.
+
+Each generated block sits between the lines `<!-- generated: NAME -->` and
+`<!-- end generated: NAME -->`; the script replaces what is between them and leaves the rest.
+
+Usage: python3 scripts/bench_report.py   (from anywhere)
+"""
+import json
+import os
+import re
+import sys
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+BENCH = os.path.join(ROOT, "docs", "bench")
+
+
+def load(name):
+    path = os.path.join(BENCH, name + ".json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def replace_block(path, name, text):
+    with open(path) as f:
+        doc = f.read()
+    begin, end = f"<!-- generated: {name} -->", f"<!-- end generated: {name} -->"
+    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    if not pattern.search(doc):
+        sys.exit(f"bench_report: {path} has no block '{begin}' ... '{end}'")
+    doc = pattern.sub(lambda _: begin + "\n" + text.rstrip("\n") + "\n" + end, doc)
+    with open(path + ".partial", "w") as f:
+        f.write(doc)
+    os.replace(path + ".partial", path)
+
+
+def pct(x):
+    return "-" if x is None or x != x else f"{x:.2f} %"
+
+
+PEER_LABEL = {
+    "plain": "plain SGBM (usual settings)",
+    "wls": "SGBM + WLS (lambda 8000, sigma 1.5)",
+    "dense": "SGBM + WLS + background fill (dense)",
+}
+
+
+def peer_name(p):
+    return f"Python, OpenCV {p['opencv']}"
+
+
+def depth_tables(d):
+    tool = d["tool"]
+    peers = d["peers"]
+    same = next((p for p in peers if p["opencv"] == tool["opencv"]), peers[0] if peers else None)
+    lines = [
+        f"Run {d['date']} on {d['cores']} cores (load average {d['load_before']:.1f} before); "
+        f"median of {tool['runs']} calls per row after a warm-up. Every row: colour images in, grey "
+        f"conversion inside the timed region, OpenCV threads as stated. \"all\" counts every pixel "
+        f"with ground truth and a missing estimate as an error; \"estimated\" counts only the pixels "
+        f"the method gives a disparity for; density is their share. Time ratio against plain SGBM "
+        f"in Python on the same OpenCV build ({same['opencv'] if same else '?'}).",
+        "",
+        "| pair | method | OpenCV | threads | error, all px | error, estimated px | density | ms/pair | time vs plain SGBM |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for pair, metric in (("cones", "bad 1.0"), ("kitti", "D1")):
+        base = same[pair]["plain"]["ms"] if same else None
+        ratio = lambda ms: "-" if not base else f"{ms / base:.2f}x"
+        for p in peers:
+            for key in ("plain", "wls", "dense"):
+                r = p[pair][key]
+                lines.append(
+                    f"| {pair} ({metric}) | {peer_name(p)}: {PEER_LABEL[key]} | {p['opencv']} | {p['threads']} | "
+                    f"{pct(r['error_all_pct'])} | {pct(r['error_estimated_pct'])} | {r['density_pct']:.1f} % | "
+                    f"{r['ms']:.1f} | {ratio(r['ms'])} |")
+        for r in tool["rows"]:
+            if r["pair"] != pair:
+                continue
+            lines.append(
+                f"| {pair} ({metric}) | stereo-depth `{r['preset']}` | {tool['opencv']} | {tool['threads']} | "
+                f"{pct(r['error_all_pct'])} | {pct(r['error_estimated_pct'])} | {r['density_pct']:.1f} % | "
+                f"{r['ms']:.1f} | {ratio(r['ms'])} |")
+    b = tool.get("batch")
+    if b:
+        lines += [
+            "",
+            f"kitti-clip-a, {b['pairs']} pairs, `default` preset, decode + match, best of 3 interleaved rounds:",
+            "",
+            "| run | pairs/s | batch speed-up |",
+            "|---|---|---|",
+            f"| sequential loop, OpenCV's own threads ({b['sequential_cv_threads']}) | {b['sequential_pairs_per_s']:.2f} | {b['parallel_pairs_per_s'] / b['sequential_pairs_per_s']:.2f}x |",
+            f"| sequential loop, 1 OpenCV thread | {b['sequential_1_thread_pairs_per_s']:.2f} | {b['parallel_pairs_per_s'] / b['sequential_1_thread_pairs_per_s']:.2f}x |",
+            f"| rayon batch, {b['workers']} workers, 1 OpenCV thread each | {b['parallel_pairs_per_s']:.2f} | - |",
+        ]
+    return "\n".join(lines)
+
+
+def depth_readme(d):
+    tool = {(r["pair"], r["preset"]): r for r in d["tool"]["rows"]}
+    same = next((p for p in d["peers"] if p["opencv"] == d["tool"]["opencv"]), d["peers"][0])
+    out = []
+    for pair, preset, metric, name in (("cones", "middlebury", "bad 1.0", "Middlebury cones"),
+                                       ("kitti", "kitti", "D1", "KITTI 2012 #70")):
+        t, plain, dense = tool[(pair, preset)], same[pair]["plain"], same[pair]["dense"]
+        out.append(
+            f"On {name} the `{preset}` preset reaches {t['error_all_pct']:.1f} % {metric} over all pixels "
+            f"({t['density_pct']:.0f} % dense); the strongest dense OpenCV-only peer (SGBM + WLS + background "
+            f"fill, same OpenCV) {dense['error_all_pct']:.1f} %; plain SGBM {plain['error_all_pct']:.1f} % over all "
+            f"pixels, {plain['error_estimated_pct']:.1f} % over the {plain['density_pct']:.0f} % it estimates.")
+    return " ".join(out)
+
+
+def calib_table(c):
+    lines = [
+        f"Run {c['date']} on {c['cores']} cores (load average {c['load_before']:.1f} before), median of "
+        f"{c['repeat']} runs. \"defaults\": the tool's joint refinement, automatic cornerSubPix window and "
+        f"outlier rule; \"peer-equivalent\": `--fix-intrinsics --subpix-window 11 --keep-outliers`, the "
+        f"peer's work. Threads: detection threads (the peer detects in sequence). \"vs tool\": in-process "
+        f"time over the tool's, same set, peer-equivalent flags, 1 thread.",
+        "",
+        "| set | who | flags | threads | OpenCV | pairs used | stereo RMS px | baseline | rect. mean dy px | detect s | calib s | in-process s | wall s | vs tool |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in c["rows"]:
+        ref = next(x for x in c["rows"] if x["set"] == r["set"] and x["who"] == "stereo-calib"
+                   and x["flags"] == "peer-equivalent" and x["threads"] == 1)
+        lines.append(
+            f"| {r['set']} | {r['who']} | {r['flags']} | {r['threads']} | {r['opencv']} | {r['pairs_used']}/{r['pairs_total']} | "
+            f"{r['rms_px']:.3f} | {r['baseline_mm']:.3f} | {r['rectified_y_error_mean_px']:.3f} | {r['detection_s']:.3f} | "
+            f"{r['calibration_s']:.3f} | {r['in_process_s']:.3f} | {r['wall_s']:.3f} | {r['in_process_s'] / ref['in_process_s']:.2f}x |")
+    return "\n".join(lines)
+
+
+def main():
+    doc = os.path.join(ROOT, "docs", "benchmarks.md")
+    readme = os.path.join(ROOT, "README.md")
+    done = []
+    d = load("depth")
+    if d:
+        replace_block(doc, "depth", depth_tables(d))
+        replace_block(readme, "depth", depth_readme(d))
+        done.append("depth")
+    c = load("calib")
+    if c:
+        replace_block(doc, "calib", calib_table(c))
+        done.append("calib")
+    print("bench_report: tables written for", ", ".join(done) if done else "nothing (no docs/bench/*.json)")
+
+
+if __name__ == "__main__":
+    main()
