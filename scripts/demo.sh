@@ -8,8 +8,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 
-echo "== building the tools (release)" >&2
-cargo build --release --locked -q -p stereo-synth -p stereo-calib -p stereo-depth -p forceps-track
+echo "== building the tools (release; the first build compiles the OpenCV bindings and takes several minutes)" >&2
+cargo build --release --locked -p stereo-synth -p stereo-calib -p stereo-depth -p forceps-track
 BIN=target/release
 OUT=${DEMO_OUT:-out/demo}
 rm -rf "$OUT"
