@@ -139,6 +139,15 @@ pub enum Kind {
         /// Samples per pixel side.
         #[arg(long)]
         supersample: Option<usize>,
+        /// Instrument kind: bipolar-forceps, grasper, scissors, needle-driver, hook
+        /// [default: the scene file's, else bipolar-forceps]. Nuisances (smoke, blood tint,
+        /// exposure swings, highlights, motion range) are keys of the scene file's
+        /// [nuisances] table (--config).
+        #[arg(long, value_parser = crate::forceps::InstrumentKind::parse)]
+        instrument: Option<crate::forceps::InstrumentKind>,
+        /// Shaft finish: marked, bright-metal, black-coated [default: marked].
+        #[arg(long, value_parser = crate::forceps::ShaftFinish::parse)]
+        finish: Option<crate::forceps::ShaftFinish>,
     },
     /// A stereo sequence through a textured room, with KITTI and TUM pose files.
     Sequence {
@@ -339,6 +348,8 @@ pub fn run(args: Args) -> Result<()> {
             frame_size,
             max_jaw_opening_deg,
             supersample,
+            instrument,
+            finish,
         } => {
             let mut s: VideoScene = load_config(common.config.as_deref())?;
             set(&mut s.frames, frames);
@@ -353,6 +364,8 @@ pub fn run(args: Args) -> Result<()> {
             }
             set(&mut s.max_jaw_opening_deg, max_jaw_opening_deg);
             set(&mut s.supersample, supersample);
+            set(&mut s.instrument, instrument);
+            set(&mut s.finish, finish);
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
             check_out(
@@ -364,6 +377,7 @@ pub fn run(args: Args) -> Result<()> {
                     "ground_truth.csv",
                     "init_bbox.txt",
                     "scene.toml",
+                    "mask",
                 ],
                 &[("--layout", layout.as_deref())],
             )?;

@@ -20,8 +20,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::forceps::Forceps;
+use crate::forceps::{Forceps, InstrumentKind, ShaftFinish};
 use crate::geom::Ray;
+use crate::noise::Noise3;
 use crate::render::{ensure_dir, progress, render, RayTable, Sensor, View};
 use crate::rig::{rectified_calibration, rectified_rig, rig_views};
 use crate::tissue::Tissue;
@@ -70,6 +71,52 @@ pub struct VideoScene {
     /// Samples per pixel side.
     pub supersample: usize,
     pub sensor: Sensor,
+    /// The instrument's working end.
+    pub instrument: InstrumentKind,
+    /// The shaft's surface.
+    pub finish: ShaftFinish,
+    /// Nuisances of real surgery (all off by default; their time course is seeded).
+    pub nuisances: Nuisances,
+}
+
+/// Nuisances of real surgery, each a strength (0 = off). Their motion over time (smoke
+/// drift, exposure swings) is drawn from the video's seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Nuisances {
+    /// Multiplies the instrument's specular highlights (0 = off, i.e. the shipped metal's 1);
+    /// e.g. 3 for glaring highlights.
+    pub specular_gain: f64,
+    /// Drifting smoke: largest share of the colour replaced by grey haze, 0..=0.9. The
+    /// smoke is a layer 40 mm from the cameras (seen with its disparity in both views).
+    pub smoke: f64,
+    /// Blood-red tint of the tissue, 0..=1.
+    pub blood_tint: f64,
+    /// Auto-exposure: the brightness of both views swings by up to this share, 0..=0.8.
+    pub exposure_swing: f64,
+    /// Multiplies the range of the instrument's sideways motion (1 = the shipped range; above
+    /// about 1.7 the tip leaves the view part of the time: partial exit).
+    pub motion_range: f64,
+}
+
+impl Nuisances {
+    fn check(&self) -> Result<(), SynthError> {
+        let range = |name: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(SynthError::param(
+                    &format!("nuisances.{name}"),
+                    format!("must be in {lo}..={hi}, got {v}"),
+                ))
+            }
+        };
+        range("specular_gain", self.specular_gain, 0.0, 20.0)?;
+        range("smoke", self.smoke, 0.0, 0.9)?;
+        range("blood_tint", self.blood_tint, 0.0, 1.0)?;
+        range("exposure_swing", self.exposure_swing, 0.0, 0.8)?;
+        range("motion_range", self.motion_range, 0.0, 3.0)
+    }
 }
 
 impl Default for VideoScene {
@@ -87,6 +134,9 @@ impl Default for VideoScene {
             max_jaw_opening_deg: 30.0,
             supersample: 2,
             sensor: Sensor::default(),
+            instrument: InstrumentKind::default(),
+            finish: ShaftFinish::default(),
+            nuisances: Nuisances::default(),
         }
     }
 }
@@ -178,6 +228,7 @@ impl VideoScene {
                 format!("views of {} are too small", layout.view_size()),
             ));
         }
+        self.nuisances.check()?;
         self.sensor.check()
     }
 }
@@ -192,6 +243,9 @@ pub struct FrameTruth {
     pub tip_mm: Vector3<f64>,
     /// Box around the jaws in left-view pixels `[x, y, w, h]`.
     pub jaw_box: [i32; 4],
+    /// The two jaw ends in the left view (both the hook's tip for the hook): the tip of an
+    /// open instrument is their midpoint, which lies between the jaws, off the metal.
+    pub jaw_ends_px: [Point2<f64>; 2],
 }
 
 /// One rendered frame.
@@ -250,6 +304,9 @@ pub struct VideoRenderer {
     tissue_right: Vec<TissueSample>,
     trocar: Vector3<f64>,
     motion: Motion,
+    /// Smoke density field and the exposure's frequency and phase (seeded).
+    smoke: Noise3,
+    exposure_wave: (f64, f64),
     seed: u64,
 }
 
@@ -294,6 +351,9 @@ impl VideoRenderer {
         let side = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
         let trocar = Vector3::new(side * rng.gen_range(45.0..65.0), rng.gen_range(-55.0..-35.0), 5.0);
         let motion = Motion::random(&mut rng);
+        // Drawn after everything else, so that the scenes of earlier versions are unchanged.
+        let smoke = Noise3::new(rng.gen());
+        let exposure_wave = (rng.gen_range(0.15..0.4), rng.gen_range(0.0..6.3));
         Ok(Self {
             scene: scene.clone(),
             layout,
@@ -305,6 +365,8 @@ impl VideoRenderer {
             tissue_right,
             trocar,
             motion,
+            smoke,
+            exposure_wave,
             seed,
         })
     }
@@ -314,11 +376,71 @@ impl VideoRenderer {
         let t = index as f64 / self.scene.fps;
         let m = &self.motion;
         let z = 57.0 + 11.0 * m.wave(2, t);
-        let nx = 0.3 * m.wave(0, t);
-        let ny = 0.16 * m.wave(1, t);
+        let range = if self.scene.nuisances.motion_range > 0.0 {
+            self.scene.nuisances.motion_range
+        } else {
+            1.0
+        };
+        let nx = 0.3 * range * m.wave(0, t);
+        let ny = 0.16 * range * m.wave(1, t);
         let hinge = Vector3::new(nx * z, ny * z, z);
         let opening = self.scene.max_jaw_opening_deg.to_radians() * (0.5 + 0.5 * m.wave(3, t));
-        Forceps::new(hinge, self.trocar, opening)
+        let mut f = Forceps::of_kind(
+            self.scene.instrument,
+            self.scene.finish,
+            hinge,
+            self.trocar,
+            opening,
+        );
+        if self.scene.nuisances.specular_gain > 0.0 {
+            f.specular_gain = self.scene.nuisances.specular_gain as f32;
+        }
+        f
+    }
+
+    /// The brightness gain of frame `index` (auto-exposure; 1 without that nuisance).
+    fn exposure_gain(&self, index: usize) -> f32 {
+        let t = index as f64 / self.scene.fps;
+        let (freq, phase) = self.exposure_wave;
+        (1.0 + self.scene.nuisances.exposure_swing * (std::f64::consts::TAU * freq * t + phase).sin()) as f32
+    }
+
+    /// Share of the colour replaced by smoke at pixel `(u, v)` of the left view at frame
+    /// `index` (the right view samples it at `u + smoke disparity`).
+    fn smoke_at(&self, u: f64, v: f64, index: usize) -> f32 {
+        let n = &self.scene.nuisances;
+        if n.smoke <= 0.0 {
+            return 0.0;
+        }
+        let t = index as f64 / self.scene.fps;
+        let px = self.scene.focal_px * self.scene.scale;
+        // Normalised image coordinates: the same smoke at any scale; it drifts up and sideways.
+        let p = Vector3::new(u / px * 6.0 + 0.15 * t, v / px * 6.0 - 0.25 * t, 0.3 * t);
+        let density = (0.5 + 0.5 * self.smoke.fbm(&p, 1.0, 3)).clamp(0.0, 1.0);
+        (n.smoke * density * density) as f32
+    }
+
+    /// Instrument mask of the left view at frame `index`: 255 where the pixel centre's ray
+    /// hits the instrument before the tissue, 0 elsewhere; row-major, view size.
+    pub fn instrument_mask(&self, index: usize) -> Result<Vec<u8>, SynthError> {
+        let forceps = self.forceps(index);
+        let view = &self.views.0;
+        let cover = forceps.coverage_mask(view);
+        let (w, h) = (
+            self.rig.left.size.width as usize,
+            self.rig.left.size.height as usize,
+        );
+        let mut mask = vec![0u8; w * h];
+        for (i, m) in mask.iter_mut().enumerate() {
+            if !cover[i] {
+                continue;
+            }
+            let ray = view.pixel_ray((i % w) as f64, (i / w) as f64)?;
+            if forceps.trace(&ray, f64::from(self.tissue_left[i].0)).is_some() {
+                *m = 255;
+            }
+        }
+        Ok(mask)
     }
 
     /// Render frame `index` (0-based).
@@ -326,23 +448,56 @@ impl VideoRenderer {
         let forceps = self.forceps(index);
         let light = Vector3::new(self.scene.baseline_mm / 2.0, 0.0, 0.0);
         let samples = self.rays.samples();
-        let view_image = |view: &View, tissue: &[TissueSample], salt: u64| -> Result<Mat, SynthError> {
-            let mask = forceps.coverage_mask(view);
-            let shade = |ray: &Ray, sample: usize| {
-                let (t_tissue, c_tissue) = tissue[sample / samples];
-                if !mask[sample / samples] {
-                    return c_tissue;
-                }
-                match forceps.trace(ray, f64::from(t_tissue)) {
-                    Some((part, hit)) => forceps.shade(part, ray, &hit, &light),
-                    None => c_tissue,
-                }
-            };
-            let seed = self.seed.wrapping_mul(0x9E37_79B9).wrapping_add(index as u64) ^ salt;
-            render(view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed)
+        let n = &self.scene.nuisances;
+        let gain = self.exposure_gain(index);
+        let blood = n.blood_tint as f32;
+        let width = self.rig.left.size.width as usize;
+        let smoke_disparity_px = self.scene.focal_px * self.scene.scale * self.scene.baseline_mm / 40.0;
+        let smoke_map = |shift_px: f64| -> Vec<f32> {
+            if n.smoke <= 0.0 {
+                return Vec::new();
+            }
+            let h = self.rig.left.size.height as usize;
+            (0..width * h)
+                .into_par_iter()
+                .map(|i| self.smoke_at((i % width) as f64 + shift_px, (i / width) as f64, index))
+                .collect()
         };
-        let left = view_image(&self.views.0, &self.tissue_left, 0x1EF7)?;
-        let right = view_image(&self.views.1, &self.tissue_right, 0x6A17)?;
+        let view_image =
+            |view: &View, tissue: &[TissueSample], salt: u64, smoke: &[f32]| -> Result<Mat, SynthError> {
+                let mask = forceps.coverage_mask(view);
+                let shade = |ray: &Ray, sample: usize| {
+                    let pixel = sample / samples;
+                    let (t_tissue, mut c) = tissue[pixel];
+                    if blood > 0.0 {
+                        c = [
+                            c[0] * (1.0 + 0.15 * blood),
+                            c[1] * (1.0 - 0.65 * blood),
+                            c[2] * (1.0 - 0.6 * blood),
+                        ];
+                    }
+                    if mask[pixel] {
+                        if let Some((part, hit)) = forceps.trace(ray, f64::from(t_tissue)) {
+                            c = forceps.shade(part, ray, &hit, &light);
+                        }
+                    }
+                    if let Some(&a) = smoke.get(pixel) {
+                        c = c.map(|x| x * (1.0 - a) + 0.78 * a);
+                    }
+                    c.map(|x| x * gain)
+                };
+                let seed = self.seed.wrapping_mul(0x9E37_79B9).wrapping_add(index as u64) ^ salt;
+                render(view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed)
+            };
+        // The smoke layer is 40 mm away: a left pixel u sees it where the right pixel
+        // u - d does, so the right view samples the field at u + d.
+        let left = view_image(&self.views.0, &self.tissue_left, 0x1EF7, &smoke_map(0.0))?;
+        let right = view_image(
+            &self.views.1,
+            &self.tissue_right,
+            0x6A17,
+            &smoke_map(smoke_disparity_px),
+        )?;
         let (fw, fh) = self.frame_size;
         let mut sbs = Mat::new_rows_cols_with_default(fh as i32, fw as i32, CV_8UC3, Scalar::all(0.0))?;
         for (img, r) in [(&left, self.layout.left), (&right, self.layout.right)] {
@@ -356,6 +511,8 @@ impl VideoRenderer {
         let jaw_box = forceps
             .jaw_box(|p| cam.project(p).ok(), size.width, size.height)
             .unwrap_or([0, 0, 0, 0]);
+        let [e0, e1] = forceps.jaw_ends();
+        let jaw_ends_px = [cam.project(&Point3::from(e0))?, cam.project(&Point3::from(e1))?];
         Ok(VideoFrame {
             sbs,
             truth: FrameTruth {
@@ -363,6 +520,7 @@ impl VideoRenderer {
                 tip_px,
                 tip_mm: tip,
                 jaw_box,
+                jaw_ends_px,
             },
         })
     }
@@ -392,7 +550,9 @@ fn shade_tissue(tissue: &Tissue, ray: &Ray, t: f64, light: &Vector3<f64>) -> [f3
 
 /// Render and write a video: `video.mp4` (mp4v, `fps` frames/s), `layout.toml`,
 /// `calib.toml`, `ground_truth.csv`, `init_bbox.txt` (a box of the jaw box's size centred on
-/// the first frame's tip, `X,Y,W,H` in left-view pixels) and `scene.toml`. Returns the truth of every frame.
+/// the first frame's tip, `X,Y,W,H` in left-view pixels), `scene.toml` and `mask/NNNNNN.png`
+/// (the instrument's mask in the left view per frame, 255 on the instrument, see
+/// [`VideoRenderer::instrument_mask`]). Returns the truth of every frame.
 pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<FrameTruth>, SynthError> {
     ensure_dir(dir)?;
     let bar = progress(scene.frames as u64, "frames");
@@ -413,9 +573,17 @@ pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<Fram
             .into());
         }
         let mut truth = Vec::with_capacity(scene.frames);
+        let mask_dir = dir.join("mask");
+        ensure_dir(&mask_dir)?;
+        let size = renderer.rig.left.size;
         for i in 0..scene.frames {
             let f = renderer.render_frame(i)?;
             writer.write(&f.sbs)?;
+            let mask = renderer.instrument_mask(i)?;
+            let img = Mat::from_slice(&mask)?
+                .reshape(1, size.height as i32)?
+                .try_clone()?;
+            stereo_cv::io::write_image(&mask_dir.join(format!("{i:06}.png")), &img)?;
             truth.push(f.truth);
             bar.inc(1);
         }
@@ -452,12 +620,16 @@ pub fn initial_box(t: &FrameTruth) -> [i32; 4] {
     [x, y, w, h]
 }
 
-/// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h`.
+/// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,
+/// end1_u,end1_v,end2_u,end2_v` (the jaw ends, left-view pixels).
 pub fn truth_csv(truth: &[FrameTruth]) -> String {
-    let mut s = String::from("frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h\n");
+    let mut s = String::from(
+        "frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,end1_u,end1_v,end2_u,end2_v\n",
+    );
     for t in truth {
+        let [e1, e2] = t.jaw_ends_px;
         s.push_str(&format!(
-            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{}\n",
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
             t.frame,
             t.tip_px.x,
             t.tip_px.y,
@@ -467,7 +639,11 @@ pub fn truth_csv(truth: &[FrameTruth]) -> String {
             t.jaw_box[0],
             t.jaw_box[1],
             t.jaw_box[2],
-            t.jaw_box[3]
+            t.jaw_box[3],
+            e1.x,
+            e1.y,
+            e2.x,
+            e2.y
         ));
     }
     s
