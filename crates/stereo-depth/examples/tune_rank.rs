@@ -49,17 +49,9 @@ fn main() -> Result<()> {
         let left = read_image(&d.join(l), imgcodecs::IMREAD_COLOR).context(dir)?;
         let right = read_image(&d.join(r), imgcodecs::IMREAD_COLOR)?;
         let gt = read_disparity(&d.join(gt), None)?;
-        let frame = ScoreFrame::new(left, right, Some(gt))?;
+        let frame = ScoreFrame::new(left, right, Some((gt, rule)))?;
         let space = Space::new(base.matcher.algorithm, frame.width() as u32, &base);
-        let s = rank_study(
-            &[frame],
-            &space,
-            &base,
-            rule,
-            SelfSupervised::default(),
-            sets,
-            seed,
-        )?;
+        let s = rank_study(&[frame], &space, &base, SelfSupervised::default(), sets, seed)?;
         let lo = s.gt_error_pct.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = s.gt_error_pct.iter().copied().fold(0.0, f64::max);
         println!(

@@ -211,19 +211,10 @@ fn rank_case(dir: &Path, left: &str, right: &str, gt: &str, rule: ErrorRule) -> 
     let l = read_image(&dir.join(left), imgcodecs::IMREAD_COLOR).unwrap();
     let r = read_image(&dir.join(right), imgcodecs::IMREAD_COLOR).unwrap();
     let gt = read_disparity(&dir.join(gt), None).unwrap();
-    let frame = ScoreFrame::new(l, r, Some(gt)).unwrap();
+    let frame = ScoreFrame::new(l, r, Some((gt, rule))).unwrap();
     let base = DepthParams::preset("plain-sgbm").unwrap();
     let space = Space::new(Algorithm::Sgbm, frame.width() as u32, &base);
-    let s = rank_study(
-        &[frame],
-        &space,
-        &base,
-        rule,
-        SelfSupervised::default(),
-        RANK_SETS,
-        7,
-    )
-    .unwrap();
+    let s = rank_study(&[frame], &space, &base, SelfSupervised::default(), RANK_SETS, 7).unwrap();
     assert_eq!(s.gt_error_pct.len(), RANK_SETS);
     s.spearman
 }
@@ -297,4 +288,80 @@ fn auto_search_lowers_the_error_and_writes_a_loadable_set() {
     let start = err_of(&DepthParams::preset("plain-sgbm").unwrap());
     let after = err_of(&tuned);
     assert!(after < start - 5.0, "one round: {start:.2} % -> {after:.2} %");
+}
+
+#[test]
+fn per_segment_gives_one_set_per_lighting_condition() {
+    let Some(dir) = cones() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = tmp.path().join("seq");
+    std::fs::create_dir_all(&seq).unwrap();
+    let l = read_image(&dir.join("im2.png"), imgcodecs::IMREAD_COLOR).unwrap();
+    let r = read_image(&dir.join("im6.png"), imgcodecs::IMREAD_COLOR).unwrap();
+    // Frames 0..=5 as recorded, 6..=11 at half the light.
+    for i in 0..12 {
+        let gain = if i < 6 { 1.0 } else { 0.5 };
+        for (side, img) in [("left", &l), ("right", &r)] {
+            let mut dim = Mat::default();
+            img.convert_to(&mut dim, -1, gain, 0.0).unwrap();
+            stereo_cv::io::write_image(&seq.join(format!("{side}_{i:02}.png")), &dim).unwrap();
+        }
+    }
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let o = tool()
+        .args([
+            "tune",
+            "--auto",
+            "--per-segment",
+            "--rectified",
+            "--preset",
+            "plain-sgbm",
+        ])
+        .args([
+            "--frames",
+            "2",
+            "--rounds",
+            "1",
+            "--max-evals",
+            "12",
+            "--segment-min-frames",
+            "3",
+        ])
+        .arg("--left")
+        .arg(seq.join("left_*.png"))
+        .arg("--right")
+        .arg(seq.join("right_*.png"))
+        .arg("-o")
+        .arg(out.join("scope.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("2 lighting segment(s)"), "{err}");
+    for k in 1..=2 {
+        DepthParams::load(&out.join(format!("scope-seg{k:02}.toml"))).unwrap();
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("scope-segments.json")).unwrap()).unwrap();
+    let segs = report.as_array().unwrap();
+    assert_eq!(segs.len(), 2);
+    assert_eq!(
+        (segs[0]["first_frame"].as_u64(), segs[0]["last_frame"].as_u64()),
+        (Some(0), Some(5))
+    );
+    assert_eq!(
+        (segs[1]["first_frame"].as_u64(), segs[1]["last_frame"].as_u64()),
+        (Some(6), Some(11))
+    );
+    let scored: Vec<u64> = segs[1]["scored_frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_u64())
+        .collect();
+    assert!(
+        scored.iter().all(|&f| (6..=11).contains(&f)) && scored.len() == 2,
+        "{scored:?}"
+    );
 }

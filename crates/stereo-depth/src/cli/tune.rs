@@ -21,7 +21,7 @@ use crate::eval::{read_disparity, ErrorRule};
 use crate::geometry::DepthGeometry;
 use crate::params::{Algorithm, DepthParams};
 use crate::tune::score::{score_frames, Objective, ScoreFrame, SelfSupervised};
-use crate::tune::search::{coordinate_descent, SearchEvent, SearchOptions};
+use crate::tune::search::{coordinate_descent, SearchEvent, SearchOptions, Stop};
 use crate::tune::segments;
 use crate::tune::space::Space;
 use crate::tune::window::{self, Script, WindowFrame, WindowOptions};
@@ -87,6 +87,10 @@ pub struct TuneArgs {
     /// auto (d1 for a 16-bit PNG, else bad1).
     #[arg(long, default_value = "auto")]
     pub metric: String,
+    /// What --auto minimises: gt (the error against --gt) or self (the self-supervised
+    /// score; with --gt the error is then only reported). Default: gt when --gt is given.
+    #[arg(long)]
+    pub score: Option<String>,
     /// Search automatically instead of opening the window.
     #[arg(long)]
     pub auto: bool,
@@ -120,6 +124,10 @@ pub struct TuneArgs {
     /// Most parameter sets scored.
     #[arg(long, default_value_t = 1500)]
     pub max_evals: usize,
+    /// Time budget of one search, s: no new set is scored after it (0: none; with a budget
+    /// the result can depend on the machine's speed).
+    #[arg(long, default_value_t = 540.0)]
+    pub budget_s: f64,
     /// Drive the window by a script of commands instead of the keyboard (see docs).
     #[arg(long, conflicts_with = "auto")]
     pub script: Option<PathBuf>,
@@ -128,6 +136,12 @@ pub struct TuneArgs {
 pub fn run(args: &TuneArgs) -> Result<()> {
     if args.frames == 0 || args.every == 0 {
         bail!("--frames and --every must be at least 1");
+    }
+    if !(args.budget_s >= 0.0 && args.budget_s.is_finite()) {
+        bail!(
+            "--budget-s {}: must be >= 0 seconds (0: no budget)",
+            args.budget_s
+        );
     }
     let base = start_params(args)?;
     let input = input_of(args)?;
@@ -270,7 +284,7 @@ fn read_frames(args: &TuneArgs, input: &StereoInput, keep: Option<&[usize]>) -> 
                     path.display()
                 );
             }
-            Some(read_disparity(path, args.gt_scale)?)
+            Some((read_disparity(path, args.gt_scale)?, error_rule(args, path)?))
         }
         None => None,
     };
@@ -356,16 +370,25 @@ fn error_rule(args: &TuneArgs, gt: &Path) -> Result<ErrorRule> {
 }
 
 fn objective(args: &TuneArgs) -> Result<Objective> {
-    Ok(match &args.gt {
-        Some(gt) => Objective::GroundTruth(error_rule(args, gt)?),
-        None => Objective::SelfSupervised(SelfSupervised::default()),
+    Ok(match (args.score.as_deref(), &args.gt) {
+        (Some("gt") | None, Some(gt)) => Objective::GroundTruth(error_rule(args, gt)?),
+        (Some("gt"), None) => bail!("--score gt needs --gt"),
+        (Some("self") | None, _) => Objective::SelfSupervised(SelfSupervised::default()),
+        (Some(other), _) => bail!("--score {other}: expected gt or self"),
     })
+}
+
+fn rule_name(r: ErrorRule) -> String {
+    if r.relative.is_some() {
+        "D1".into()
+    } else {
+        format!("bad {:.1}", r.max_error_px)
+    }
 }
 
 fn metric_name(o: Objective) -> String {
     match o {
-        Objective::GroundTruth(r) if r.relative.is_some() => "D1 (%)".into(),
-        Objective::GroundTruth(r) => format!("bad {:.1} (%)", r.max_error_px),
+        Objective::GroundTruth(r) => format!("{} (%)", rule_name(r)),
         Objective::SelfSupervised(_) => "self-supervised score".into(),
     }
 }
@@ -395,6 +418,7 @@ fn run_auto(
         seed: args.seed,
         max_rounds: args.rounds,
         max_evaluations: args.max_evals,
+        budget: (args.budget_s > 0.0).then(|| std::time::Duration::from_secs_f64(args.budget_s)),
     };
     let metric = metric_name(objective);
     eprintln!(
@@ -444,6 +468,13 @@ fn run_auto(
     )?;
     pb.finish_and_clear();
     let time_s = t0.elapsed().as_secs_f64();
+    let why = match result.stop {
+        Stop::Converged => "converged".to_owned(),
+        Stop::Rounds => format!("stopped after --rounds {}", args.rounds),
+        Stop::Evaluations => format!("stopped after --max-evals {}", args.max_evals),
+        Stop::Budget => format!("stopped by the time budget --budget-s {}", args.budget_s),
+    };
+    eprintln!("tune: {why}");
     let mut best = result.best.clone();
     let final_scores = score_frames(frames, &best, objective)?;
     let start_scores = score_frames(frames, base, objective)?;
@@ -453,7 +484,7 @@ fn run_auto(
             frames.len()
         ),
         format!(
-            "Seeded coordinate descent (seed {}), {} parameter sets scored in {} round(s), {time_s:.0} s.",
+            "Seeded coordinate descent (seed {}), {} parameter sets scored in {} round(s), {time_s:.0} s, {why}.",
             args.seed, result.evaluations, result.rounds
         ),
         format!(
@@ -464,9 +495,13 @@ fn run_auto(
     if let (Objective::SelfSupervised(_), Some(a), Some(b)) =
         (objective, start_scores.gt_error_pct, final_scores.gt_error_pct)
     {
-        header.push(format!(
-            "(bad 1.0 against ground truth, not used by the search: {a:.2} % -> {b:.2} %)"
-        ));
+        let rule = frames[0].gt.as_ref().map_or(ErrorRule::BAD1, |(_, r)| *r);
+        let line = format!(
+            "Error against ground truth (reported, not used by the search): {} {a:.2} % -> {b:.2} %.",
+            rule_name(rule)
+        );
+        eprintln!("tune: {line}");
+        header.push(line);
     }
     best.description = format!(
         "Tuned automatically on {input_name}: {metric} {:.3} (start {:.3}). Started from: {}",
@@ -560,20 +595,13 @@ fn run_window(args: &TuneArgs, base: DepthParams, frames: Frames) -> Result<()> 
         }
         None => None,
     };
-    let rule = match &args.gt {
-        Some(gt) => Some(error_rule(args, gt)?),
-        None => None,
-    };
     let shown: Vec<WindowFrame> = frames
         .frames
         .into_iter()
         .zip(frames.names)
         .map(|(f, name)| WindowFrame {
             name,
-            gt: match (f.gt.clone(), rule) {
-                (Some(g), Some(r)) => Some((g, r)),
-                _ => None,
-            },
+            gt: f.gt.clone(),
             left: f.left,
             right: f.right,
         })

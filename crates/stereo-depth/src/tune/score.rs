@@ -79,8 +79,9 @@ pub struct ScoreFrame {
     grey_left: Vec<f32>,
     width: usize,
     height: usize,
-    /// Ground-truth disparity of the left view (px; non-finite = unknown).
-    pub gt: Option<FloatImage>,
+    /// Ground-truth disparity of the left view (px; non-finite = unknown) and the rule its
+    /// error is reported with.
+    pub gt: Option<(FloatImage, ErrorRule)>,
 }
 
 /// The figures of one parameter set on one frame.
@@ -98,9 +99,9 @@ pub struct FrameScore {
 
 impl ScoreFrame {
     /// Prepare a rectified pair (8-bit, same size) and its optional ground truth.
-    pub fn new(left: Mat, right: Mat, gt: Option<FloatImage>) -> Result<Self, DepthError> {
+    pub fn new(left: Mat, right: Mat, gt: Option<(FloatImage, ErrorRule)>) -> Result<Self, DepthError> {
         let (w, h) = (left.cols() as usize, left.rows() as usize);
-        if let Some(g) = &gt {
+        if let Some((g, _)) = &gt {
             if (g.width, g.height) != (w, h) {
                 return Err(DepthError::input(
                     "ground truth",
@@ -139,15 +140,20 @@ impl ScoreFrame {
         let mut matcher = Matcher::new(params)?;
         let (dl, times) = matcher.compute_timed(&self.left, &self.right)?;
         let density_pct = 100.0 * crate::post::density(&dl);
-        let gt_error_pct = match (&self.gt, objective) {
-            (Some(gt), Objective::GroundTruth(rule)) => Some(evaluate(&dl, gt, rule)?.error_all_pct),
-            (Some(gt), Objective::SelfSupervised(_)) => {
-                Some(evaluate(&dl, gt, ErrorRule::BAD1)?.error_all_pct)
-            }
-            (None, _) => None,
+        let gt_error_pct = match &self.gt {
+            Some((gt, rule)) => Some(evaluate(&dl, gt, *rule)?.error_all_pct),
+            None => None,
         };
         let score = match objective {
-            Objective::GroundTruth(_) => gt_error_pct.unwrap_or(f64::INFINITY),
+            Objective::GroundTruth(rule) => match &self.gt {
+                Some((gt, _)) => evaluate(&dl, gt, rule)?.error_all_pct,
+                None => {
+                    return Err(DepthError::input(
+                        "tune",
+                        "scoring against ground truth needs ground truth",
+                    ))
+                }
+            },
             Objective::SelfSupervised(w) => {
                 let (dr_m, _) = matcher.compute_timed(&self.mirrored_left, &self.mirrored_right)?;
                 let dr = mirror(&dr_m);
@@ -266,12 +272,11 @@ pub struct RankStudy {
 }
 
 /// Score `n` random parameter sets of `space` (around `base`, seed `seed`) on `frames`
-/// (which must have ground truth) both ways.
+/// both ways: against their ground truth (with each frame's rule) and self-supervised.
 pub fn rank_study(
     frames: &[ScoreFrame],
     space: &super::space::Space,
     base: &DepthParams,
-    rule: ErrorRule,
     weights: SelfSupervised,
     n: usize,
     seed: u64,
@@ -279,8 +284,13 @@ pub fn rank_study(
     let (mut gt_error_pct, mut self_supervised) = (Vec::new(), Vec::new());
     for pt in space.random_points(base, n, seed) {
         let p = space.apply(base, &pt);
-        gt_error_pct.push(score_frames(frames, &p, Objective::GroundTruth(rule))?.score);
-        self_supervised.push(score_frames(frames, &p, Objective::SelfSupervised(weights))?.score);
+        // One matching serves both: the self-supervised score reports the frames' error.
+        let s = score_frames(frames, &p, Objective::SelfSupervised(weights))?;
+        let error = s
+            .gt_error_pct
+            .ok_or_else(|| DepthError::input("rank study", "the frames need ground truth"))?;
+        gt_error_pct.push(error);
+        self_supervised.push(s.score);
     }
     let spearman = spearman(&gt_error_pct, &self_supervised);
     Ok(RankStudy {

@@ -7,14 +7,17 @@
 //! when WLS is on, ...), score every other legal value with the rest fixed and move to the
 //! best one if it is strictly better. Parameter sets that fail validation (say `P2 <= P1`)
 //! are skipped. Every set is scored once: results are cached by point. The search stops
-//! after a round that changed nothing, after [`SearchOptions::max_rounds`] rounds, or when
-//! [`SearchOptions::max_evaluations`] sets have been scored.
+//! after a round that changed nothing, after [`SearchOptions::max_rounds`] rounds, when
+//! [`SearchOptions::max_evaluations`] sets have been scored, or when the time budget
+//! [`SearchOptions::budget`] is spent (the one limit that makes the result depend on the
+//! machine's speed; without it the search is reproducible).
 //!
 //! A switch that opens dimensions of its own (WLS, the left-right check, hole filling) is
 //! also tried together with each value of its first dependent dimension, so that turning
 //! WLS on is judged with a good lambda and not only with the base file's.
 
 use std::collections::HashMap;
+use std::time::{Duration, Instant};
 
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -30,6 +33,8 @@ pub struct SearchOptions {
     pub seed: u64,
     pub max_rounds: usize,
     pub max_evaluations: usize,
+    /// No new set is scored once this much time has passed since the start.
+    pub budget: Option<Duration>,
 }
 
 impl Default for SearchOptions {
@@ -38,6 +43,7 @@ impl Default for SearchOptions {
             seed: 1,
             max_rounds: 6,
             max_evaluations: 1500,
+            budget: None,
         }
     }
 }
@@ -71,6 +77,21 @@ pub struct SearchResult {
     pub start_score: f64,
     pub evaluations: usize,
     pub rounds: usize,
+    /// Why the search ended.
+    pub stop: Stop,
+}
+
+/// Why a search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// A whole round changed nothing.
+    Converged,
+    /// [`SearchOptions::max_rounds`] rounds were run.
+    Rounds,
+    /// [`SearchOptions::max_evaluations`] sets were scored.
+    Evaluations,
+    /// The time budget was spent.
+    Budget,
 }
 
 /// Seeded coordinate descent (see the module doc). `score` returns the value to minimise.
@@ -85,6 +106,9 @@ where
     S: FnMut(&DepthParams) -> Result<f64, DepthError>,
     E: FnMut(SearchEvent),
 {
+    let t0 = Instant::now();
+    let over_budget = || options.budget.is_some_and(|b| t0.elapsed() >= b);
+    let mut stop = Stop::Rounds;
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut cache: HashMap<Point, f64> = HashMap::new();
     let mut evaluations = 0usize;
@@ -159,6 +183,11 @@ where
             let mut moved_to: Option<Point> = None;
             for pt in candidates {
                 if evaluations >= options.max_evaluations {
+                    stop = Stop::Evaluations;
+                    break;
+                }
+                if over_budget() {
+                    stop = Stop::Budget;
                     break;
                 }
                 let s = eval(&pt, best, &mut evaluations, &mut on_event)?;
@@ -184,7 +213,11 @@ where
             evaluations,
             changes: changes.clone(),
         });
+        if matches!(stop, Stop::Evaluations | Stop::Budget) {
+            break;
+        }
         if changes.is_empty() {
+            stop = Stop::Converged;
             break;
         }
     }
@@ -196,6 +229,7 @@ where
         start_score,
         evaluations,
         rounds,
+        stop,
     })
 }
 
@@ -244,5 +278,6 @@ mod tests {
         assert_eq!(again.best_point, r.best_point);
         assert_eq!(again.evaluations, r.evaluations);
         assert!(r.start_score > r.best_score);
+        assert_eq!(r.stop, Stop::Converged);
     }
 }
