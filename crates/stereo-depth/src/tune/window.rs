@@ -174,11 +174,17 @@ pub fn run(frames: Vec<WindowFrame>, options: WindowOptions) -> Result<(), Depth
                 }
             }
         }
-        None => while st.pump(30)? {},
+        // Until `q` / Esc, or until the user closes the window.
+        None => while st.pump(30)? && window_open()? {},
     }
     highgui::destroy_all_windows().ctx("destroyAllWindows")?;
     highgui::wait_key(1).ctx("waitKey")?;
     Ok(())
+}
+
+fn window_open() -> Result<bool, DepthError> {
+    let visible = highgui::get_window_property(WINDOW, highgui::WND_PROP_VISIBLE).ctx("getWindowProperty")?;
+    Ok(visible >= 1.0)
 }
 
 fn open_window(st: &State) -> Result<(), DepthError> {
