@@ -72,10 +72,12 @@ pub(crate) fn measure_window(
         tip,
     );
     times[4] = t.elapsed().as_secs_f64() * 1e3;
-    let tip = est.map(|e| {
-        let u = f64::from(strip.rect.x + bis.x) + e.tip_u;
-        let v = f64::from(strip.rect.y + bis.y) + e.tip_v;
-        (e, u, v)
+    let tip = est.map(|mut e| {
+        let (du, dv) = (f64::from(strip.rect.x + bis.x), f64::from(strip.rect.y + bis.y));
+        // The end point in view pixels too (the estimate's tip stays in window pixels).
+        e.end_u += du;
+        e.end_v += dv;
+        (e, e.tip_u + du, e.tip_v + dv)
     });
     Ok(Measurement { tip, times })
 }

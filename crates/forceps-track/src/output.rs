@@ -15,7 +15,7 @@ use crate::health::Status;
 
 /// The CSV header line.
 pub const CSV_COLUMNS: &str =
-    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,tip_confidence,disparity_px,depth_mm,x_mm,y_mm,z_mm";
+    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,tip_confidence,end_x,end_y,disparity_px,depth_mm,x_mm,y_mm,z_mm";
 
 /// One frame of the track. Box and tip in (rectified) left-view pixels: the box in
 /// pixel-edge coordinates (`box_x..box_x + box_w`), the tip in pixel-centre coordinates.
@@ -28,6 +28,9 @@ pub struct Row {
     pub tip: Option<[f64; 2]>,
     /// The tip measurement's support, 0..=1 ([`crate::tip::TipEstimate::confidence`]).
     pub tip_confidence: Option<f64>,
+    /// The instrument's far end as a pixel of its segmented region, view pixel centres
+    /// ([`crate::tip::TipEstimate::end_u`]).
+    pub instrument_end: Option<[f64; 2]>,
     pub disparity_px: Option<f64>,
     pub depth_mm: Option<f64>,
     pub xyz_mm: Option<[f64; 3]>,
@@ -40,9 +43,10 @@ impl Row {
         }
         let b = self.bbox.map_or([None; 4], |b| b.map(Some));
         let t = self.tip.map_or([None; 2], |t| t.map(Some));
+        let e = self.instrument_end.map_or([None; 2], |t| t.map(Some));
         let p = self.xyz_mm.map_or([None; 3], |p| p.map(Some));
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.frame,
             opt(self.time_s, 4),
             self.status.map(|s| s.as_str()).unwrap_or(""),
@@ -53,6 +57,8 @@ impl Row {
             opt(t[0], 2),
             opt(t[1], 2),
             opt(self.tip_confidence, 3),
+            opt(e[0], 2),
+            opt(e[1], 2),
             opt(self.disparity_px, 3),
             opt(self.depth_mm, 2),
             opt(p[0], 2),
@@ -232,7 +238,7 @@ mod tests {
         };
         let line = r.to_csv();
         assert_eq!(line.split(',').count(), CSV_COLUMNS.split(',').count());
-        assert_eq!(line, "3,,lost,,,,,,,,,,,,");
+        assert_eq!(line, "3,,lost,,,,,,,,,,,,,,");
     }
 
     #[test]

@@ -378,6 +378,7 @@ impl<'a> Session<'a> {
             status: Some(status),
             ..Row::default()
         };
+        row.instrument_end = measured.map(|(e, _, _)| [e.end_u, e.end_v]);
         let tip = measured.map(|m| self.place_tip(m, status, initial));
         if let Some(b) = box_small {
             row.bbox = Some(self.report_box(b, tip.as_ref()));

@@ -114,6 +114,12 @@ pub struct TipEstimate {
     /// with a valid disparity times the share of the instrument's pixels that agree with the
     /// affine fit within [`TipParams::plane_outlier_px`] (0 without a fit).
     pub confidence: f64,
+    /// The instrument's far end as a pixel of the instrument: of the instrument pixels
+    /// farthest along the axis (the last [`TipParams::tip_quantile`], at least
+    /// [`TipParams::end_min_px`]), the one nearest to `tip`. For open jaws `tip` (their ends'
+    /// midpoint) lies between the jaws; this point lies on one of them.
+    pub end_u: f64,
+    pub end_v: f64,
 }
 
 impl TipEstimate {
@@ -175,6 +181,7 @@ pub fn estimate_tip(
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
     let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
+    let (end_u, end_v) = end_on_instrument(&pts, axis, (tip_u, tip_v), p);
     let fit = affine_at(&pts, tip_u, tip_v, p).filter(|(f, _)| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
     let plane = fit.map(|(f, _)| f);
     let inlier_frac = fit.map_or(0.0, |(_, inliers)| inliers as f64 / pts.len() as f64);
@@ -208,7 +215,34 @@ pub fn estimate_tip(
         axis,
         plane,
         confidence,
+        end_u,
+        end_v,
     })
+}
+
+/// Of the points farthest along `axis` (the last `tip_quantile` of the projections, at least
+/// `end_min_px`), the one nearest to `tip`: a pixel of the instrument at its far end.
+fn end_on_instrument(
+    pts: &[(f64, f64, f32)],
+    axis: (f64, f64),
+    tip: (f64, f64),
+    p: &TipParams,
+) -> (f64, f64) {
+    let mut along: Vec<(f64, usize)> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, q)| (q.0 * axis.0 + q.1 * axis.1, i))
+        .collect();
+    along.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let k = ((pts.len() as f64 * f64::from(p.tip_quantile)).ceil() as usize)
+        .max(p.end_min_px)
+        .min(pts.len());
+    let d2 = |i: usize| (pts[i].0 - tip.0).powi(2) + (pts[i].1 - tip.1).powi(2);
+    along[..k]
+        .iter()
+        .map(|&(_, i)| i)
+        .min_by(|&a, &b| d2(a).total_cmp(&d2(b)))
+        .map_or(tip, |i| (pts[i].0, pts[i].1))
 }
 
 /// Otsu threshold of 8-bit values: the first value of the upper class, or `None` when the
@@ -558,6 +592,44 @@ mod tests {
         // Without the colours the filled gap hides the jaws: the tip is not found as well.
         let err = |e: &TipEstimate| (e.tip_u - end_u).hypot(e.tip_v - 30.0);
         assert!(err(&without) >= err(&with), "{without:?}");
+    }
+
+    #[test]
+    fn the_end_point_is_a_pixel_of_an_open_jaw_near_its_end() {
+        // Two jaws from the left border, 3 px thick, ends at (60, 12) and (60, 48); the gap
+        // between them is tissue. The midpoint of the ends (60, 30) lies in the gap; the end
+        // point must lie on a jaw, at its far end.
+        let (w, h) = (80usize, 60usize);
+        let (ja, jb) = (((0.0, 27.0), (60.0, 12.0)), ((0.0, 33.0), (60.0, 48.0)));
+        let mut disp = vec![20.0f32; w * h];
+        let mut on = vec![false; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let (uf, vf) = (u as f64, v as f64);
+                if seg_dist(uf, vf, ja.0, ja.1) <= 3.0 || seg_dist(uf, vf, jb.0, jb.1) <= 3.0 {
+                    disp[v * w + u] = 35.0;
+                    on[v * w + u] = true;
+                }
+            }
+        }
+        let est = estimate_tip(&disp, None, w, h, &TipParams::default()).unwrap();
+        let (u, v) = (est.end_u.round() as usize, est.end_v.round() as usize);
+        assert!(
+            on[v * w + u],
+            "end ({}, {}) is not on a jaw: {est:?}",
+            est.end_u,
+            est.end_v
+        );
+        assert!(
+            est.end_u >= 57.0,
+            "end ({}, {}) is not at the far end",
+            est.end_u,
+            est.end_v
+        );
+        assert!(
+            !on[30 * w + 60],
+            "the midpoint of the ends is tissue in this scene"
+        );
     }
 
     #[test]

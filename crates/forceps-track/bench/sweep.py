@@ -1,0 +1,219 @@
+#!/usr/bin/env python3
+"""forceps-track over many seeds of every instrument kind (issue 12's test bed).
+
+For each kind and seed: stereo-synth renders a 2600x1000 side-by-side video (the seed also
+picks the shaft finish and draws the nuisances: smoke, blood tint, auto-exposure swings,
+highlights; see draw_nuisances), forceps-track runs on it with the true calibration and the
+first box of init_bbox.txt (the first jaw box's size centred on the first true tip), and
+the track is compared with the truth:
+
+  tip10     share of frames whose reported tip (tip_x, tip_y) is within 10 px (x scale) of
+            the true tip; a frame without a tip counts as a miss
+  box10     the same for the reported box's centre
+  on_mask   share of frames whose reported tip pixel lies on the instrument's mask
+            (mask/NNNNNN.png; a frame without a tip counts as off)
+  end10, end_on_mask  the same two figures for the instrument's end point (end_x, end_y)
+  truth_on_mask       share of frames whose TRUE tip pixel lies on the mask (the midpoint
+            of open jaws lies between them: the two targets conflict there)
+  depth     median relative error of depth_mm against tip_z_mm
+  fps       the tool's whole run (track.json frames_per_s)
+
+Prints one line per video and, per kind, the median and the worst seed of each figure (a
+Markdown table), and writes everything as JSON (--json). With --paper, the paper-style
+full-frame pipeline (paper_pipeline.py --fixed) also runs on the first seed of each kind, in
+the same run, for the frame-rate ratio.
+
+Setup (once): python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
+Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
+  .venv/bin/python crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
+      [--kinds grasper,hook] [--out target/forceps-sweep] [--paper] [--json sweep.json]
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import random
+import statistics
+import subprocess
+import sys
+import tomllib
+
+import cv2
+
+KINDS = ["bipolar-forceps", "grasper", "scissors", "needle-driver", "hook"]
+FINISHES = ["marked", "bright-metal", "black-coated"]
+NEAR_PX = 10.0
+
+
+def draw_nuisances(seed):
+    """The seed's nuisances: each present with probability 1/2, at a random strength."""
+    rng = random.Random(1000003 * seed + 17)
+    n = {}
+    if rng.random() < 0.5:
+        n["smoke"] = round(rng.uniform(0.1, 0.5), 3)
+    if rng.random() < 0.5:
+        n["blood_tint"] = round(rng.uniform(0.2, 0.7), 3)
+    if rng.random() < 0.5:
+        n["exposure_swing"] = round(rng.uniform(0.05, 0.3), 3)
+    if rng.random() < 0.5:
+        n["specular_gain"] = round(rng.uniform(1.5, 4.0), 3)
+    return n
+
+
+def render(synth, out, kind, seed, frames, scale):
+    finish = FINISHES[seed % len(FINISHES)]
+    nuis = draw_nuisances(seed)
+    os.makedirs(out, exist_ok=True)
+    cfg = os.path.join(out, "..", f"scene-{kind}-{seed}.toml")
+    with open(cfg, "w") as f:
+        f.write("[nuisances]\n")
+        for k, v in nuis.items():
+            f.write(f"{k} = {v}\n")
+    if not os.path.isfile(os.path.join(out, "ground_truth.csv")):
+        subprocess.run(
+            [synth, "video", "--out", out, "--seed", str(seed), "--frames", str(frames),
+             "--scale", str(scale), "--instrument", kind, "--finish", finish, "--config", cfg,
+             "--force"],
+            check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return finish, nuis
+
+
+def num(r, k):
+    try:
+        x = float(r.get(k, ""))
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def evaluate(video_dir, track_csv, scale):
+    with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
+        truth = {int(r["frame"]): r for r in csv.DictReader(f)}
+    with open(track_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    near = box_near = on_mask = end_near = end_on = truth_on = 0
+    derr = []
+
+    def on(m, u, v):
+        x, y = int(round(u)), int(round(v))
+        return 0 <= y < m.shape[0] and 0 <= x < m.shape[1] and m[y, x] > 0
+
+    for r in rows:
+        i = int(r["frame"])
+        t = truth[i]
+        tu, tv = float(t["tip_u"]), float(t["tip_v"])
+        m = cv2.imread(os.path.join(video_dir, "mask", f"{i:06d}.png"), cv2.IMREAD_GRAYSCALE)
+        truth_on += on(m, tu, tv)
+        u, v = num(r, "tip_x"), num(r, "tip_y")
+        if u is not None and v is not None:
+            near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
+            on_mask += on(m, u, v)
+        u, v = num(r, "end_x"), num(r, "end_y")
+        if u is not None and v is not None:
+            end_near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
+            end_on += on(m, u, v)
+        bx, by, bw, bh = (num(r, k) for k in ("box_x", "box_y", "box_w", "box_h"))
+        if None not in (bx, by, bw, bh):
+            if math.hypot(bx + bw / 2 - 0.5 - tu, by + bh / 2 - 0.5 - tv) <= NEAR_PX * scale:
+                box_near += 1
+        z = num(r, "depth_mm")
+        if z is not None:
+            tz = float(t["tip_z_mm"])
+            derr.append(abs(z - tz) / tz)
+    n = max(len(rows), 1)
+    return {
+        "frames": len(rows),
+        "tip10": near / n,
+        "box10": box_near / n,
+        "on_mask": on_mask / n,
+        "end10": end_near / n,
+        "end_on_mask": end_on / n,
+        "truth_on_mask": truth_on / n,
+        "depth": statistics.median(derr) if derr else None,
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=1)
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--out", default="target/forceps-sweep")
+    ap.add_argument("--bin", default="target/release")
+    ap.add_argument("--paper", action="store_true")
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    synth, tool = os.path.join(a.bin, "stereo-synth"), os.path.join(a.bin, "forceps-track")
+    here = os.path.dirname(os.path.abspath(__file__))
+    results = []
+    for kind in a.kinds.split(","):
+        if kind not in KINDS:
+            sys.exit(f"--kinds: unknown kind {kind!r}, one of {', '.join(KINDS)}")
+        for seed in range(a.first_seed, a.first_seed + a.seeds):
+            vd = os.path.join(a.out, f"{kind}-{seed}")
+            finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale)
+            bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
+            track = os.path.join(a.out, f"{kind}-{seed}.csv")
+            p = subprocess.run(
+                [tool, "--video", os.path.join(vd, "video.mp4"), "--layout", os.path.join(vd, "layout.toml"),
+                 "--calib", os.path.join(vd, "calib.toml"), "--bbox", bbox, "-q", "--no-plot", "-o", track],
+                capture_output=True, text=True)
+            if p.returncode != 0:
+                print(f"{kind} seed {seed}: forceps-track failed: {p.stderr.strip()}", file=sys.stderr)
+                results.append({"kind": kind, "seed": seed, "error": p.stderr.strip()})
+                continue
+            e = evaluate(vd, track, a.scale)
+            e["fps"] = json.load(open(track[:-4] + ".json"))["frames_per_s"]
+            e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox)
+            if a.paper and seed == a.first_seed:
+                with open(os.path.join(vd, "calib.toml"), "rb") as f:
+                    c = tomllib.load(f)
+                focal = c["left"]["camera_matrix"][0][0]
+                baseline = math.sqrt(sum(x * x for x in c["extrinsics"]["translation_right_from_left_mm"]))
+                pp = subprocess.run(
+                    [sys.executable, os.path.join(here, "paper_pipeline.py"), os.path.join(vd, "video.mp4"),
+                     "--bbox", bbox, "--focal-px", str(focal), "--baseline-mm", str(baseline), "--fixed",
+                     "-o", os.path.join(a.out, f"{kind}-{seed}-paper.csv")],
+                    capture_output=True, text=True, check=True)
+                e["paper_fps"] = json.loads(pp.stdout)["frames_per_s"]
+            results.append(e)
+            d = "-" if e["depth"] is None else f"{100 * e['depth']:.2f} %"
+            extra = f", paper {e['paper_fps']:.1f} fps ({e['fps'] / e['paper_fps']:.1f}x)" if "paper_fps" in e else ""
+            print(f"{kind} seed {seed} ({finish}, {nuis}, box {bbox}): tip10 {100 * e['tip10']:.1f} %, "
+                  f"box10 {100 * e['box10']:.1f} %, on mask {100 * e['on_mask']:.1f} %, end10 {100 * e['end10']:.1f} %, "
+                  f"end on mask {100 * e['end_on_mask']:.1f} %, true tip on mask {100 * e['truth_on_mask']:.1f} %, depth {d}, "
+                  f"{e['fps']:.1f} fps{extra}", flush=True)
+    print()
+    print("| kind | seeds | tip within 10 px: median / worst | box centre within 10 px: median / worst "
+          "| tip on mask: median / worst | end point within 10 px | end point on mask | true tip on mask "
+          "| depth error: median / worst | frames/s median | vs paper |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for kind in a.kinds.split(","):
+        rs = [r for r in results if r["kind"] == kind and "error" not in r]
+        failed = sum(1 for r in results if r["kind"] == kind and "error" in r)
+        if not rs:
+            continue
+
+        def mw(key, worst=min):
+            v = [r[key] for r in rs if r[key] is not None]
+            return statistics.median(v), worst(v)
+
+        t, b, m = mw("tip10"), mw("box10"), mw("on_mask")
+        e10, eon, ton = mw("end10"), mw("end_on_mask"), mw("truth_on_mask")
+        dm = mw("depth", max)
+        fps = statistics.median(r["fps"] for r in rs)
+        ratio = [r["fps"] / r["paper_fps"] for r in rs if "paper_fps" in r]
+        pct = lambda x: f"{100 * x[0]:.1f} / {100 * x[1]:.1f} %"
+        print(f"| {kind} | {len(rs)}{f' ({failed} failed)' if failed else ''} | {pct(t)} | {pct(b)} | {pct(m)} "
+              f"| {pct(e10)} | {pct(eon)} | {pct(ton)} | {100 * dm[0]:.2f} / {100 * dm[1]:.2f} % | {fps:.1f} "
+              f"| {f'{statistics.median(ratio):.1f}x' if ratio else '-'} |")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
