@@ -60,7 +60,10 @@ impl Annotator {
         cv(self.writer.release(), || {
             format!("closing {}", self.path.display())
         })?;
-        stereo_cv::io::finish_temp_path(&self.tmp, &self.path)?;
+        if let Err(e) = stereo_cv::io::finish_temp_path(&self.tmp, &self.path) {
+            let _ = std::fs::remove_file(&self.tmp);
+            return Err(e.into());
+        }
         Ok(())
     }
 }

@@ -105,6 +105,53 @@ pub struct Args {
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Replace an existing file of a stereo-synth set (its ground truth) with an output.
+    /// An input is never replaced.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The toolkit's rule for outputs (`stereo_cv::outputs`), before any frame is read: no
+/// output is an input (video, images, calibration, layout, parameter files), an existing
+/// folder, or another output of the run.
+fn check_outputs(a: &Args, s: &Settings) -> anyhow::Result<()> {
+    use stereo_cv::outputs::{self, Input, Output, Tool};
+    let mut inputs = Vec::new();
+    let named = [
+        ("--video", &a.video),
+        ("--left", &a.left),
+        ("--right", &a.right),
+        ("--layout", &a.layout),
+        ("--params", &a.params),
+        ("--track-params", &a.track_params),
+    ];
+    for (arg, p) in named {
+        if let Some(p) = p {
+            inputs.push(Input::new(arg, p));
+            if p.is_dir() {
+                for entry in std::fs::read_dir(p).into_iter().flatten().flatten() {
+                    inputs.push(Input::new(arg, entry.path()));
+                }
+            }
+        }
+    }
+    inputs.extend(a.calib.iter().map(|p| Input::new("--calib", p)));
+    let summary_arg = if a.summary.is_some() {
+        "--summary"
+    } else {
+        "--summary (default)"
+    };
+    let plot_arg = if a.plot.is_some() {
+        "--plot"
+    } else {
+        "--plot (default)"
+    };
+    let mut outs = vec![Output::file("-o", &s.csv), Output::file(summary_arg, &s.summary)];
+    outs.extend(s.plot.iter().map(|p| Output::file(plot_arg, p)));
+    outs.extend(s.tum.iter().map(|p| Output::file("--tum", p)));
+    outs.extend(s.annotated.iter().map(|p| Output::file("--annotated", p)));
+    outputs::check_outputs(Tool::ForcepsTrack, &inputs, &outs, a.force)?;
+    Ok(())
 }
 
 fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
@@ -167,6 +214,10 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
 
     let mut params = TrackParams::load_or_shipped(a.track_params.as_deref())?;
     if let Some(w) = a.track_width {
+        // The same rule as track.width_px in the parameter set.
+        if !(16..=100_000).contains(&w) {
+            bail!("--track-width {w} is not allowed: the tracking image must be 16..=100000 px wide");
+        }
         params.track.width_px = w;
     }
     let matcher = params.depth_params(a.params.as_deref())?;
@@ -215,6 +266,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
 /// Parse, validate, run, and print a one-line result.
 pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
     let s = settings(&args)?;
+    check_outputs(&args, &s)?;
     let report = run(&s)?;
     let m = &report.summary;
     eprintln!(

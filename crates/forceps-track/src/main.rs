@@ -6,6 +6,13 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = forceps_track::cli::Args::parse();
+    // Ctrl-C ends the run after the frame in progress, with every completed row kept and no
+    // temporary file left behind (a second Ctrl-C is not needed: the loop checks per frame).
+    if let Err(e) = ctrlc::set_handler(forceps_track::pipeline::request_stop) {
+        eprintln!(
+            "forceps-track: warning: cannot catch Ctrl-C ({e}): an interrupted run may leave temporary files"
+        );
+    }
     match forceps_track::cli::main_with(args) {
         Ok(code) => code,
         Err(e) => {

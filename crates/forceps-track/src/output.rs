@@ -124,8 +124,19 @@ impl CsvWriter {
             source,
         })?;
         drop(file);
-        stereo_cv::io::finish_temp_path(&self.tmp, &self.path)?;
+        if let Err(e) = stereo_cv::io::finish_temp_path(&self.tmp, &self.path) {
+            // Not renamed (the target is a folder, or not writable): no hidden file stays.
+            let _ = std::fs::remove_file(&self.tmp);
+            return Err(e.into());
+        }
         Ok(())
+    }
+
+    /// Remove the temporary file without writing the target (a run that failed before its
+    /// first row).
+    pub fn discard(mut self) {
+        self.out = None;
+        let _ = std::fs::remove_file(&self.tmp);
     }
 }
 

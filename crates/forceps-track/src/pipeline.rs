@@ -1,6 +1,7 @@
 //! One run of the tool: frames in, track rows out. See `docs/forceps-track.md` for the
 //! per-frame algorithm.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use opencv::core::{Mat, Size};
@@ -14,6 +15,21 @@ use crate::output::{CsvWriter, Row, Summary};
 use crate::session::Session;
 use crate::settings::{DepthSource, InitialBox, Settings};
 use crate::source::{mat_size, FrameSource};
+
+/// Set (by the binary's Ctrl-C handler, [`request_stop`]) to end the run after the frame in
+/// progress: the rows computed so far are kept and every output is finished, as for an
+/// input that fails part way.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Ask the running [`run`] to stop after the current frame (safe from a signal handler).
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// The smallest box side, in tracking-image pixels, a tracker is started on: OpenCV's CSRT
+/// asserts on a 1x1 box and MIL's feature sampling never ends on a 4x4 one (5x5 starts);
+/// 8 px keeps a margin.
+pub const MIN_TRACK_BOX_PX: f64 = 8.0;
 
 /// What a finished run returns.
 #[derive(Debug, Clone)]
@@ -91,7 +107,22 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         )
         .into());
     }
+    // The depth matcher's range and block against the view, before any OpenCV call.
+    s.matcher
+        .check_image(view.width as i32, view.height as i32)
+        .map_err(TrackError::from)?;
     let map = ScaleMap::for_width(view, s.params.track.width_px)?;
+    let small = map.to_small(initial);
+    if small.w < MIN_TRACK_BOX_PX || small.h < MIN_TRACK_BOX_PX {
+        return Err(TrackError::invalid(
+            "--bbox",
+            format!(
+                "the {:.0}x{:.0} px box is {:.1}x{:.1} px in the {} tracking image (track width {} px): a tracker needs at least {MIN_TRACK_BOX_PX}x{MIN_TRACK_BOX_PX} px there; draw a larger box or raise --track-width",
+                initial.w, initial.h, small.w, small.h, map.small, map.small.width
+            ),
+        )
+        .into());
+    }
     let fps = source.fps().or(s.fps);
     if let (Some(p), None) = (&s.tum, fps) {
         return Err(TrackError::invalid(
@@ -107,22 +138,36 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let mut source = crate::source::Prefetch::start(source, 3);
     let mut session = Session::new(s, view, map, rectifier, depth, decode0 * 1e3)?;
     let notes = column_notes(s, &session, fps);
+    // Frame 0 before any output: a tracker that cannot start on the box, or a matcher that
+    // refuses the view, is a setup error and writes nothing.
+    let (row0, left0) = session.step(&first, initial)?;
+    let left0 = left0.into_owned();
     let mut csv = CsvWriter::create(&s.csv)?;
     let mut annot = match &s.annotated {
-        Some(p) => Some(Annotator::create(
+        Some(p) => match Annotator::create(
             p,
             fps.unwrap_or(20.0),
             Size::new(view.width as i32, view.height as i32),
-        )?),
+        ) {
+            Ok(a) => Some(a),
+            Err(e) => {
+                csv.discard();
+                return Err(e.into());
+            }
+        },
         None => None,
     };
     let bar = progress_bar(s.progress, s.max_frames.or(announced));
     let mut rows = Vec::new();
     let mut frame = Some(first);
+    let mut stepped = Some((row0, left0));
     let result: Result<(), TrackError> = (|| {
         while let Some(f) = frame.take() {
             let index = f.index;
-            let (mut row, left) = session.step(&f, initial)?;
+            let (mut row, left) = match stepped.take() {
+                Some((row, left)) => (row, std::borrow::Cow::Owned(left)),
+                None => session.step(&f, initial)?,
+            };
             row.time_s = fps.map(|r| index as f64 / r);
             let t = Instant::now();
             csv.push(&row)?;
@@ -134,6 +179,12 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
             bar.inc(1);
             if s.max_frames.is_some_and(|n| rows.len() >= n) {
                 break;
+            }
+            if STOP.load(Ordering::SeqCst) {
+                return Err(TrackError::invalid(
+                    "interrupted",
+                    format!("stopped by Ctrl-C after frame {index}"),
+                ));
             }
             let t = Instant::now();
             frame = source.next_frame()?;
@@ -163,7 +214,11 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let finished = csv.finish();
     // Finished whether or not the run failed: keep the frames written so far, like the CSV.
     let annot_done = annot.map_or(Ok(()), Annotator::finish);
-    if let Err(e) = &result {
+    // The summary states the first thing that went wrong, the outputs' own failures included.
+    let first_error = [&result, &finished, &annot_done, &tum_written]
+        .into_iter()
+        .find_map(|r| r.as_ref().err());
+    if let Some(e) = first_error {
         summary.error = Some(format!("{e}"));
     }
     let summary_written = summary.write(&s.summary);

@@ -56,8 +56,15 @@ impl Tracker2d {
                 .into()
             }
         };
-        cv(inner.init(image, rect), || {
-            format!("initialising the {kind:?} tracker at {rect:?}")
+        // OpenCV's refusal is an assertion deep inside the tracker: say the rule instead.
+        inner.init(image, rect).map_err(|_| {
+            TrackError::invalid(
+                "--bbox",
+                format!(
+                    "the {kind:?} tracker cannot start on the {}x{} px box at ({}, {}) of the tracking image: draw a larger box around a textured part of the instrument, or raise --track-width",
+                    rect.width, rect.height, rect.x, rect.y
+                ),
+            )
         })?;
         Ok(Self { kind, inner })
     }

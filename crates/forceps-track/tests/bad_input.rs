@@ -238,3 +238,229 @@ fn unmatched_image_is_named() {
         "{err}"
     );
 }
+
+/// Files in `dir` whose names start with `.partial-` (temporary outputs).
+fn partial_files(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".partial-"))
+        .collect()
+}
+
+/// Issue 10, item 2: `-o` or `--annotated` equal to `--video` replaced the video, `--summary`
+/// equal to an input replaced it, with exit 0.
+#[test]
+fn issue_10_outputs_never_replace_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 2, 0.5);
+    let video = std::fs::read(&v.video).unwrap();
+    let layout = std::fs::read(&v.layout).unwrap();
+    let csv = dir.path().join("t.csv");
+    let base = [
+        "--video",
+        s(&v.video),
+        "--layout",
+        s(&v.layout),
+        "--bbox",
+        &v.bbox,
+        "-q",
+    ];
+    for extra in [
+        vec!["-o", s(&v.video)],
+        vec!["-o", s(&csv), "--annotated", s(&v.video)],
+        vec!["-o", s(&csv), "--summary", s(&v.layout)],
+        vec!["-o", s(&csv), "--plot", s(&csv)],
+    ] {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let (ok, err) = run_tool(&args);
+        assert!(!ok, "{extra:?} should fail");
+        assert!(
+            err.contains("is the input") || err.contains("are the same path"),
+            "{extra:?}: {err}"
+        );
+        assert_eq!(std::fs::read(&v.video).unwrap(), video);
+        assert_eq!(std::fs::read(&v.layout).unwrap(), layout);
+        assert!(!csv.exists());
+    }
+}
+
+/// Issue 10, item 7: `-o` an existing folder printed an error without a reason, left a
+/// `.partial-*` file in the parent and a JSON saying `"error": null`.
+#[test]
+fn issue_10_output_that_is_a_folder_says_why_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 2, 0.5);
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let (ok, err) = run_tool(&[
+        "--video",
+        s(&v.video),
+        "--layout",
+        s(&v.layout),
+        "--bbox",
+        &v.bbox,
+        "-o",
+        s(&out),
+        "-q",
+    ]);
+    assert!(!ok);
+    assert!(err.contains("is a folder; -o takes a file name"), "{err}");
+    assert!(
+        partial_files(dir.path()).is_empty(),
+        "{:?}",
+        partial_files(dir.path())
+    );
+    assert!(!dir.path().join("out.json").exists());
+}
+
+/// Issue 10, items 7 and 8: a tracker that cannot start (a 1x1 box, `--track-width 0`)
+/// wrote a header-only CSV, a JSON and a plot, with OpenCV's assertion text.
+#[test]
+fn issue_10_a_tracker_that_cannot_start_writes_nothing_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 2, 0.5);
+    let csv = dir.path().join("t.csv");
+    for (extra, needle) in [
+        (vec!["--bbox", "100,100,1,1"], "a tracker needs at least 8x8 px"),
+        (
+            vec!["--bbox", &v.bbox, "--track-width", "0"],
+            "--track-width 0 is not allowed",
+        ),
+    ] {
+        let args: Vec<&str> = [
+            "--video",
+            s(&v.video),
+            "--layout",
+            s(&v.layout),
+            "-o",
+            s(&csv),
+            "-q",
+        ]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect();
+        let (ok, err) = run_tool(&args);
+        assert!(!ok);
+        assert!(err.contains(needle) && !err.contains("Assertion"), "{err}");
+        assert!(!csv.exists() && !dir.path().join("t.json").exists());
+        assert!(!dir.path().join("t.depth.png").exists());
+        assert!(partial_files(dir.path()).is_empty());
+    }
+}
+
+/// Issue 10, item 1: `min_disparity = -1000` in the matcher parameters aborted the process.
+#[test]
+fn issue_10_a_disparity_range_wider_than_the_view_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 2, 0.5);
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/laparoscope.toml");
+    let text = std::fs::read_to_string(preset).unwrap();
+    let bad: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("min_disparity") {
+                "min_disparity = -1000"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let params = dir.path().join("wide.toml");
+    std::fs::write(&params, bad).unwrap();
+    let csv = dir.path().join("t.csv");
+    let (ok, err) = run_tool(&[
+        "--video",
+        s(&v.video),
+        "--layout",
+        s(&v.layout),
+        "--bbox",
+        &v.bbox,
+        "--params",
+        s(&params),
+        "-o",
+        s(&csv),
+        "-q",
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("matcher.min_disparity") && err.contains("-1000"),
+        "{err}"
+    );
+    assert!(!csv.exists());
+}
+
+/// Issue 10, item 7: Ctrl-C left hidden `.partial-*` files and kept none of the rows.
+#[cfg(unix)]
+#[test]
+fn issue_10_ctrl_c_keeps_the_rows_and_leaves_no_hidden_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 40, 0.5);
+    let csv = dir.path().join("t.csv");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_forceps-track"))
+        .args([
+            "--video",
+            s(&v.video),
+            "--layout",
+            s(&v.layout),
+            "--bbox",
+            &v.bbox,
+            "-q",
+        ])
+        .arg("--annotated")
+        .arg(dir.path().join("a.mp4"))
+        .arg("-o")
+        .arg(&csv)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until a few rows are in the temporary CSV, then interrupt.
+    let rows_so_far = || {
+        partial_files(dir.path())
+            .iter()
+            .filter(|n| n.contains("-t.csv"))
+            .map(|n| {
+                std::fs::read_to_string(dir.path().join(n))
+                    .unwrap_or_default()
+                    .lines()
+                    .count()
+            })
+            .max()
+            .unwrap_or(0)
+    };
+    while rows_so_far() < 4 {
+        if child.try_wait().unwrap().is_some() {
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "the run ended before it was interrupted: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stopped by Ctrl-C") && err.contains("rows computed before it are kept"),
+        "{err}"
+    );
+    let (_, rows) = read_csv(&csv);
+    assert!(rows.len() >= 3 && rows.len() < 40, "{} rows", rows.len());
+    assert!(
+        partial_files(dir.path()).is_empty(),
+        "{:?}",
+        partial_files(dir.path())
+    );
+    let summary = std::fs::read_to_string(dir.path().join("t.json")).unwrap();
+    assert!(summary.contains("stopped by Ctrl-C"), "{summary}");
+    assert!(dir.path().join("a.mp4").is_file());
+}
