@@ -47,6 +47,12 @@ pub(crate) fn measure_window(
     let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
         return Ok(Measurement { tip: None, times });
     };
+    // A window at the view's left edge (an instrument leaving the view) gives a strip no
+    // wider than the search range: no pixel of it has its whole range, and the matcher
+    // refuses such an image. The frame has no measurement, like a window outside the view.
+    if strip.rect.width <= matcher.search_range_px() {
+        return Ok(Measurement { tip: None, times });
+    }
     let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
         "left strip".into()
     })?;
