@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 
 echo "== building the tools (release; the first build compiles the OpenCV bindings and takes several minutes)" >&2
-cargo build --release --locked -p stereo-synth -p stereo-calib -p stereo-depth -p forceps-track
+cargo build --release --locked -p stereo-synth -p stereo-calib -p stereo-depth -p forceps-track -p stereo-slam
 BIN=target/release
 OUT=${DEMO_OUT:-out/demo}
 rm -rf "$OUT"
@@ -40,6 +40,12 @@ $BIN/forceps-track --video "$OUT/video/video.mp4" --layout "$OUT/video/layout.to
     --bbox "$(cat "$OUT/video/init_bbox.txt")" --calib "$OUT/video/calib.toml" \
     -o "$OUT/track/track.csv" --annotated "$OUT/track/annotated.mp4"
 
+echo "== 6. a rendered odometry sequence (30 frames) and stereo visual odometry with its ground truth" >&2
+$BIN/stereo-synth sequence --out "$OUT/sequence" --seed 1 --frames 30
+$BIN/stereo-slam --left "$OUT/sequence/image_l/*.png" --right "$OUT/sequence/image_r/*.png" \
+    --calib "$OUT/sequence/calib.toml" -o "$OUT/slam/trajectory.txt" --map "$OUT/slam/map.ply" \
+    --topdown "$OUT/slam/map.png" --gt "$OUT/sequence/poses.txt"
+
 cat <<DONE
 
 Demo outputs (in $OUT):
@@ -51,5 +57,6 @@ Demo outputs (in $OUT):
   evaluation          $OUT/truth-depth/eval.json (against $OUT/truth-pair/disparity.pfm)
   forceps track       $OUT/track/track.csv, track.json, track.depth.png
   annotated video     $OUT/track/annotated.mp4
-  (stereo odometry is not part of the toolkit yet)
+  stereo odometry     $OUT/slam/trajectory.txt (TUM), summary.json, map.ply, map.png (top view),
+                      trajectory_vs_gt.png (against $OUT/sequence/poses.txt)
 DONE

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# stereo-slam against the SLAM paper's frame-to-frame design in OpenCV's Python bindings,
+# in one go, on the shared KITTI clip: ATE RMSE (SE(3)-aligned, one formula for both:
+# bench/ate.py) and frames/s of the whole run (image reading included) for each.
+#
+#   bash crates/stereo-slam/bench/run_kitti.sh [SEQUENCE_DIR] [RUNS]
+#
+# Needs python3-opencv (Debian's, the same OpenCV 4.6 as the tools) and a release build
+# (made here if missing). RUNS (default 3) repeats both and keeps each one's best time.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/../../.." && pwd)"
+data="${STEREO_DATA:-$root/../shared/data}"
+seq="${1:-$data/sequences/kitti-clip-a}"
+runs="${2:-3}"
+out="$(mktemp -d)"
+trap 'rm -rf "$out"' EXIT
+if ! /usr/bin/python3 -c 'import cv2' 2>/dev/null; then
+    echo "needs Debian's python3-opencv: apt-get install -y python3-opencv" >&2
+    exit 1
+fi
+(cd "$root" && cargo build --release -q -p stereo-slam)
+bin="$root/target/release/stereo-slam"
+py=/usr/bin/python3
+frames=$(ls "$seq"/image_l/*.png | wc -l)
+best_rust=""; best_py=""
+for i in $(seq 1 "$runs"); do
+    s=$(date +%s.%N)
+    "$bin" --left "$seq/image_l/*.png" --right "$seq/image_r/*.png" --calib "$seq/calib.txt" \
+        -o "$out/rust.txt" --format kitti -q > /dev/null
+    e=$(date +%s.%N)
+    t=$(echo "$e - $s" | bc)
+    if [ -z "$best_rust" ] || (( $(echo "$t < $best_rust" | bc) )); then best_rust=$t; fi
+    s=$(date +%s.%N)
+    "$py" "$root/crates/stereo-slam/bench/peer_frame_to_frame.py" --left "$seq/image_l/*.png" \
+        --right "$seq/image_r/*.png" --calib "$seq/calib.txt" -o "$out/python.txt" > /dev/null
+    e=$(date +%s.%N)
+    t=$(echo "$e - $s" | bc)
+    if [ -z "$best_py" ] || (( $(echo "$t < $best_py" | bc) )); then best_py=$t; fi
+done
+ate_rust=$("$py" "$root/crates/stereo-slam/bench/ate.py" "$out/rust.txt" "$seq/poses.txt")
+ate_py=$("$py" "$root/crates/stereo-slam/bench/ate.py" "$out/python.txt" "$seq/poses.txt")
+fps_rust=$(echo "scale=2; $frames / $best_rust" | bc)
+fps_py=$(echo "scale=2; $frames / $best_py" | bc)
+echo "sequence: $seq ($frames frames), best of $runs runs, wall clock of the whole process"
+printf "%-44s %-52s %s\n" "design" "ATE" "frames/s"
+printf "%-44s %-52s %s\n" "stereo-slam (default)" "$ate_rust" "$fps_rust"
+printf "%-44s %-52s %s\n" "paper frame-to-frame, OpenCV Python" "$ate_py" "$fps_py"
+echo "speed ratio: $(echo "scale=2; $fps_rust / $fps_py" | bc)x"

@@ -1,0 +1,323 @@
+//! The tracker's parameters: a TOML file (`--config`, unknown keys refused) over the defaults
+//! below, validated key by key. `configs/slam-default.toml` holds the defaults with comments.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SlamError;
+
+/// How depth at the left key points is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthMode {
+    /// ORB on the right image too, matched along the rectified row, refined to sub-pixel by
+    /// SAD over a window and a parabola (ORB-SLAM's stereo matching). The default.
+    Sparse,
+    /// A dense SGBM disparity map (stereo-depth's matcher) sampled at the key points.
+    Sgbm,
+}
+
+/// ORB and bucketing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeatureParams {
+    /// Pyramid scale step (ORB `scaleFactor`).
+    pub scale_factor: f64,
+    /// Pyramid levels (ORB `nlevels`).
+    pub levels: i32,
+    /// Border without features, px (ORB `edgeThreshold`).
+    pub edge_threshold_px: i32,
+    /// FAST threshold (grey levels).
+    pub fast_threshold: i32,
+    /// ORB detects this many times the wanted number before bucketing.
+    pub candidate_factor: f64,
+    /// Bucketing grid cell side, px.
+    pub cell_px: f64,
+    /// Spread features over the image with the grid (else: strongest overall).
+    pub bucket: bool,
+}
+
+impl Default for FeatureParams {
+    fn default() -> Self {
+        Self {
+            scale_factor: 1.2,
+            levels: 8,
+            edge_threshold_px: 19,
+            fast_threshold: 12,
+            candidate_factor: 2.0,
+            cell_px: 40.0,
+            bucket: true,
+        }
+    }
+}
+
+/// Stereo matching of key points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StereoParams {
+    pub mode: DepthMode,
+    /// stereo-depth preset used in `sgbm` mode.
+    pub sgbm_preset: String,
+    /// Largest disparity searched (sparse mode), px.
+    pub max_disparity_px: f64,
+    /// Largest row difference of a right candidate at level 0, px (scaled by the level).
+    pub row_tolerance_px: f64,
+    /// Largest Hamming distance of a left-right match.
+    pub max_hamming: u32,
+    /// SAD window half side, px (sub-pixel refinement).
+    pub sad_radius_px: i32,
+    /// SAD search half range around the descriptor match, px.
+    pub sad_search_px: i32,
+    /// Points farther than this many baselines are "far": their depth is too uncertain to
+    /// constrain translation, so the refinement uses only their left-image position (which
+    /// mostly constrains rotation), not their right-image column.
+    pub far_baselines: f64,
+    /// Points farther than this many baselines make no map points.
+    pub max_depth_baselines: f64,
+}
+
+impl Default for StereoParams {
+    fn default() -> Self {
+        Self {
+            mode: DepthMode::Sparse,
+            sgbm_preset: "kitti".into(),
+            max_disparity_px: 192.0,
+            row_tolerance_px: 2.0,
+            max_hamming: 75,
+            sad_radius_px: 5,
+            sad_search_px: 5,
+            far_baselines: 30.0,
+            max_depth_baselines: 30.0,
+        }
+    }
+}
+
+/// Tracking, keyframes and the local map.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingParams {
+    /// Search radius around a map point's predicted position, px (times the level scale).
+    pub match_radius_px: f64,
+    /// Search radius after the pose is refined, px.
+    pub refine_radius_px: f64,
+    /// Largest Hamming distance of a map-point match.
+    pub max_hamming: u32,
+    /// Best / second-best distance ratio of a guided match.
+    pub ratio: f64,
+    /// Ratio test of the brute-force matcher (relocalisation, frame to frame).
+    pub bf_ratio: f64,
+    /// RANSAC inlier threshold, px.
+    pub ransac_threshold_px: f64,
+    pub ransac_iterations: i32,
+    /// Fewer refined inliers than this: the frame is lost.
+    pub min_inliers: usize,
+    /// A relocalisation needs this many inliers.
+    pub reloc_min_inliers: usize,
+    /// Keyframes whose points make the local map.
+    pub local_keyframes: usize,
+    /// A keyframe at least every this many frames.
+    pub keyframe_max_interval: usize,
+    /// A keyframe when fewer map points than this fraction of the last keyframe's are tracked.
+    pub keyframe_track_ratio: f64,
+    /// A keyframe when fewer inliers than this are tracked.
+    pub keyframe_min_inliers: usize,
+    /// After this many lost frames in a row the map is started again at the bridged pose.
+    pub max_lost_frames: usize,
+}
+
+impl Default for TrackingParams {
+    fn default() -> Self {
+        Self {
+            match_radius_px: 15.0,
+            refine_radius_px: 4.0,
+            max_hamming: 80,
+            ratio: 0.9,
+            bf_ratio: 0.8,
+            ransac_threshold_px: 2.0,
+            ransac_iterations: 200,
+            min_inliers: 25,
+            reloc_min_inliers: 40,
+            local_keyframes: 6,
+            keyframe_max_interval: 6,
+            keyframe_track_ratio: 0.8,
+            keyframe_min_inliers: 150,
+            max_lost_frames: 30,
+        }
+    }
+}
+
+/// Every parameter of the tracker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlamParams {
+    /// Features kept per left image.
+    pub features: usize,
+    pub feature: FeatureParams,
+    pub stereo: StereoParams,
+    pub tracking: TrackingParams,
+}
+
+impl Default for SlamParams {
+    fn default() -> Self {
+        Self {
+            features: 2000,
+            feature: FeatureParams::default(),
+            stereo: StereoParams::default(),
+            tracking: TrackingParams::default(),
+        }
+    }
+}
+
+impl SlamParams {
+    /// Read a TOML file over the defaults.
+    pub fn load(path: &Path) -> Result<Self, SlamError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SlamError::file(path, e.to_string()))?;
+        let p: SlamParams = toml::from_str(&text).map_err(|e| SlamError::file(path, e.to_string()))?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Check every value against its allowed range.
+    pub fn validate(&self) -> Result<(), SlamError> {
+        let pos = |key: &str, v: f64| -> Result<(), SlamError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SlamError::param(key, v, "must be a finite number > 0"))
+            }
+        };
+        if !(50..=20_000).contains(&self.features) {
+            return Err(SlamError::param(
+                "features",
+                self.features,
+                "must be in 50..=20000",
+            ));
+        }
+        let f = &self.feature;
+        if !(f.scale_factor > 1.0 && f.scale_factor <= 2.0) {
+            return Err(SlamError::param(
+                "feature.scale_factor",
+                f.scale_factor,
+                "must be in (1, 2]",
+            ));
+        }
+        if !(1..=12).contains(&f.levels) {
+            return Err(SlamError::param("feature.levels", f.levels, "must be in 1..=12"));
+        }
+        if !(1..=64).contains(&f.edge_threshold_px) {
+            return Err(SlamError::param(
+                "feature.edge_threshold_px",
+                f.edge_threshold_px,
+                "must be in 1..=64",
+            ));
+        }
+        if !(1..=100).contains(&f.fast_threshold) {
+            return Err(SlamError::param(
+                "feature.fast_threshold",
+                f.fast_threshold,
+                "must be in 1..=100",
+            ));
+        }
+        if !(f.candidate_factor >= 1.0 && f.candidate_factor <= 10.0) {
+            return Err(SlamError::param(
+                "feature.candidate_factor",
+                f.candidate_factor,
+                "must be in 1..=10",
+            ));
+        }
+        pos("feature.cell_px", f.cell_px)?;
+        let s = &self.stereo;
+        if stereo_depth::params::PRESETS
+            .iter()
+            .all(|(n, _)| *n != s.sgbm_preset)
+        {
+            return Err(SlamError::param(
+                "stereo.sgbm_preset",
+                &s.sgbm_preset,
+                "must name a stereo-depth preset (default, fast, kitti, middlebury, laparoscope, plain-sgbm)",
+            ));
+        }
+        pos("stereo.max_disparity_px", s.max_disparity_px)?;
+        pos("stereo.row_tolerance_px", s.row_tolerance_px)?;
+        pos("stereo.far_baselines", s.far_baselines)?;
+        pos("stereo.max_depth_baselines", s.max_depth_baselines)?;
+        if !(1..=256).contains(&s.max_hamming) {
+            return Err(SlamError::param(
+                "stereo.max_hamming",
+                s.max_hamming,
+                "must be in 1..=256",
+            ));
+        }
+        if !(1..=10).contains(&s.sad_radius_px) || !(1..=20).contains(&s.sad_search_px) {
+            return Err(SlamError::param(
+                "stereo.sad_radius_px/sad_search_px",
+                format!("{}/{}", s.sad_radius_px, s.sad_search_px),
+                "must be in 1..=10 and 1..=20",
+            ));
+        }
+        let t = &self.tracking;
+        pos("tracking.match_radius_px", t.match_radius_px)?;
+        pos("tracking.refine_radius_px", t.refine_radius_px)?;
+        pos("tracking.ransac_threshold_px", t.ransac_threshold_px)?;
+        if !(1..=256).contains(&t.max_hamming) {
+            return Err(SlamError::param(
+                "tracking.max_hamming",
+                t.max_hamming,
+                "must be in 1..=256",
+            ));
+        }
+        for (key, v) in [
+            ("tracking.ratio", t.ratio),
+            ("tracking.bf_ratio", t.bf_ratio),
+            ("tracking.keyframe_track_ratio", t.keyframe_track_ratio),
+        ] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(SlamError::param(key, v, "must be in (0, 1]"));
+            }
+        }
+        if t.ransac_iterations < 10 {
+            return Err(SlamError::param(
+                "tracking.ransac_iterations",
+                t.ransac_iterations,
+                "must be >= 10",
+            ));
+        }
+        if t.min_inliers < 6 || t.reloc_min_inliers < t.min_inliers {
+            return Err(SlamError::param(
+                "tracking.min_inliers/reloc_min_inliers",
+                format!("{}/{}", t.min_inliers, t.reloc_min_inliers),
+                "need 6 <= min_inliers <= reloc_min_inliers",
+            ));
+        }
+        if t.local_keyframes == 0 || t.keyframe_max_interval == 0 {
+            return Err(SlamError::param(
+                "tracking.local_keyframes/keyframe_max_interval",
+                format!("{}/{}", t.local_keyframes, t.keyframe_max_interval),
+                "must be >= 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped file is the defaults, key for key.
+    #[test]
+    fn shipped_default_file_equals_the_built_in_defaults() {
+        let text = include_str!("../../../configs/slam-default.toml");
+        let p: SlamParams = toml::from_str(text).expect("configs/slam-default.toml parses");
+        assert_eq!(p, SlamParams::default());
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_refused_by_name() {
+        assert!(toml::from_str::<SlamParams>("[tracking]\nmin_inlier = 3\n").is_err());
+        let p: SlamParams = toml::from_str("[tracking]\nmin_inliers = 3\n").expect("parses");
+        let e = p.validate().expect_err("too few").to_string();
+        assert!(e.contains("min_inliers"), "{e}");
+    }
+}

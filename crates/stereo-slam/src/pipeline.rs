@@ -1,0 +1,207 @@
+//! One run over a stereo input: frames from the toolkit's stereo source, rectified by its
+//! rectifier, tracked; checks at the door name the frame that is wrong.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use camera_model::Calibration;
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Isometry3;
+use stereo_cv::rectify::Rectifier;
+use stereo_cv::source::{Color, SourceOptions, StereoInput, StereoSource};
+
+use crate::error::SlamError;
+use crate::geometry::StereoCamera;
+use crate::params::SlamParams;
+use crate::tracker::{FrameReport, Tracker};
+
+/// What to run on.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub input: StereoInput,
+    /// Calibration files (any format the toolkit reads; two for the two-file formats).
+    pub calib: Vec<PathBuf>,
+    /// Frame rate for timestamps when the names carry none, Hz (default: the video's, else 10).
+    pub fps: Option<f64>,
+    pub params: SlamParams,
+    pub max_frames: Option<usize>,
+    /// Draw a progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// One frame of the run.
+#[derive(Debug, Clone)]
+pub struct FrameRecord {
+    pub name: String,
+    pub timestamp_s: f64,
+    pub report: FrameReport,
+}
+
+/// The whole run.
+#[derive(Debug)]
+pub struct RunResult {
+    pub frames: Vec<FrameRecord>,
+    pub tracker: Tracker,
+    pub camera: StereoCamera,
+    /// Whether the input was remapped (raw, distorted or unrectified input).
+    pub rectified_here: bool,
+    pub read_ms: f64,
+    pub rectify_ms: f64,
+    pub total_s: f64,
+}
+
+impl RunResult {
+    /// Camera-to-world poses (mm), one per input frame.
+    pub fn poses_mm(&self) -> Vec<Isometry3<f64>> {
+        self.frames.iter().map(|f| f.report.t_world_cam).collect()
+    }
+}
+
+/// The frame's name with its file, for messages.
+fn frame_label(name: &str, files: Option<&(PathBuf, PathBuf)>) -> String {
+    match files {
+        Some((l, r)) => format!("frame {name} ({} / {})", l.display(), r.display()),
+        None => format!("frame {name}"),
+    }
+}
+
+/// Load the calibration for images of `size` (those of the frame `label`).
+fn load_calibration(
+    paths: &[PathBuf],
+    size: camera_model::ImageSize,
+    label: &str,
+) -> Result<Calibration, SlamError> {
+    let options = calib_io::LoadOptions {
+        image_size: Some(size),
+        ..calib_io::LoadOptions::default()
+    };
+    calib_io::load_calibration_with(paths, None, &options).map_err(|e| {
+        let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+        SlamError::input(
+            format!("--calib {}", names.join(" ")),
+            format!("{e} (the images are {size}, from {label})"),
+        )
+    })
+}
+
+/// Run the tracker over the input.
+pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
+    let start = Instant::now();
+    if opts.calib.is_empty() {
+        return Err(SlamError::input("--calib", "a calibration is needed (KITTI calib.txt, EuRoC sensor.yaml pair, ROS, OpenCV YAML/XML or native TOML)"));
+    }
+    opts.params.validate()?;
+    let source_opts = SourceOptions {
+        color: Color::Grey,
+        frame_rate_hz: opts.fps,
+        max_frames: opts.max_frames,
+        read_ahead: 2,
+        ..SourceOptions::default()
+    };
+    let mut source = StereoSource::open(&opts.input, &source_opts)?;
+    let fps = source.fps().unwrap_or(10.0);
+    let bar = if opts.progress {
+        let b = ProgressBar::new(source.announced_len().unwrap_or(0) as u64);
+        b.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} frames {per_sec} {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b.set_prefix("stereo-slam");
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut rectifier: Option<Rectifier> = None;
+    let mut tracker: Option<Tracker> = None;
+    let mut frames: Vec<FrameRecord> = Vec::new();
+    let (mut read_ms, mut rectify_ms) = (0.0, 0.0);
+    let mut previous_number: Option<(u64, String)> = None;
+    let mut t_read = Instant::now();
+    loop {
+        let next = source.next_frame();
+        let frame = match next {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) => return Err(SlamError::input(format!("frame {}", frames.len()), e.to_string())),
+        };
+        read_ms += t_read.elapsed().as_secs_f64() * 1000.0;
+        let label = frame_label(&frame.name, frame.files.as_ref());
+        // A gap in numbered frames (not nanosecond stamps) is a missing frame.
+        if frame.timestamp_ns.is_none() || frame.name.len() < 16 {
+            if let Ok(n) = frame.name.parse::<u64>() {
+                if let Some((p, pname)) = &previous_number {
+                    if n != p + 1 {
+                        return Err(SlamError::input(
+                            label,
+                            format!(
+                                "frames are missing: {pname} is followed by {} (expected consecutive numbers; {} missing)",
+                                frame.name,
+                                n.saturating_sub(p + 1)
+                            ),
+                        ));
+                    }
+                }
+                previous_number = Some((n, frame.name.clone()));
+            }
+        }
+        let t0 = Instant::now();
+        if rectifier.is_none() {
+            let size = stereo_cv::mat::mat_size(&frame.left);
+            let calib = load_calibration(&opts.calib, size, &label)?;
+            let r =
+                Rectifier::new(&calib, size).map_err(|e| SlamError::input(label.clone(), e.to_string()))?;
+            let p = r.rectification().p_left;
+            let cam = StereoCamera {
+                fx_px: p[(0, 0)],
+                fy_px: p[(1, 1)],
+                cx_px: p[(0, 2)],
+                cy_px: p[(1, 2)],
+                baseline_mm: r.baseline_mm(),
+                width: size.width,
+                height: size.height,
+            };
+            tracker = Some(Tracker::new(cam, &opts.params)?);
+            rectifier = Some(r);
+        }
+        let (Some(rect), Some(trk)) = (rectifier.as_ref(), tracker.as_mut()) else {
+            return Err(SlamError::input(label, "internal: no rectifier"));
+        };
+        let left = rect
+            .left(&frame.left)
+            .map_err(|e| SlamError::input(label.clone(), e.to_string()))?;
+        let right = rect
+            .right(&frame.right)
+            .map_err(|e| SlamError::input(label.clone(), e.to_string()))?;
+        rectify_ms += t0.elapsed().as_secs_f64() * 1000.0;
+        let report = trk.process(frame.index, &left, &right)?;
+        let timestamp_s = match frame.timestamp_ns {
+            Some(ns) => ns as f64 * 1e-9,
+            None => frame.index as f64 / fps,
+        };
+        if report.status == crate::tracker::FrameStatus::Lost {
+            bar.set_message(format!("lost at {}", frame.name));
+        }
+        frames.push(FrameRecord {
+            name: frame.name.clone(),
+            timestamp_s,
+            report,
+        });
+        bar.inc(1);
+        t_read = Instant::now();
+    }
+    bar.finish_and_clear();
+    let (Some(tracker), Some(rect)) = (tracker, rectifier) else {
+        return Err(SlamError::input("input", "no frames were read"));
+    };
+    let camera = *tracker.camera();
+    Ok(RunResult {
+        frames,
+        tracker,
+        camera,
+        rectified_here: rect.remaps(),
+        read_ms,
+        rectify_ms,
+        total_s: start.elapsed().as_secs_f64(),
+    })
+}

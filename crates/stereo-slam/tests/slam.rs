@@ -1,0 +1,339 @@
+//! End-to-end runs of stereo-slam on rendered sequences with exact truth (accuracy, a still
+//! camera, black frames, bad input) and on the shared KITTI clip.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use nalgebra::Isometry3;
+use opencv::core::{Mat, Scalar, CV_8UC1};
+use opencv::prelude::*;
+use stereo_cv::source::StereoInput;
+use stereo_slam::cli::{run_args, Args};
+use stereo_slam::metrics::evaluate;
+use stereo_slam::output::{read_trajectory, to_metres};
+use stereo_slam::pipeline::{run, RunOptions};
+use stereo_slam::{FrameStatus, SlamParams};
+use stereo_synth::sequence::{write_sequence, SequenceScene};
+
+/// A small rendered sequence (480x360, 30 frames), made once per test binary.
+fn sequence() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let scene = SequenceScene {
+            width: 480,
+            height: 360,
+            focal_px: 375.0,
+            frames: 30,
+            supersample: 1,
+            ..SequenceScene::default()
+        };
+        write_sequence(dir.path(), &scene, 3).expect("render");
+        dir
+    })
+    .path()
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for e in std::fs::read_dir(from).expect("read_dir") {
+        let e = e.expect("entry");
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).expect("copy");
+        }
+    }
+}
+
+fn options(dir: &Path) -> RunOptions {
+    RunOptions {
+        input: StereoInput::Images {
+            left: dir.join("image_l/*.png").display().to_string(),
+            right: dir.join("image_r/*.png").display().to_string(),
+        },
+        calib: vec![dir.join("calib.toml")],
+        fps: Some(10.0),
+        params: SlamParams::default(),
+        max_frames: None,
+        progress: false,
+    }
+}
+
+fn truth(dir: &Path) -> Vec<Isometry3<f64>> {
+    read_trajectory(&dir.join("poses.txt"))
+        .expect("poses")
+        .iter()
+        .map(|p| p.t_world_cam_m)
+        .collect()
+}
+
+#[test]
+fn rendered_sequence_ate_is_below_half_a_percent_of_the_path() {
+    let dir = sequence();
+    let result = run(&options(dir)).expect("run");
+    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
+    assert_eq!(est.len(), 30, "one pose per frame");
+    let e = evaluate(&est, &truth(dir));
+    assert!(
+        e.ate_pct_of_path <= 0.5,
+        "ATE {:.3} m = {:.2} % of {:.2} m",
+        e.ate_rmse_m,
+        e.ate_pct_of_path,
+        e.path_length_m
+    );
+    assert!(result.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
+}
+
+/// The CLI writes every output: the trajectory (one line per frame), the map, the pictures
+/// and a summary with the ground-truth figures.
+#[test]
+fn cli_writes_trajectory_map_pictures_and_summary() {
+    let dir = sequence();
+    let out = tempfile::tempdir().expect("temp dir");
+    let o = out.path();
+    let args = Args {
+        left: Some(dir.join("image_l").display().to_string()),
+        right: Some(dir.join("image_r").display().to_string()),
+        sbs: None,
+        layout: None,
+        calib: vec![dir.join("calib.txt")],
+        output: o.join("traj.txt"),
+        format: stereo_slam::output::TrajectoryFormat::Kitti,
+        map: Some(o.join("map.ply")),
+        topdown: Some(o.join("map.png")),
+        gt: Some(dir.join("poses.txt")),
+        gt_plot: None,
+        summary: None,
+        fps: None,
+        config: None,
+        depth: None,
+        features: None,
+        max_frames: Some(12),
+        quiet: true,
+    };
+    let s = run_args(&args).expect("run");
+    assert_eq!(s.frames, 12);
+    let traj = std::fs::read_to_string(o.join("traj.txt")).expect("trajectory");
+    assert_eq!(traj.lines().count(), 12);
+    assert!(
+        traj.lines().all(|l| l.split_whitespace().count() == 12),
+        "KITTI lines of 12 numbers"
+    );
+    let ply = std::fs::read_to_string(o.join("map.ply")).expect("ply");
+    assert!(ply.contains(&format!("element vertex {}", s.map_points)) && s.map_points > 100);
+    for png in ["map.png", "trajectory_vs_gt.png"] {
+        let img =
+            opencv::imgcodecs::imread(o.join(png).display().to_string(), opencv::imgcodecs::IMREAD_COLOR)
+                .expect("read png");
+        assert!(img.rows() > 100, "{png} is an image");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(json["inliers_per_frame"].as_array().map(Vec::len), Some(12));
+    assert!(json["ground_truth"]["ate_rmse_m"].as_f64().is_some());
+    assert!(json["keyframes"].as_u64().unwrap_or(0) >= 1);
+}
+
+/// A camera that does not move: the same frame with fresh sensor noise each time.
+#[test]
+fn a_still_camera_stays_still() {
+    let src = sequence();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let d = dir.path();
+    copy_dir(src, d);
+    let (l0, r0) = (d.join("image_l/000000.png"), d.join("image_r/000000.png"));
+    let left = opencv::imgcodecs::imread(l0.display().to_string(), 0).expect("read");
+    let right = opencv::imgcodecs::imread(r0.display().to_string(), 0).expect("read");
+    opencv::core::set_rng_seed(7).expect("seed");
+    for i in 1..20 {
+        for (img, side) in [(&left, "image_l"), (&right, "image_r")] {
+            let mut noise = Mat::new_rows_cols_with_default(
+                img.rows(),
+                img.cols(),
+                opencv::core::CV_16SC1,
+                Scalar::all(0.0),
+            )
+            .expect("mat");
+            opencv::core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(2.0)).expect("randn");
+            let mut wide = Mat::default();
+            img.convert_to(&mut wide, opencv::core::CV_16SC1, 1.0, 0.0)
+                .expect("convert");
+            let mut sum = Mat::default();
+            opencv::core::add(&wide, &noise, &mut sum, &Mat::default(), -1).expect("add");
+            let mut out = Mat::default();
+            sum.convert_to(&mut out, CV_8UC1, 1.0, 0.0).expect("convert");
+            opencv::imgcodecs::imwrite(
+                d.join(side).join(format!("{i:06}.png")).display().to_string(),
+                &out,
+                &opencv::core::Vector::new(),
+            )
+            .expect("write");
+        }
+    }
+    for i in 20..30 {
+        std::fs::remove_file(d.join(format!("image_l/{i:06}.png"))).expect("rm");
+        std::fs::remove_file(d.join(format!("image_r/{i:06}.png"))).expect("rm");
+    }
+    let result = run(&options(d)).expect("run");
+    let poses = result.poses_mm();
+    assert_eq!(poses.len(), 20);
+    let drift_mm = poses
+        .iter()
+        .map(|p| p.translation.vector.norm())
+        .fold(0.0, f64::max);
+    let rot_deg = poses
+        .iter()
+        .map(|p| p.rotation.angle().to_degrees())
+        .fold(0.0, f64::max);
+    assert!(drift_mm < 10.0, "drift {drift_mm:.2} mm");
+    assert!(rot_deg < 0.1, "rotation {rot_deg:.3} deg");
+}
+
+/// Ten black frames in the middle: lost there, bridged by the motion model, tracking again
+/// after them, and the summary says so.
+#[test]
+fn black_frames_are_reported_lost_and_tracking_recovers() {
+    let src = sequence();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let d = dir.path();
+    copy_dir(src, d);
+    let black = Mat::new_rows_cols_with_default(360, 480, CV_8UC1, Scalar::all(0.0)).expect("mat");
+    for i in 10..20 {
+        for side in ["image_l", "image_r"] {
+            opencv::imgcodecs::imwrite(
+                d.join(side).join(format!("{i:06}.png")).display().to_string(),
+                &black,
+                &opencv::core::Vector::new(),
+            )
+            .expect("write");
+        }
+    }
+    let result = run(&options(d)).expect("run");
+    let lost: Vec<usize> = result
+        .frames
+        .iter()
+        .filter(|f| f.report.status == FrameStatus::Lost)
+        .map(|f| f.report.index)
+        .collect();
+    assert_eq!(lost, (10..20).collect::<Vec<_>>());
+    let events = &result.tracker.events;
+    assert_eq!(events.len(), 1, "{events:?}");
+    assert_eq!((events[0].first_lost_frame, events[0].last_lost_frame), (10, 19));
+    assert_eq!(events[0].recovered_at, Some(20));
+    assert!(result.frames[20..]
+        .iter()
+        .all(|f| f.report.status != FrameStatus::Lost));
+    // After recovery the poses are right again.
+    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
+    let gt = truth(d);
+    let e = evaluate(&est[20..], &gt[20..]);
+    assert!(e.ate_rmse_m < 0.02, "after recovery ATE {:.3} m", e.ate_rmse_m);
+    let s = stereo_slam::cli::summarise(&options(d), &result, None);
+    let json = serde_json::to_value(&s).expect("json");
+    assert_eq!(json["frames_lost"].as_array().map(Vec::len), Some(10));
+    assert!(json["loss_events"][0]["how"].as_str().is_some());
+}
+
+fn error_of(dir: &Path) -> String {
+    match run(&options(dir)) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{:#}", anyhow::Error::from(e)),
+    }
+}
+
+fn small_copy(n: usize) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let d = dir.path();
+    copy_dir(sequence(), d);
+    for i in n..30 {
+        std::fs::remove_file(d.join(format!("image_l/{i:06}.png"))).expect("rm");
+        std::fs::remove_file(d.join(format!("image_r/{i:06}.png"))).expect("rm");
+    }
+    dir
+}
+
+#[test]
+fn left_and_right_counts_that_differ_name_the_frame() {
+    let dir = small_copy(6);
+    std::fs::remove_file(dir.path().join("image_r/000004.png")).expect("rm");
+    let e = error_of(dir.path());
+    assert!(e.contains("000004"), "{e}");
+}
+
+#[test]
+fn a_missing_frame_is_named() {
+    let dir = small_copy(6);
+    for side in ["image_l", "image_r"] {
+        std::fs::remove_file(dir.path().join(side).join("000003.png")).expect("rm");
+    }
+    let e = error_of(dir.path());
+    assert!(
+        e.contains("000002") && e.contains("000004") && e.contains("missing"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_image_of_the_wrong_size_is_named() {
+    let dir = small_copy(6);
+    let small = Mat::new_rows_cols_with_default(200, 300, CV_8UC1, Scalar::all(90.0)).expect("mat");
+    opencv::imgcodecs::imwrite(
+        dir.path().join("image_l/000003.png").display().to_string(),
+        &small,
+        &opencv::core::Vector::new(),
+    )
+    .expect("write");
+    let e = error_of(dir.path());
+    assert!(e.contains("000003") && e.contains("300x200"), "{e}");
+}
+
+#[test]
+fn a_calibration_for_another_image_size_is_refused() {
+    let dir = small_copy(4);
+    let p = dir.path().join("calib.toml");
+    let text = std::fs::read_to_string(&p)
+        .expect("calib")
+        .replace("width = 480, height = 360", "width = 640, height = 480");
+    std::fs::write(&p, text).expect("write");
+    let e = error_of(dir.path());
+    assert!(
+        e.contains("640x480") && e.contains("480x360") && e.contains("000000"),
+        "{e}"
+    );
+}
+
+/// The shared KITTI clip (51 frames, about 52 m): a regression bound on the figure
+/// docs/stereo-slam.md reports (the issue's target is 0.5 %, not met yet).
+#[test]
+fn kitti_clip_ate_regression_bound() {
+    let Some(seq) = stereo_cv::testdata::require("sequences/kitti-clip-a") else {
+        return;
+    };
+    let opts = RunOptions {
+        input: StereoInput::Images {
+            left: seq.join("image_l/*.png").display().to_string(),
+            right: seq.join("image_r/*.png").display().to_string(),
+        },
+        calib: vec![seq.join("calib.txt")],
+        ..options(&PathBuf::from("."))
+    };
+    let result = run(&opts).expect("run");
+    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
+    let gt: Vec<_> = read_trajectory(&seq.join("poses.txt"))
+        .expect("gt")
+        .iter()
+        .map(|p| p.t_world_cam_m)
+        .collect();
+    let e = evaluate(&est, &gt);
+    assert_eq!(est.len(), 51);
+    assert!(
+        e.ate_pct_of_path < 2.0,
+        "ATE {:.3} m = {:.2} % of {:.1} m",
+        e.ate_rmse_m,
+        e.ate_pct_of_path,
+        e.path_length_m
+    );
+}
