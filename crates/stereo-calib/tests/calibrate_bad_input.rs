@@ -335,3 +335,28 @@ fn issue_10_convert_onto_its_own_input_is_refused() {
     assert!(err.contains("would replace the input --from"), "{err}");
     assert_eq!(std::fs::read(ros.join("left.yaml")).unwrap(), left);
 }
+
+/// Issue 10, item 8: `--subpix-window 1000` reached the user as cornerSubPix's assertion.
+#[test]
+fn issue_10_a_subpix_window_wider_than_the_corner_spacing_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    let out = dir.path().join("out.toml");
+    let o = calibrate_with(
+        dir.path(),
+        &[
+            "--subpix-window".as_ref(),
+            "1000".as_ref(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--subpix-window") && err.contains("1000 px") && err.contains("apart"),
+        "{err}"
+    );
+    assert!(!err.contains("Assertion"), "{err}");
+    assert!(!out.exists());
+}

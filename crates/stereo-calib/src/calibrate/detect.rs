@@ -206,7 +206,21 @@ fn refine(
     board: &Board,
     window: SubPixWindow,
 ) -> Result<(), CalibError> {
-    let half = window.half_size(min_corner_spacing(corners, board));
+    let spacing_px = min_corner_spacing(corners, board);
+    if let SubPixWindow::Fixed(h) = window {
+        // A window reaching the neighbouring corners pulls each corner towards them (and one
+        // larger than the image is an OpenCV assertion): it must stay inside its squares.
+        if h as f32 >= spacing_px {
+            return Err(CalibError::Setting {
+                name: "--subpix-window".into(),
+                message: format!(
+                    "{h} px reaches the neighbouring corners: they are {spacing_px:.1} px apart in a view, and the half-size must be smaller ({:.0} px at most here); use 0 for a quarter of the spacing",
+                    spacing_px.ceil() - 1.0
+                ),
+            });
+        }
+    }
+    let half = window.half_size(spacing_px);
     let criteria = super::solve::criteria(30, 0.001)?;
     imgproc::corner_sub_pix(grey, corners, Size::new(half, half), Size::new(-1, -1), criteria)
         .cv_context(|| "cornerSubPix".into())?;
