@@ -457,7 +457,7 @@ fn run_auto(
                     eprintln!(
                         "tune: round {round}: best {metric} {best:.3} after {evaluations} sets{}",
                         if changes.is_empty() {
-                            " (no change: converged)".to_owned()
+                            " (no change)".to_owned()
                         } else {
                             format!(" ({})", changes.join(" "))
                         }
