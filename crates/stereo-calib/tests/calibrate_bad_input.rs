@@ -360,3 +360,28 @@ fn issue_10_a_subpix_window_wider_than_the_corner_spacing_is_refused() {
     assert!(!err.contains("Assertion"), "{err}");
     assert!(!out.exists());
 }
+
+/// Issue 10, item 10: a 100x100 board failed only after every detector had searched every
+/// view (43 s); it cannot appear whole in a 640x480 image at all.
+#[test]
+fn issue_10_a_board_too_large_for_the_images_fails_before_detection() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    let out = dir.path().join("out.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.path().join("left_*.png"))
+        .arg("--right")
+        .arg(dir.path().join("right_*.png"))
+        .args(["--board", "100x100", "--square-mm", "25", "-q", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--board") && err.contains("cannot appear whole in the 640x480 images"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

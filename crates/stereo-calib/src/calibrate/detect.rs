@@ -36,7 +36,32 @@ pub struct Board {
     pub square_mm: f64,
 }
 
+/// The smallest chessboard square findChessboardCorners can see, px: it drops quads under
+/// 25 px² (`min_size` in OpenCV's calibinit.cpp).
+pub const MIN_SQUARE_PX: u32 = 5;
+
 impl Board {
+    /// Refuse at once a board that cannot appear whole in an image of `size` (its
+    /// `(cols + 1) x (rows + 1)` squares at [`MIN_SQUARE_PX`] each, in either orientation),
+    /// instead of letting every detector search each view for it.
+    pub fn check_fits(&self, size: camera_model::ImageSize) -> Result<(), CalibError> {
+        let (w, h) = ((self.cols + 1) * MIN_SQUARE_PX, (self.rows + 1) * MIN_SQUARE_PX);
+        let fits = |a: u32, b: u32| a <= size.width && b <= size.height;
+        if fits(w, h) || fits(h, w) {
+            return Ok(());
+        }
+        Err(CalibError::Setting {
+            name: "--board".into(),
+            message: format!(
+                "{}x{} inner corners are {}x{} squares, at least {w}x{h} px at {MIN_SQUARE_PX} px per square (the smallest OpenCV detects): they cannot appear whole in the {size} images",
+                self.cols,
+                self.rows,
+                self.cols + 1,
+                self.rows + 1
+            ),
+        })
+    }
+
     /// Parse `COLSxROWS` (inner corners).
     pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
         let (c, r) = text

@@ -105,6 +105,7 @@ fn detect_pair(input: PairInput, settings: &Settings) -> Result<Detected, CalibE
             first_size: ls.to_string(),
         });
     }
+    board.check_fits(ls)?;
     let left = detect::detect(&l, board, detector, window)?;
     let right = detect::detect(&r, board, detector, window)?;
     Ok(Detected {
