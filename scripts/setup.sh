@@ -3,7 +3,8 @@
 # Idempotent: a second run installs nothing. Needs root or sudo when something is missing.
 set -euo pipefail
 
-PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config)
+# xvfb: the stereo-depth tune window is tested under a virtual display.
+PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config xvfb)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
