@@ -84,6 +84,22 @@ pub fn kitti_number(v: f64) -> String {
     }
 }
 
+/// A KITTI pose line (`poses.txt`): the row-major 3x4 `[R | t]`, `t` in metres, in KITTI's
+/// number format.
+pub fn pose_line(r: &nalgebra::Matrix3<f64>, t_m: &Vector3<f64>) -> String {
+    let mut out = String::new();
+    for row in 0..3 {
+        for col in 0..4 {
+            let v = if col < 3 { r[(row, col)] } else { t_m[row] };
+            if !out.is_empty() {
+                out.push(' ');
+            }
+            out.push_str(&kitti_number(v));
+        }
+    }
+    out
+}
+
 /// The `calib.txt` text of a rectified calibration: `P0:` (left) and `P1:` (right), the
 /// rectified projection matrices with their translation column in metres. Only the
 /// rectified pair is stored: a raw rig's distortion and rotation are not.

@@ -62,14 +62,7 @@ pub fn trajectory_text(poses: &[StampedPose], format: TrajectoryFormat) -> Strin
             for p in poses {
                 let r = p.t_world_cam_m.rotation.to_rotation_matrix().into_inner();
                 let t = p.t_world_cam_m.translation.vector;
-                let mut line = String::new();
-                for row in 0..3 {
-                    for col in 0..4 {
-                        let v = if col < 3 { r[(row, col)] } else { t[row] };
-                        let _ = write!(line, "{}{:.12e}", if line.is_empty() { "" } else { " " }, v);
-                    }
-                }
-                s.push_str(&line);
+                s.push_str(&calib_io::kitti::pose_line(&r, &t));
                 s.push('\n');
             }
         }

@@ -10,7 +10,6 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use calib_io::kitti::kitti_number;
 use camera_model::StereoRig;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use opencv::core::Mat;
@@ -371,18 +370,7 @@ impl SequenceRenderer {
 
 /// A KITTI pose line: row-major 3x4 `[R | t]`, `t` in metres.
 pub fn kitti_line(r: &Matrix3<f64>, t_mm: &Vector3<f64>) -> String {
-    let mut s = String::new();
-    for row in 0..3 {
-        for col in 0..4 {
-            let v = if col < 3 {
-                r[(row, col)]
-            } else {
-                t_mm[row] / 1000.0
-            };
-            let _ = write!(s, "{}{}", if s.is_empty() { "" } else { " " }, kitti_number(v));
-        }
-    }
-    s
+    calib_io::kitti::pose_line(r, &(t_mm / 1000.0))
 }
 
 /// Render and write a sequence: `image_l/NNNNNN.png`, `image_r/NNNNNN.png` (grey),
