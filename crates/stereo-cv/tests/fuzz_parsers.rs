@@ -1,34 +1,32 @@
 //! Fuzzing on stable Rust (issue 10): every parser of the toolkit's input files is fed seeded
 //! mutations of a valid file (bit flips, cut, inserted and duplicated ranges, numbers replaced
-//! by extreme values) and must return `Ok` or an error, never panic.
+//! by extreme values) and must return `Ok` or an error, never panic, and never make one
+//! allocation larger than the input justifies (`fuzz::alloc_bound`: 64 MiB
+//! plus 64 times the input's size; a counting global allocator records the largest single
+//! allocation of each parse).
 //!
-//! CI runs `FUZZ_CASES` (default 300) cases per parser, a few seconds in all; a long run:
-//! `FUZZ_CASES=200000 cargo test --release -p stereo-cv --test fuzz_parsers -- --nocapture`
-//! (`FUZZ_SEED` changes the seed). A failing case prints its parser, case and seed.
+//! Environment:
+//! - `FUZZ_CASES` (default 1000): cases per parser; CI runs the default, a second or two per
+//!   parser.
+//! - `FUZZ_SECONDS`: when set, each parser runs cases until that many seconds have passed
+//!   (instead of `FUZZ_CASES`) and prints how many it ran.
+//! - `FUZZ_SEED` (default 10): the seed; a failing case prints its parser, case and seed.
+//!
+//! A long run, one parser at a time:
+//! `FUZZ_SECONDS=600 cargo test --release -p stereo-cv --test fuzz_parsers -- --test-threads 1 --nocapture`
+//!
+//! The mutator and the driver live in `fuzz/mod.rs`, shared with the tools' own fuzz tests
+//! (stereo-depth's and forceps-track's parameter files) through `#[path]`.
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
+mod fuzz;
+
 use std::path::{Path, PathBuf};
 
 use calib_io::{load_calibration_with, save_calibration, Format, LoadOptions};
 use camera_model::{Calibration, ImageSize, SbsLayout};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-fn cases() -> usize {
-    std::env::var("FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(300)
-}
-
-fn seed() -> u64 {
-    std::env::var("FUZZ_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10)
-}
+use fuzz::fuzz;
 
 fn repo(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
@@ -40,116 +38,6 @@ fn truth() -> Calibration {
         Some(Format::Native),
     )
     .unwrap()
-}
-
-/// Values that break naive parsers: huge, negative, not finite, overflowing integers.
-const EXTREMES: [&str; 12] = [
-    "2147483648",
-    "-2147483649",
-    "18446744073709551616",
-    "1e308",
-    "-1e308",
-    "nan",
-    "inf",
-    "-0",
-    "0",
-    "99999999999999999999999",
-    "4294967295",
-    "1e-320",
-];
-
-/// One mutation of `base`.
-fn mutate(base: &[u8], rng: &mut ChaCha8Rng) -> Vec<u8> {
-    let mut b = base.to_vec();
-    let rounds = rng.gen_range(1..=4);
-    for _ in 0..rounds {
-        let len = b.len().max(1);
-        match rng.gen_range(0..7) {
-            0 => {
-                // flip a few bits
-                for _ in 0..rng.gen_range(1..=8) {
-                    if !b.is_empty() {
-                        let i = rng.gen_range(0..b.len());
-                        b[i] ^= 1 << rng.gen_range(0..8);
-                    }
-                }
-            }
-            1 => b.truncate(rng.gen_range(0..len)),
-            2 => {
-                let i = rng.gen_range(0..len).min(b.len());
-                let j = (i + rng.gen_range(0..64)).min(b.len());
-                b.drain(i..j);
-            }
-            3 => {
-                let i = rng.gen_range(0..len).min(b.len());
-                let junk: Vec<u8> = (0..rng.gen_range(1..32)).map(|_| rng.gen()).collect();
-                b.splice(i..i, junk);
-            }
-            4 => {
-                let i = rng.gen_range(0..len).min(b.len());
-                let j = (i + rng.gen_range(0..256)).min(b.len());
-                let chunk = b[i..j].to_vec();
-                let at = rng.gen_range(0..len).min(b.len());
-                b.splice(at..at, chunk);
-            }
-            _ => {
-                // replace the digits of one number by an extreme value
-                let starts: Vec<usize> = (0..b.len())
-                    .filter(|&i| b[i].is_ascii_digit() && (i == 0 || !b[i - 1].is_ascii_digit()))
-                    .collect();
-                if starts.is_empty() {
-                    continue;
-                }
-                let i = starts[rng.gen_range(0..starts.len())];
-                let mut j = i;
-                while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.' || b[j] == b'e') {
-                    j += 1;
-                }
-                let v = EXTREMES[rng.gen_range(0..EXTREMES.len())];
-                b.splice(i..j, v.bytes());
-            }
-        }
-    }
-    b
-}
-
-/// Feed `cases()` mutations of each of `bases` (file name -> bytes, written together into one
-/// folder) to `parse`, which reads the folder. A panic fails with the case and seed.
-fn fuzz(name: &str, bases: &[(&str, Vec<u8>)], parse: impl Fn(&Path)) {
-    let dir = tempfile::tempdir().unwrap();
-    // The unmutated inputs parse.
-    for (file, bytes) in bases {
-        std::fs::write(dir.path().join(file), bytes).unwrap();
-    }
-    parse(dir.path());
-    let mut rng = ChaCha8Rng::seed_from_u64(seed() ^ name.len() as u64 ^ (name.as_bytes()[0] as u64) << 8);
-    let n = cases();
-    for case in 0..n {
-        // Mutate one of the files of the set.
-        let k = rng.gen_range(0..bases.len());
-        for (i, (file, bytes)) in bases.iter().enumerate() {
-            let data = if i == k {
-                mutate(bytes, &mut rng)
-            } else {
-                bytes.clone()
-            };
-            std::fs::write(dir.path().join(file), data).unwrap();
-        }
-        let r = catch_unwind(AssertUnwindSafe(|| parse(dir.path())));
-        if r.is_err() {
-            let kept = std::env::temp_dir().join(format!("fuzz-{name}-{case}"));
-            let _ = std::fs::create_dir_all(&kept);
-            for (file, _) in bases {
-                let _ = std::fs::copy(dir.path().join(file), kept.join(file));
-            }
-            panic!(
-                "{name}: case {case} (FUZZ_SEED={}) panicked; input kept in {}",
-                seed(),
-                kept.display()
-            );
-        }
-    }
-    eprintln!("{name}: {n} cases, no panic");
 }
 
 fn load(paths: &[PathBuf], format: Format) {
@@ -260,4 +148,39 @@ fn fuzz_pfm() {
             assert_eq!(img.data.len(), img.width * img.height);
         }
     });
+}
+
+/// A PFM header claiming 2147483648 x 2147483648 (the byte count wraps on 32 bits) and the
+/// largest legal sides with a few bytes of data are refused before any allocation of the
+/// claimed size (issue 10, item 3).
+#[test]
+fn pfm_huge_header_refused_before_allocating() {
+    for header in [
+        "Pf\n2147483648 2147483648\n-1.0\n",
+        "Pf\n65536 65536\n-1.0\n",
+        "Pf\n65536 1\n1.0\n",
+    ] {
+        let mut bytes = header.as_bytes().to_vec();
+        bytes.extend_from_slice(&[0u8; 16]);
+        let (r, peak) = fuzz::peak_alloc(|| stereo_cv::io::parse_pfm(&bytes));
+        let err = r.expect_err(header);
+        assert!(
+            err.contains("out of range") || err.contains("truncated"),
+            "{header:?}: {err}"
+        );
+        assert!(
+            peak < 64 * 1024,
+            "{header:?}: an allocation of {peak} bytes before the refusal"
+        );
+    }
+}
+
+/// The allocation hook sees a parse's allocations (so the bound above can fail).
+#[test]
+fn fuzz_allocation_hook_records_the_largest_allocation() {
+    let (v, peak) = fuzz::peak_alloc(|| vec![7u8; 3 << 20]);
+    assert_eq!(v.len(), 3 << 20);
+    assert!(peak >= 3 << 20, "largest allocation seen: {peak} bytes");
+    let (_, none) = fuzz::peak_alloc(|| 1 + 1);
+    assert_eq!(none, 0);
 }
