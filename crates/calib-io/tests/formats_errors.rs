@@ -238,6 +238,16 @@ fn opencv_yaml_shape_missing_key_partial_rectification_and_bad_yaml() {
     assert_has(&e, &["not valid YAML", "line"]);
 }
 
+/// Issue 10, item 8: a camera matrix that is not `[fx 0 cx; 0 fy cy; 0 0 1]` is printed row by
+/// row, as the file has it, not transposed (nalgebra's `Debug` lists columns).
+#[test]
+fn issue_10_camera_matrix_in_an_error_reads_row_by_row() {
+    let bad = "500.0, 0.0, 320.0, 7.0, 500.0, 240.0, 0.0, 0.0, 1.0";
+    let text = opencv_text().replacen("500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0", bad, 1);
+    let e = error_of("k.yml", &text, None);
+    assert_has(&e, &["M1", "got [500 0 320; 7 500 240; 0 0 1]"]);
+}
+
 #[test]
 fn ros_unknown_distortion_model_and_missing_matrix() {
     let dir = tempfile::tempdir().unwrap();

@@ -40,7 +40,10 @@ impl Intrinsics {
             || (k[(2, 2)] - 1.0).abs() > 1e-12
         {
             return Err(ModelError::Intrinsics {
-                what: format!("camera matrix must be [fx 0 cx; 0 fy cy; 0 0 1], got {k:?}"),
+                what: format!(
+                    "camera matrix must be [fx 0 cx; 0 fy cy; 0 0 1], got {}",
+                    rows_text(k)
+                ),
             });
         }
         Self::new(k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)])
@@ -60,6 +63,16 @@ impl Intrinsics {
     pub fn to_normalized(&self, pixel: Point2<f64>) -> Vector2<f64> {
         Vector2::new((pixel.x - self.cx) / self.fx, (pixel.y - self.cy) / self.fy)
     }
+}
+
+/// A 3x3 matrix as its rows, the order files and OpenCV write it in: `[a b c; d e f; g h i]`
+/// (nalgebra's `Debug` lists the columns, which reads as the transpose).
+fn rows_text(k: &Matrix3<f64>) -> String {
+    let rows: Vec<String> = k
+        .row_iter()
+        .map(|r| r.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" "))
+        .collect();
+    format!("[{}]", rows.join("; "))
 }
 
 /// OpenCV's distortion coefficients, in OpenCV's order:
