@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use camera_model::{CropRect, SbsLayout};
+use clap::builder::{OsStringValueParser, TypedValueParser};
 use clap::Parser;
 
 use crate::geometry::BoxPx;
@@ -15,11 +16,18 @@ use crate::source::SourceSpec;
 use crate::tracker::TrackerKind;
 
 /// Follow the instrument in stereo laparoscope video and measure the depth of its tip.
+/// clap's parser for an input that OpenCV opens by name (a video, or a folder of images read
+/// through a glob): UTF-8, or refused naming the argument ("invalid value ... for '--video
+/// <FILE>': the path is not valid UTF-8; ..."). Outputs and TOML inputs take any path.
+fn video_path() -> impl TypedValueParser<Value = PathBuf> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input_path)
+}
+
 #[derive(Parser, Debug, Clone)]
 #[command(name = "forceps-track", version, about, long_about = None)]
 pub struct Args {
     /// Side-by-side stereo video (both views in one frame; see --layout).
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["left", "right"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["left", "right"], value_parser = video_path())]
     pub video: Option<PathBuf>,
     /// Layout TOML of the side-by-side frame: [left] and [right] tables with x, y, width, height.
     #[arg(long, value_name = "FILE")]
@@ -32,10 +40,10 @@ pub struct Args {
     pub right_roi: Option<CropRect>,
     /// Left video, or folder of left images (paired with --right by equal names without
     /// left/right, or by the number in the names).
-    #[arg(long, value_name = "PATH", requires = "right")]
+    #[arg(long, value_name = "PATH", requires = "right", value_parser = video_path())]
     pub left: Option<PathBuf>,
     /// Right video, or folder of right images.
-    #[arg(long, value_name = "PATH", requires = "left")]
+    #[arg(long, value_name = "PATH", requires = "left", value_parser = video_path())]
     pub right: Option<PathBuf>,
     /// Box around the instrument's tip in left-view pixels (after the crop, rectified when
     /// --calib is given). Without it the box is drawn on the first frame (needs a display).

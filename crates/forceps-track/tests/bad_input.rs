@@ -464,3 +464,52 @@ fn issue_10_ctrl_c_keeps_the_rows_and_leaves_no_hidden_file() {
     assert!(summary.contains("stopped by Ctrl-C"), "{summary}");
     assert!(dir.path().join("a.mp4").is_file());
 }
+
+/// Issue 10, item 8: non-UTF-8 paths. `--layout` and `-o` (opened by Rust code) take them;
+/// `--video`, `--left` and `--right` (OpenCV opens videos, and image folders are globbed, by
+/// UTF-8 name only) refuse them naming the argument.
+#[cfg(unix)]
+#[test]
+fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 3, 0.5);
+    let layout = dir.path().join(OsStr::from_bytes(b"\xfe.toml"));
+    std::fs::copy(&v.layout, &layout).unwrap();
+    let csv = dir.path().join(OsStr::from_bytes(b"t\xff.csv"));
+    let tool = || std::process::Command::new(env!("CARGO_BIN_EXE_forceps-track"));
+    let out = tool()
+        .arg("--video")
+        .arg(&v.video)
+        .arg("--layout")
+        .arg(&layout)
+        .args(["--bbox", &v.bbox, "-q", "-o"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (_, rows) = read_csv(&csv);
+    assert_eq!(rows.len(), 3);
+
+    let odd = dir.path().join(OsStr::from_bytes(b"\xff.mp4"));
+    std::fs::copy(&v.video, &odd).unwrap();
+    for (flag, mut c) in [("--video", tool()), ("--left", tool()), ("--right", tool())] {
+        match flag {
+            "--video" => c.arg("--video").arg(&odd).arg("--layout").arg(&v.layout),
+            "--left" => c.arg("--left").arg(&odd).arg("--right").arg(&v.video),
+            _ => c.arg("--left").arg(&v.video).arg("--right").arg(&odd),
+        };
+        let out = c
+            .args(["--bbox", &v.bbox, "-q", "-o"])
+            .arg(dir.path().join("u.csv"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("'{flag} <")) && err.contains("not valid UTF-8"),
+            "{err}"
+        );
+    }
+}

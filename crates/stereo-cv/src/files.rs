@@ -32,6 +32,25 @@ pub fn is_image_file(path: &Path) -> bool {
         .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
+/// A command-line input that may be a glob pattern or a video, as text: the `glob` crate
+/// matches UTF-8 patterns only and OpenCV opens videos by a UTF-8 name, so a value that is not
+/// valid UTF-8 is refused with the rule (the caller's argument parser names the argument).
+/// For clap: `value_parser = OsStringValueParser::new().try_map(stereo_cv::files::utf8_input)`
+/// gives "invalid value '...' for '--left <LEFT>': the path is not valid UTF-8; ...".
+/// Paths that are only opened by Rust code (calibrations, layouts, outputs) need no such rule.
+pub fn utf8_input(value: std::ffi::OsString) -> Result<String, String> {
+    value.into_string().map_err(|_| {
+        "the path is not valid UTF-8; glob patterns and video names must be UTF-8 \
+         (OpenCV opens videos by name)"
+            .to_owned()
+    })
+}
+
+/// [`utf8_input`] for an argument held as a path.
+pub fn utf8_input_path(value: std::ffi::OsString) -> Result<PathBuf, String> {
+    utf8_input(value).map(PathBuf::from)
+}
+
 /// Expand a file, a folder (its image files, by [`is_image_file`]) or a glob pattern into
 /// files, sorted by path (for stable messages: pairing does not depend on this order).
 /// `side`, for a folder holding both sides, keeps only names that contain it (`"left"`,

@@ -273,3 +273,46 @@ fn a_tools_own_output_folder_can_be_written_again() {
         String::from_utf8_lossy(&again.stderr)
     );
 }
+
+/// Issue 10, item 8: a non-UTF-8 path. `-o` (a path only opened) takes it; `--left`/`--right`
+/// and `--sbs` (files, folders, glob patterns or videos, which must be UTF-8) refuse it naming
+/// the argument.
+#[cfg(unix)]
+#[test]
+fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let out_dir = dir.path().join(OsStr::from_bytes(b"out-\xff"));
+    let out = depth_into(&l, &r, &out_dir, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out_dir.join("disparity.pfm").is_file());
+
+    let odd = dir.path().join(OsStr::from_bytes(b"\xff.png"));
+    std::fs::copy(&l, &odd).unwrap();
+    for (flag, left, right) in [("--left", &odd, &r), ("--right", &l, &odd)] {
+        let out = depth_into(left, right, &dir.path().join("o2"), &[]);
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("'{flag} <"))
+                && err.contains("not valid UTF-8; glob patterns and video names must be UTF-8"),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let out = tool()
+        .arg("--sbs")
+        .arg(&odd)
+        .args(["--layout", "layout.toml", "--rectified", "-o"])
+        .arg(dir.path().join("o3"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("'--sbs <") && err.contains("not valid UTF-8"),
+        "{err}"
+    );
+}

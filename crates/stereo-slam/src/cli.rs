@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use clap::builder::{OsStringValueParser, TypedValueParser};
 use clap::Parser;
 use nalgebra::Point3;
 use serde::Serialize;
@@ -17,18 +18,25 @@ use crate::pipeline::{run, RunOptions, RunResult};
 use crate::plot::{write_topdown, PlotPath};
 use crate::tracker::{FrameStatus, LossEvent, StageTimes};
 
+/// clap's parser for an input that may be a glob pattern or a video: UTF-8 text, or refused
+/// naming the argument ("invalid value ... for '--left <LEFT>': the path is not valid UTF-8;
+/// glob patterns and video names must be UTF-8 ...").
+pub(crate) fn glob_pattern() -> impl TypedValueParser<Value = String> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input)
+}
+
 /// Stereo visual odometry and mapping: one camera-to-world pose per input frame.
 #[derive(Debug, Parser)]
 #[command(name = "stereo-slam", version, about)]
 pub struct Args {
     /// Left images: a folder, a glob ('seq/image_l/*.png') or a video.
-    #[arg(long, requires = "right")]
+    #[arg(long, requires = "right", value_parser = glob_pattern())]
     pub left: Option<String>,
     /// Right images, paired with the left ones by the number in the name.
-    #[arg(long, requires = "left")]
+    #[arg(long, requires = "left", value_parser = glob_pattern())]
     pub right: Option<String>,
     /// A side-by-side video (or side-by-side images), cut by --layout.
-    #[arg(long, conflicts_with_all = ["left", "right"], requires = "layout")]
+    #[arg(long, conflicts_with_all = ["left", "right"], requires = "layout", value_parser = glob_pattern())]
     pub sbs: Option<String>,
     /// Layout TOML of the side-by-side input.
     #[arg(long)]

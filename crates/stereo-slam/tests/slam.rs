@@ -337,3 +337,63 @@ fn kitti_clip_ate_regression_bound() {
         e.path_length_m
     );
 }
+
+/// Issue 10, item 8: a non-UTF-8 path. `--calib` and `-o` (only opened) take it; `--left`,
+/// `--right` and `--sbs` (folders, globs or videos: glob patterns must be UTF-8) refuse it
+/// naming the argument.
+#[cfg(unix)]
+#[test]
+fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = small_copy(4);
+    let d = dir.path();
+    let calib = d.join(OsStr::from_bytes(b"calib-\xff.txt"));
+    std::fs::copy(d.join("calib.txt"), &calib).expect("copy");
+    let traj = d.join(OsStr::from_bytes(b"traj-\xff.txt"));
+    let tool = || std::process::Command::new(env!("CARGO_BIN_EXE_stereo-slam"));
+    let o = tool()
+        .arg("--left")
+        .arg(d.join("image_l"))
+        .arg("--right")
+        .arg(d.join("image_r"))
+        .arg("--calib")
+        .arg(&calib)
+        .arg("-o")
+        .arg(&traj)
+        .output()
+        .expect("run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(&traj)
+            .expect("trajectory")
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .count(),
+        4
+    );
+
+    let odd = d.join(OsStr::from_bytes(b"\xff"));
+    for flag in ["--left", "--right", "--sbs"] {
+        let mut c = tool();
+        match flag {
+            "--left" => c.arg("--left").arg(&odd).arg("--right").arg(d.join("image_r")),
+            "--right" => c.arg("--left").arg(d.join("image_l")).arg("--right").arg(&odd),
+            _ => c.arg("--sbs").arg(&odd).args(["--layout", "l.toml"]),
+        };
+        let o = c
+            .arg("--calib")
+            .arg(&calib)
+            .arg("-o")
+            .arg(d.join("t2.txt"))
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("'{flag} <"))
+                && err.contains("not valid UTF-8; glob patterns and video names must be UTF-8"),
+            "{err}"
+        );
+    }
+}

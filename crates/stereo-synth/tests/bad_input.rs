@@ -84,3 +84,17 @@ fn an_output_that_is_a_file_says_so() {
         stderr(&o)
     );
 }
+
+/// Issue 10, item 8: a non-UTF-8 `--out` (a path only created and written) is taken as it is.
+#[cfg(unix)]
+#[test]
+fn issue_10_a_non_utf8_out_folder_is_taken() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join(OsStr::from_bytes(b"set-\xff"));
+    let o = pair(&set, &["--seed", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(set.join("scene.toml").is_file());
+    assert!(set.join("disparity.pfm").is_file());
+}

@@ -7,6 +7,7 @@ mod tune;
 
 use std::path::PathBuf;
 
+use clap::builder::{OsStringValueParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 
 pub use compute::run as run_compute;
@@ -46,17 +47,29 @@ pub const SUBCOMMANDS: &[&str] = &[
     "--version",
 ];
 
+/// clap's parser for an input that may be a glob pattern or a video: UTF-8 text, or refused
+/// naming the argument ("invalid value ... for '--left <LEFT>': the path is not valid UTF-8;
+/// glob patterns and video names must be UTF-8 ...").
+pub(crate) fn glob_pattern() -> impl TypedValueParser<Value = String> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input)
+}
+
+/// [`glob_pattern`] for an input held as a path (an image or a video).
+pub(crate) fn video_path() -> impl TypedValueParser<Value = PathBuf> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input_path)
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct ComputeArgs {
     /// Left image: a file, a folder of images or a glob (a batch is paired by equal names
     /// without left/right, or by the number in the names).
-    #[arg(long, requires = "right", conflicts_with = "sbs")]
+    #[arg(long, requires = "right", conflicts_with = "sbs", value_parser = glob_pattern())]
     pub left: Option<String>,
     /// Right image(s), as for --left.
-    #[arg(long, requires = "left")]
+    #[arg(long, requires = "left", value_parser = glob_pattern())]
     pub right: Option<String>,
     /// Side-by-side image or video; needs --layout.
-    #[arg(long, requires = "layout")]
+    #[arg(long, requires = "layout", value_parser = video_path())]
     pub sbs: Option<PathBuf>,
     /// Side-by-side layout TOML ([left] and [right] crop tables).
     #[arg(long)]

@@ -30,13 +30,13 @@ use crate::tune::write_tuned;
 #[derive(Args, Debug, Clone)]
 pub struct TuneArgs {
     /// Left image (file, folder or glob: a sequence) or left video.
-    #[arg(long, requires = "right", conflicts_with = "sbs")]
+    #[arg(long, requires = "right", conflicts_with = "sbs", value_parser = super::glob_pattern())]
     pub left: Option<String>,
     /// Right image(s) or video, as for --left.
-    #[arg(long, requires = "left")]
+    #[arg(long, requires = "left", value_parser = super::glob_pattern())]
     pub right: Option<String>,
     /// Side-by-side video or image(s); needs --layout.
-    #[arg(long, requires = "layout")]
+    #[arg(long, requires = "layout", value_parser = super::glob_pattern())]
     pub sbs: Option<String>,
     /// Side-by-side layout TOML.
     #[arg(long)]
