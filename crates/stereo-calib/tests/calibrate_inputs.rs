@@ -72,3 +72,62 @@ fn one_folder_for_both_sides_is_split_by_name() {
     let e = expand(&dir.path().join("nothing*.png").display().to_string(), None).unwrap_err();
     assert!(e.to_string().contains("nothing*.png"), "{e}");
 }
+
+/// Issue 10, item 8: a non-UTF-8 path. `-o` (written by Rust code) takes it; `--left`,
+/// `--right`, `--sbs` (glob patterns) and `--sbs-video` (OpenCV opens a video by a UTF-8 name)
+/// refuse it naming the argument.
+#[cfg(unix)]
+#[test]
+fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    use std::path::Path;
+    let set = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../calib-data/synthetic-9x6");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join(OsStr::from_bytes(b"rig-\xff.toml"));
+    let tool = || std::process::Command::new(env!("CARGO_BIN_EXE_stereo-calib"));
+    let board = ["--board", "9x6", "--square-mm", "25", "-q"];
+    let o = tool()
+        .arg("--left")
+        .arg(set.join("left_*.png"))
+        .arg("--right")
+        .arg(set.join("right_*.png"))
+        .args(board)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read_to_string(&out).unwrap().contains("[left"));
+
+    let odd = dir.path().join(OsStr::from_bytes(b"\xff*.png"));
+    let layout = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/layout-laparoscope.toml");
+    for flag in ["--left", "--right", "--sbs", "--sbs-video"] {
+        let mut c = tool();
+        match flag {
+            "--left" => c
+                .arg("--left")
+                .arg(&odd)
+                .arg("--right")
+                .arg(set.join("right_*.png")),
+            "--right" => c
+                .arg("--left")
+                .arg(set.join("left_*.png"))
+                .arg("--right")
+                .arg(&odd),
+            _ => c.arg(flag).arg(&odd).arg("--layout").arg(&layout),
+        };
+        let o = c
+            .args(board)
+            .arg("-o")
+            .arg(dir.path().join("x.toml"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("'{flag} <")) && err.contains("not valid UTF-8"),
+            "{err}"
+        );
+    }
+}

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
+use clap::builder::{OsStringValueParser, TypedValueParser};
 use opencv::core::Vector;
 use opencv::imgcodecs;
 use stereo_cv::io::write_atomic;
@@ -78,21 +79,33 @@ pub struct CalibrateArgs {
     pub quiet: bool,
 }
 
+/// clap's parser for `--left`, `--right` and `--sbs` (glob patterns or folders): UTF-8, or
+/// refused naming the argument ("invalid value ... for '--left <LEFT>': the path is not valid
+/// UTF-8; ...").
+fn glob_pattern() -> impl TypedValueParser<Value = String> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input)
+}
+
+/// [`glob_pattern`] for `--sbs-video`: OpenCV opens a video by a UTF-8 name only.
+fn video_path() -> impl TypedValueParser<Value = PathBuf> {
+    OsStringValueParser::new().try_map(stereo_cv::files::utf8_input_path)
+}
+
 /// Where the views come from (one of three forms).
 #[derive(clap::Args, Debug)]
 pub struct InputArgs {
     /// Left images: a glob ('DIR/left*.jpg') or a folder. Paired with --right by equal names
     /// without left/right, or by the number in the names.
-    #[arg(long, requires = "right")]
+    #[arg(long, requires = "right", value_parser = glob_pattern())]
     pub left: Option<String>,
     /// Right images: a glob or a folder.
-    #[arg(long, requires = "left")]
+    #[arg(long, requires = "left", value_parser = glob_pattern())]
     pub right: Option<String>,
     /// Side-by-side images (glob or folder), split by --layout.
-    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right", "sbs_video"])]
+    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right", "sbs_video"], value_parser = glob_pattern())]
     pub sbs: Option<String>,
     /// A side-by-side video, split by --layout; see --every.
-    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right"])]
+    #[arg(long, requires = "layout", conflicts_with_all = ["left", "right"], value_parser = video_path())]
     pub sbs_video: Option<PathBuf>,
     /// Side-by-side layout file (TOML with [left] and [right] crop rectangles).
     #[arg(long)]
