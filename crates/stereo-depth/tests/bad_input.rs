@@ -316,3 +316,27 @@ fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
         "{err}"
     );
 }
+
+/// Issue 10, item 10: a JPEG cut to a third ran with exit 0 (libjpeg fills the missing rows
+/// with grey, with one line on stderr at most).
+#[test]
+fn issue_10_a_jpeg_cut_to_a_third_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let image = opencv::imgcodecs::imread(l.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    let (jl, jr) = (dir.path().join("left.jpg"), dir.path().join("right.jpg"));
+    write_image(&jl, &image).unwrap();
+    write_image(
+        &jr,
+        &opencv::imgcodecs::imread(r.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap(),
+    )
+    .unwrap();
+    // The whole JPEGs run.
+    let out = depth_into(&jl, &jr, &dir.path().join("whole"), &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&jr).unwrap();
+    std::fs::write(&jr, &bytes[..bytes.len() / 3]).unwrap();
+    let out = depth_into(&jl, &jr, &dir.path().join("cut"), &[]);
+    assert_refused(&out, &["right.jpg", "truncated JPEG", "cut short"]);
+    assert!(!dir.path().join("cut").join("disparity.pfm").exists());
+}
