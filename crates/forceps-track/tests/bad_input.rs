@@ -513,3 +513,47 @@ fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
         );
     }
 }
+
+/// Issue 10, item 10: a bit-flipped MP4 (every 7th byte of its middle 80 % flipped, from
+/// stereo-synth) is not passed off as data: the frame the decoder cannot read ends the run
+/// with an error naming the file, and the rows computed before it are kept.
+#[test]
+fn issue_10_a_bit_flipped_video_is_an_error_that_keeps_the_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = stereo_synth::video::VideoScene {
+        frames: 20,
+        scale: 0.25,
+        supersample: 1,
+        ..Default::default()
+    };
+    stereo_synth::video::write_video(dir.path(), &scene, 1).unwrap();
+    let mut bytes = std::fs::read(dir.path().join("video.mp4")).unwrap();
+    let n = bytes.len();
+    for i in (n / 10..n * 9 / 10).step_by(7) {
+        bytes[i] ^= 0x5A;
+    }
+    let flipped = dir.path().join("flipped.mp4");
+    std::fs::write(&flipped, bytes).unwrap();
+    let bbox = std::fs::read_to_string(dir.path().join("init_bbox.txt")).unwrap();
+    let csv = dir.path().join("t.csv");
+    let (ok, err) = run_tool(&[
+        "--video",
+        s(&flipped),
+        "--layout",
+        s(&dir.path().join("layout.toml")),
+        "--bbox",
+        bbox.trim(),
+        "-o",
+        s(&csv),
+        "-q",
+    ]);
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("flipped.mp4")
+            && err.contains("video ended early")
+            && err.contains("announces 20 frames"),
+        "{err}"
+    );
+    let (_, rows) = read_csv(&csv);
+    assert!(rows.len() < 20, "{} rows", rows.len());
+}

@@ -131,3 +131,44 @@ fn issue_10_non_utf8_paths_are_taken_or_refused_by_name() {
         );
     }
 }
+
+/// Issue 10, item 10: a bit-flipped MP4 given as `--sbs-video` (every 7th byte of its middle
+/// 80 % flipped, from stereo-synth) is an error naming the file, not a calibration from the
+/// frames that happened to decode.
+#[test]
+fn issue_10_a_bit_flipped_sbs_video_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = stereo_synth::video::VideoScene {
+        frames: 20,
+        scale: 0.25,
+        supersample: 1,
+        ..Default::default()
+    };
+    stereo_synth::video::write_video(dir.path(), &scene, 1).unwrap();
+    let mut bytes = std::fs::read(dir.path().join("video.mp4")).unwrap();
+    let n = bytes.len();
+    for i in (n / 10..n * 9 / 10).step_by(7) {
+        bytes[i] ^= 0x5A;
+    }
+    let flipped = dir.path().join("flipped.mp4");
+    std::fs::write(&flipped, bytes).unwrap();
+    let out = dir.path().join("rig.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--sbs-video")
+        .arg(&flipped)
+        .arg("--layout")
+        .arg(dir.path().join("layout.toml"))
+        .args(["--board", "9x6", "--square-mm", "5", "-q", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("flipped.mp4")
+            && err.contains("video ended early")
+            && err.contains("announces 20 frames"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

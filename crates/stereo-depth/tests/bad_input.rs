@@ -340,3 +340,45 @@ fn issue_10_a_jpeg_cut_to_a_third_is_refused() {
     assert_refused(&out, &["right.jpg", "truncated JPEG", "cut short"]);
     assert!(!dir.path().join("cut").join("disparity.pfm").exists());
 }
+
+/// A 20-frame side-by-side MP4 from stereo-synth in `dir` (with its `layout.toml` and
+/// `calib.toml`), and a copy `flipped.mp4` with every 7th byte of its middle 80 % flipped:
+/// OpenCV's decoder gives up after a frame or two.
+fn bit_flipped_video(dir: &Path) -> PathBuf {
+    let scene = stereo_synth::video::VideoScene {
+        frames: 20,
+        scale: 0.25,
+        supersample: 1,
+        ..Default::default()
+    };
+    stereo_synth::video::write_video(dir, &scene, 1).unwrap();
+    let mut bytes = std::fs::read(dir.join("video.mp4")).unwrap();
+    let n = bytes.len();
+    for i in (n / 10..n * 9 / 10).step_by(7) {
+        bytes[i] ^= 0x5A;
+    }
+    let flipped = dir.join("flipped.mp4");
+    std::fs::write(&flipped, bytes).unwrap();
+    flipped
+}
+
+/// Issue 10, item 10: a bit-flipped MP4 was taken as data. The frames that decode are
+/// computed; the frame the decoder cannot read ends the run with an error naming the file
+/// and the frame count the file announces.
+#[test]
+fn issue_10_a_bit_flipped_video_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let flipped = bit_flipped_video(dir.path());
+    let out = tool()
+        .arg("--sbs")
+        .arg(&flipped)
+        .arg("--layout")
+        .arg(dir.path().join("layout.toml"))
+        .arg("--calib")
+        .arg(dir.path().join("calib.toml"))
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_refused(&out, &["flipped.mp4", "video ended early", "announces 20 frames"]);
+}
