@@ -26,6 +26,20 @@ enum Command {
 const SUBCOMMANDS: &[&str] = &["calibrate", "convert", "help", "-h", "--help", "-V", "--version"];
 
 fn main() -> ExitCode {
+    // The detection worker that `calibrate` starts for its time budget (not a user command).
+    if std::env::args_os()
+        .nth(1)
+        .is_some_and(|a| a == stereo_calib::calibrate::worker::WORKER_COMMAND)
+    {
+        if std::io::IsTerminal::is_terminal(&std::io::stdin()) {
+            eprintln!("stereo-calib: error: detect-worker is started by `stereo-calib calibrate` for its detection time budget; it is not a command to run by hand");
+            return ExitCode::from(2);
+        }
+        return match stereo_calib::calibrate::worker::serve() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(_) => ExitCode::FAILURE,
+        };
+    }
     // `calibrate` is the default: insert it when the first argument is not a subcommand.
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     let first = args.get(1).and_then(|a| a.to_str()).map(str::to_owned);

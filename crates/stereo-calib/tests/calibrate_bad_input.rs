@@ -385,3 +385,91 @@ fn issue_10_a_board_too_large_for_the_images_fails_before_detection() {
     );
     assert!(!out.exists());
 }
+
+/// Issue 10, item 9: a 1280x960 view where a 10x7 board runs out of the frame kept
+/// findChessboardCorners busy for more than six minutes. Every attempt now has a time
+/// budget; the attempt that ran out of it is stopped and named in the rejection.
+#[test]
+fn issue_10_a_board_running_out_of_the_view_is_rejected_within_the_budget() {
+    use stereo_synth::chessboard::{render_chessboard, write_chessboard, ChessboardScene};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = ChessboardScene {
+        cols: 10,
+        rows: 7,
+        views: 1,
+        width: 1280,
+        height: 960,
+        min_distance_mm: 150.0,
+        max_distance_mm: 350.0,
+        keep_partial: true,
+        // One sample per pixel: rendering stays quick, the search is as slow.
+        supersample: 1,
+        sensor: stereo_synth::render::Sensor {
+            blur_px: 0.0,
+            noise_sigma: 4.0,
+        },
+        ..ChessboardScene::default()
+    };
+    // Seed 1's first view: the board leaves the top and right edges of both images, and
+    // the classic detector searches it for minutes without a budget.
+    let set = render_chessboard(&scene, 1).unwrap();
+    assert!(set.views[0].partial, "the test view must run out of the image");
+    write_chessboard(dir.path(), &set).unwrap();
+    let out = dir.path().join("out.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.path().join("left_*.png"))
+        .arg("--right")
+        .arg(dir.path().join("right_*.png"))
+        .args([
+            "--board",
+            "10x7",
+            "--square-mm",
+            "25",
+            "-q",
+            "--detect-budget-s",
+            "1",
+        ])
+        .args(["--detector", "classic", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("left_01.png") && err.contains("classic out of its 1 s time budget"),
+        "{err}"
+    );
+    assert!(err.contains("classic+equalised skipped"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn issue_10_a_negative_detection_budget_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.path().join("left_*.png"))
+        .arg("--right")
+        .arg(dir.path().join("right_*.png"))
+        .args([
+            "--board",
+            "9x6",
+            "--square-mm",
+            "25",
+            "-q",
+            "--detect-budget-s=-1",
+            "-o",
+        ])
+        .arg(dir.path().join("out.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--detect-budget-s") && err.contains("0 or more"),
+        "{err}"
+    );
+}

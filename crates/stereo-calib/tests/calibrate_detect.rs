@@ -59,11 +59,11 @@ fn small_boards_are_found_by_the_fallbacks_and_stay_accurate() {
     let (mut plain_classic, mut found, mut by_fallback) = (0, 0, 0);
     for n in 1..=29 {
         let img = grey(&dir.join(format!("left{n}.jpg")));
-        let full = detect(&img, &BOARD, Detector::Classic, SubPixWindow::Auto)
+        let full = detect(&img, &BOARD, Detector::Classic, SubPixWindow::Auto, None)
             .unwrap()
             .unwrap();
         let hard = small_dim(&img, SMALL, 1.0);
-        let d = detect(&hard, &BOARD, Detector::Auto, SubPixWindow::Auto).unwrap();
+        let d = detect(&hard, &BOARD, Detector::Auto, SubPixWindow::Auto, None).unwrap();
         let Ok(f) = d else { continue };
         found += 1;
         if f.method == "classic" {
@@ -104,7 +104,7 @@ fn small_boards_are_found_by_the_fallbacks_and_stay_accurate() {
 #[test]
 fn a_view_without_a_board_says_what_was_tried() {
     let blank = Mat::new_rows_cols_with_default(120, 160, CV_8UC1, Scalar::all(128.0)).unwrap();
-    let why = detect(&blank, &BOARD, Detector::Auto, SubPixWindow::Auto)
+    let why = detect(&blank, &BOARD, Detector::Auto, SubPixWindow::Auto, None)
         .unwrap()
         .unwrap_err();
     for attempt in [

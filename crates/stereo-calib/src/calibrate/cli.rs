@@ -15,6 +15,7 @@ use super::detect::{Board, Detector, SubPixWindow};
 use super::pipeline::{self, Outcome, Settings, Source};
 use super::quality::Level;
 use super::solve::{DistortionModel, SolveOptions};
+use super::worker::Budget;
 use calib_io::filestorage::Dialect;
 use calib_io::{opencv_yaml, ros};
 
@@ -65,6 +66,11 @@ pub struct CalibrateArgs {
     /// Detection threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Time budget of each detection attempt on one image, seconds (0: no budget, detect in
+    /// this process). A board running out of the view can keep findChessboardCorners busy
+    /// for minutes; an attempt over budget is stopped and the view's rejection says so.
+    #[arg(long, default_value_t = 5.0)]
+    pub detect_budget_s: f64,
     /// Exit with code 2 when the verdict is "poor" (outputs are still written).
     #[arg(long)]
     pub strict: bool,
@@ -208,7 +214,20 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             0
         },
         threads: args.threads,
+        budget: budget(args.detect_budget_s)?,
     })
+}
+
+fn budget(seconds: f64) -> anyhow::Result<Option<Budget>> {
+    if !seconds.is_finite() || seconds < 0.0 {
+        bail!("invalid setting --detect-budget-s: {seconds} must be a number of seconds, 0 or more (0: no budget)");
+    }
+    if seconds == 0.0 {
+        return Ok(None);
+    }
+    Ok(Some(Budget::current_exe(std::time::Duration::from_secs_f64(
+        seconds,
+    ))?))
 }
 
 /// Render every output in memory first, then write them all; returns the files written.

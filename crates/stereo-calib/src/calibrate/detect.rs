@@ -9,6 +9,12 @@
 //!    otherwise: a small board at a slant), corners mapped back to full-size pixels (and
 //!    refined at the larger of the two sizes).
 //!
+//! Images of 1200 px or more are searched at half size first (3, 1, 2): the cheap search
+//! finds most boards, and the full-size searches, which a board running out of the view can
+//! keep busy for minutes, only run when it fails. With a [`Pool`] every attempt has a time
+//! budget ([`super::worker`]); an attempt that runs out of it is reported as such, and the
+//! same detector is not run again on the equalised full-size copy.
+//!
 //! `classic` is `findChessboardCorners` (adaptive threshold + normalisation), `sb` is
 //! `findChessboardCornersSB` (normalisation, exhaustive search); the corners of both are
 //! refined with `cornerSubPix`. (SB's own `CALIB_CB_ACCURACY` costs five times the time in
@@ -24,6 +30,7 @@ use opencv::prelude::*;
 use stereo_cv::CvContext;
 
 use super::error::CalibError;
+use super::worker::{Outcome, Pool};
 
 /// The chessboard: inner corners per row and column, and the square size.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,7 +131,7 @@ pub enum Detector {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Method {
+pub(super) enum Method {
     Classic,
     Sb,
 }
@@ -148,13 +155,22 @@ pub struct Found {
 /// The outcome for one image: found, or the attempts that failed.
 pub type Detection = Result<Found, String>;
 
-fn attempts(detector: Detector) -> Vec<(Method, Prep)> {
+/// The attempts in order. Images with a long side of 1200 px or more are searched at half
+/// size first: it is cheap, and a board whose squares are large enough to be found there
+/// is refined at full size anyway; the full-size searches (the slow ones on a board that runs
+/// out of the view) come after.
+fn attempts(detector: Detector, scale: f64) -> Vec<(Method, Prep)> {
     let methods: &[Method] = match detector {
         Detector::Auto => &[Method::Classic, Method::Sb],
         Detector::Classic => &[Method::Classic],
         Detector::Sb => &[Method::Sb],
     };
-    [Prep::Plain, Prep::Equalised, Prep::Scaled]
+    let preps: &[Prep] = if scale < 1.0 {
+        &[Prep::Scaled, Prep::Plain, Prep::Equalised]
+    } else {
+        &[Prep::Plain, Prep::Equalised, Prep::Scaled]
+    };
+    preps
         .iter()
         .flat_map(|&p| methods.iter().map(move |&m| (m, p)))
         .collect()
@@ -271,25 +287,51 @@ fn rescale(grey: &Mat, scale: f64) -> Result<Mat, CalibError> {
     Ok(out)
 }
 
-fn find(image: &Mat, board: &Board, method: Method) -> Result<Option<Vector<Point2f>>, CalibError> {
+/// One detector on one grey image, in this process: the whole board or `None`.
+pub(super) fn find_board(
+    image: &Mat,
+    cols: u32,
+    rows: u32,
+    method: Method,
+) -> opencv::Result<Option<Vector<Point2f>>> {
     let mut corners = Vector::<Point2f>::new();
+    let pattern = Size::new(cols as i32, rows as i32);
     let found = match method {
         Method::Classic => calib3d::find_chessboard_corners(
             image,
-            board.pattern(),
+            pattern,
             &mut corners,
             calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE,
-        )
-        .cv_context(|| "findChessboardCorners".into())?,
+        )?,
         Method::Sb => calib3d::find_chessboard_corners_sb(
             image,
-            board.pattern(),
+            pattern,
             &mut corners,
             calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_EXHAUSTIVE,
-        )
-        .cv_context(|| "findChessboardCornersSB".into())?,
+        )?,
     };
-    Ok((found && corners.len() == board.corner_count()).then_some(corners))
+    Ok((found && corners.len() == (cols * rows) as usize).then_some(corners))
+}
+
+/// One attempt, in a budgeted worker when there is a pool.
+fn find(image: &Mat, board: &Board, method: Method, pool: Option<&Pool>) -> Result<Outcome, CalibError> {
+    let Some(pool) = pool else {
+        let found = find_board(image, board.cols, board.rows, method).cv_context(|| match method {
+            Method::Classic => "findChessboardCorners".into(),
+            Method::Sb => "findChessboardCornersSB".into(),
+        })?;
+        return Ok(found.map_or(Outcome::NotFound, Outcome::Found));
+    };
+    let outcome = pool.find(image, board.cols, board.rows, method)?;
+    // Check the worker's answer as the in-process path does.
+    Ok(match outcome {
+        Outcome::Found(c) if c.len() != board.corner_count() => Outcome::Failed(format!(
+            "the worker returned {} corners for {} expected",
+            c.len(),
+            board.corner_count()
+        )),
+        other => other,
+    })
 }
 
 /// Find the board in one grey image, trying harder as described in the module docs.
@@ -299,12 +341,21 @@ pub fn detect(
     board: &Board,
     detector: Detector,
     window: SubPixWindow,
+    pool: Option<&Pool>,
 ) -> Result<Detection, CalibError> {
     let scale = second_scale(grey.size().cv_context(|| "image size".into())?);
     let mut equalised: Option<Mat> = None;
     let mut scaled: Option<Mat> = None;
     let mut tried = Vec::new();
-    for (method, prep) in attempts(detector) {
+    // A method that ran out of its budget on the full-size image is not run again on the
+    // equalised copy: the same board edge gives it the same search.
+    let mut out_of_budget: Vec<Method> = Vec::new();
+    for (method, prep) in attempts(detector, scale) {
+        let name = label(method, prep, scale);
+        if prep == Prep::Equalised && out_of_budget.contains(&method) {
+            tried.push(format!("{name} skipped"));
+            continue;
+        }
         let image = match prep {
             Prep::Plain => grey,
             Prep::Equalised => {
@@ -320,34 +371,49 @@ pub fn detect(
                 scaled.as_ref().unwrap_or(grey)
             }
         };
-        let name = label(method, prep, scale);
-        if let Some(mut corners) = find(image, board, method)? {
-            // Refine where the squares are largest: in the image the corners were found in
-            // (full size, or the enlarged copy); corners found at half size are refined at
-            // full size. SB's corners on the enlarged copy are kept as found: refining them
-            // on the interpolated image moved them away from the truth in our tests.
-            let downscaled = prep == Prep::Scaled && scale < 1.0;
-            let sb_upscaled = method == Method::Sb && prep == Prep::Scaled && scale > 1.0;
-            if !downscaled && !sb_upscaled {
-                refine(image, &mut corners, board, window)?;
+        let mut corners = match find(image, board, method, pool)? {
+            Outcome::Found(corners) => corners,
+            Outcome::NotFound => {
+                tried.push(name);
+                continue;
             }
-            if prep == Prep::Scaled {
-                // Pixel centres: x_full = (x_scaled + 0.5) / s - 0.5.
-                let s = scale as f32;
-                corners = corners
-                    .iter()
-                    .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
-                    .collect();
-                if downscaled {
-                    refine(grey, &mut corners, board, window)?;
+            Outcome::OutOfBudget => {
+                if prep == Prep::Plain {
+                    out_of_budget.push(method);
                 }
+                let s = pool.map_or(0.0, |p| p.per_attempt().as_secs_f64());
+                tried.push(format!("{name} out of its {s} s time budget"));
+                continue;
             }
-            return Ok(Ok(Found {
-                corners,
-                method: name,
-            }));
+            Outcome::Failed(why) => {
+                tried.push(format!("{name} failed: {why}"));
+                continue;
+            }
+        };
+        // Refine where the squares are largest: in the image the corners were found in
+        // (full size, or the enlarged copy); corners found at half size are refined at
+        // full size. SB's corners on the enlarged copy are kept as found: refining them
+        // on the interpolated image moved them away from the truth in our tests.
+        let downscaled = prep == Prep::Scaled && scale < 1.0;
+        let sb_upscaled = method == Method::Sb && prep == Prep::Scaled && scale > 1.0;
+        if !downscaled && !sb_upscaled {
+            refine(image, &mut corners, board, window)?;
         }
-        tried.push(name);
+        if prep == Prep::Scaled {
+            // Pixel centres: x_full = (x_scaled + 0.5) / s - 0.5.
+            let s = scale as f32;
+            corners = corners
+                .iter()
+                .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
+                .collect();
+            if downscaled {
+                refine(grey, &mut corners, board, window)?;
+            }
+        }
+        return Ok(Ok(Found {
+            corners,
+            method: name,
+        }));
     }
     Ok(Err(format!(
         "no {board} board found (tried {})",
@@ -375,7 +441,7 @@ pub fn match_order(left: &Vector<Point2f>, right: &Vector<Point2f>) -> Vector<Po
 
 /// Quick check of other board sizes on one image, for the "no board anywhere" message: the
 /// usual mistake is to count squares instead of inner corners.
-pub fn guess_board_size(grey: &Mat, board: &Board) -> Option<(u32, u32)> {
+pub fn guess_board_size(grey: &Mat, board: &Board, pool: Option<&Pool>) -> Option<(u32, u32)> {
     let candidates = [
         (board.cols.saturating_sub(1), board.rows.saturating_sub(1)),
         (board.rows, board.cols),
@@ -390,7 +456,7 @@ pub fn guess_board_size(grey: &Mat, board: &Board) -> Option<(u32, u32)> {
                 rows: r,
                 square_mm: board.square_mm,
             };
-            matches!(find(grey, &b, Method::Sb), Ok(Some(_)))
+            matches!(find(grey, &b, Method::Sb, pool), Ok(Outcome::Found(_)))
         })
 }
 

@@ -4,7 +4,8 @@
 //! - [`inputs`]: left/right image sets paired by the number in the file name (never by
 //!   listing order), side-by-side images or video frames split by a layout;
 //! - [`detect`]: `findChessboardCorners` + `cornerSubPix`, with `findChessboardCornersSB`,
-//!   contrast equalisation and a second scale when the first attempt fails;
+//!   contrast equalisation and a second scale when the first attempt fails, each attempt
+//!   with a time budget in a [`worker`] process;
 //! - [`solve`]: `calibrateCameraExtended` per camera, `stereoCalibrateExtended`, and the
 //!   outlier-view rule (drop, recalibrate);
 //! - [`quality`]: rectified row alignment, coverage, pose diversity, warnings, verdict;
@@ -28,6 +29,7 @@ pub mod preview;
 pub mod quality;
 pub mod report;
 pub mod solve;
+pub mod worker;
 
 pub use detect::{Board, Detector};
 pub use error::CalibError;

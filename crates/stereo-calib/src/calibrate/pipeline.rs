@@ -18,6 +18,7 @@ use super::preview;
 use super::quality::{self, QualityInputs};
 use super::report::{BoardReport, CameraReport, PerView, Rejected, Report, Timing};
 use super::solve::{self, DistortionModel, PairCorners, SolveOptions};
+use super::worker::{Budget, Pool};
 
 /// Where the views come from.
 #[derive(Debug, Clone)]
@@ -49,13 +50,17 @@ pub struct Settings {
     pub preview_pairs: usize,
     /// Worker threads for detection (0: one per core).
     pub threads: usize,
+    /// Time budget per detection attempt, run in worker processes; `None` runs the
+    /// detectors in this process without a bound.
+    pub budget: Option<Budget>,
 }
 
 impl Settings {
     /// Settings with the command line's defaults for everything but the input and the board:
     /// automatic detector and `cornerSubPix` window, `alpha` 0, intrinsics refined in the
     /// stereo step, 5-coefficient distortion, at least 5 pairs, outlier rejection on, no
-    /// previews, one detection thread per core. Change fields with struct update syntax:
+    /// previews, one detection thread per core, no detection time budget (the command line
+    /// sets one: it needs the `stereo-calib` program, see [`Budget`]). Change fields with struct update syntax:
     /// `Settings { preview_pairs: 1, ..Settings::new(source, board) }`.
     pub fn new(source: Source, board: Board) -> Self {
         Settings {
@@ -72,6 +77,7 @@ impl Settings {
             },
             preview_pairs: 0,
             threads: 0,
+            budget: None,
         }
     }
 }
@@ -92,7 +98,7 @@ struct Detected {
     right: Detection,
 }
 
-fn detect_pair(input: PairInput, settings: &Settings) -> Result<Detected, CalibError> {
+fn detect_pair(input: PairInput, settings: &Settings, pool: Option<&Pool>) -> Result<Detected, CalibError> {
     let (board, detector, window) = (&settings.board, settings.detector, settings.subpix_window);
     let (l, r) = input.load(imgcodecs::IMREAD_GRAYSCALE)?;
     let (ls, rs) = (mat_size(&l), mat_size(&r));
@@ -106,8 +112,8 @@ fn detect_pair(input: PairInput, settings: &Settings) -> Result<Detected, CalibE
         });
     }
     board.check_fits(ls)?;
-    let left = detect::detect(&l, board, detector, window)?;
-    let right = detect::detect(&r, board, detector, window)?;
+    let left = detect::detect(&l, board, detector, window, pool)?;
+    let right = detect::detect(&r, board, detector, window, pool)?;
     Ok(Detected {
         input,
         size: ls,
@@ -153,13 +159,17 @@ fn progress(len: usize) -> ProgressBar {
     pb
 }
 
-fn run_detection(inputs: Vec<PairInput>, settings: &Settings) -> Result<Vec<Detected>, CalibError> {
+fn run_detection(
+    inputs: Vec<PairInput>,
+    settings: &Settings,
+    pool: Option<&Pool>,
+) -> Result<Vec<Detected>, CalibError> {
     let pb = progress(inputs.len());
     let work = || -> Vec<Result<Detected, CalibError>> {
         inputs
             .into_par_iter()
             .progress_with(pb.clone())
-            .map(|input| detect_pair(input, settings))
+            .map(|input| detect_pair(input, settings, pool))
             .collect()
     };
     let results = if settings.threads > 0 {
@@ -193,7 +203,7 @@ fn common_size(detected: &[Detected]) -> Result<ImageSize, CalibError> {
     Ok(first.size)
 }
 
-fn no_board_error(detected: &[Detected], board: &Board) -> CalibError {
+fn no_board_error(detected: &[Detected], board: &Board, pool: Option<&Pool>) -> CalibError {
     let files: Vec<PathBuf> = detected
         .iter()
         .flat_map(|d| {
@@ -208,7 +218,7 @@ fn no_board_error(detected: &[Detected], board: &Board) -> CalibError {
     let hint = detected
         .first()
         .and_then(|d| d.input.load(imgcodecs::IMREAD_GRAYSCALE).ok())
-        .and_then(|(l, _)| detect::guess_board_size(&l, board))
+        .and_then(|(l, _)| detect::guess_board_size(&l, board, pool))
         .map(|(c, r)| {
             format!(
                 ". A {c}x{r} board is visible in the first image: try --board {c}x{r} \
@@ -218,6 +228,26 @@ fn no_board_error(detected: &[Detected], board: &Board) -> CalibError {
         .unwrap_or_else(|| {
             ". Check --board (inner corners, one less than the squares per side), focus and lighting".into()
         });
+    // Views whose search was stopped by the time budget: say so, with the attempts of the
+    // first one (usually a board running out of the view).
+    let over_budget: Vec<String> = detected
+        .iter()
+        .flat_map(|d| {
+            let (l, r) = d.input.files();
+            [(l, &d.left), (r, &d.right)]
+        })
+        .filter_map(|(path, det)| match det {
+            Err(why) if why.contains("time budget") => Some(format!("{}: {why}", path.display())),
+            _ => None,
+        })
+        .collect();
+    let hint = match over_budget.first() {
+        Some(first) => format!(
+            "{hint}. {} image(s) ran out of the detection time budget (--detect-budget-s), usually a board running out of the view; {first}",
+            over_budget.len()
+        ),
+        None => hint,
+    };
     CalibError::NoBoard {
         board: board.to_string(),
         count: files.len(),
@@ -252,12 +282,13 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
                 .join("\n"),
         });
     }
-    let detected = run_detection(inputs, settings)?;
+    let pool = settings.budget.clone().map(Pool::new);
+    let detected = run_detection(inputs, settings, pool.as_ref())?;
     let size = common_size(&detected)?;
     let t_detect = t0.elapsed().as_secs_f64();
 
     if detected.iter().all(|d| d.left.is_err() && d.right.is_err()) {
-        return Err(no_board_error(&detected, &settings.board));
+        return Err(no_board_error(&detected, &settings.board, pool.as_ref()));
     }
     let mut pairs = Vec::new();
     let mut methods = std::collections::HashMap::new();
