@@ -1,6 +1,7 @@
 //! Chessboard stereo calibration, and conversion between calibration files.
 //!
 //! - [`calibrate`]: corner detection, calibration, outlier rejection, reports and previews.
+//! - [`board`]: `stereo-calib board`, a printable target (chessboard, circle grids) as SVG.
 //! - [`convert`]: `stereo-calib convert`, on the file formats of the `calib-io` crate (which
 //!   every tool reads its `--calib FILE` through).
 //!
@@ -9,5 +10,6 @@
 //! frames x right / y down / z forward, millimetres, `r_right_left` maps left-frame points
 //! into the right frame.
 
+pub mod board;
 pub mod calibrate;
 pub mod convert;

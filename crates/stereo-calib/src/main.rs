@@ -21,9 +21,20 @@ enum Command {
     Calibrate(stereo_calib::calibrate::cli::CalibrateArgs),
     /// Convert a calibration between file formats.
     Convert(stereo_calib::convert::ConvertArgs),
+    /// Write a printable calibration target (chessboard or circle grid) as SVG, at true scale.
+    Board(stereo_calib::board::BoardArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["calibrate", "convert", "help", "-h", "--help", "-V", "--version"];
+const SUBCOMMANDS: &[&str] = &[
+    "calibrate",
+    "convert",
+    "board",
+    "help",
+    "-h",
+    "--help",
+    "-V",
+    "--version",
+];
 
 fn main() -> ExitCode {
     // The detection worker that `calibrate` starts for its time budget (not a user command).
@@ -50,6 +61,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Calibrate(a) => stereo_calib::calibrate::cli::run(a),
         Command::Convert(a) => stereo_calib::convert::run(a),
+        Command::Board(a) => stereo_calib::board::run(a),
     };
     match result {
         Ok(code) => code,
