@@ -13,7 +13,7 @@
 //! finds most boards, and the full-size searches, which a board running out of the view can
 //! keep busy for minutes, only run when it fails. With a [`Pool`] every attempt has a time
 //! budget ([`super::worker`]); an attempt that runs out of it is reported as such, and the
-//! same detector is not run again on the equalised full-size copy.
+//! same detector is not run again on another copy of that image.
 //!
 //! `classic` is `findChessboardCorners` (adaptive threshold + normalisation), `sb` is
 //! `findChessboardCornersSB` (normalisation, exhaustive search); the corners of both are
@@ -347,12 +347,12 @@ pub fn detect(
     let mut equalised: Option<Mat> = None;
     let mut scaled: Option<Mat> = None;
     let mut tried = Vec::new();
-    // A method that ran out of its budget on the full-size image is not run again on the
-    // equalised copy: the same board edge gives it the same search.
+    // A detector that ran out of its budget on an image is not run again on another copy of
+    // it: its search follows the board's squares, which every copy has.
     let mut out_of_budget: Vec<Method> = Vec::new();
     for (method, prep) in attempts(detector, scale) {
         let name = label(method, prep, scale);
-        if prep == Prep::Equalised && out_of_budget.contains(&method) {
+        if out_of_budget.contains(&method) {
             tried.push(format!("{name} skipped"));
             continue;
         }
@@ -378,9 +378,7 @@ pub fn detect(
                 continue;
             }
             Outcome::OutOfBudget => {
-                if prep == Prep::Plain {
-                    out_of_budget.push(method);
-                }
+                out_of_budget.push(method);
                 let s = pool.map_or(0.0, |p| p.per_attempt().as_secs_f64());
                 tried.push(format!("{name} out of its {s} s time budget"));
                 continue;
