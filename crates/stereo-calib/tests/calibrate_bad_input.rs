@@ -437,8 +437,10 @@ fn issue_10_a_board_running_out_of_the_view_is_rejected_within_the_budget() {
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(!err.contains("panicked"), "{err}");
+    // Which copy of the image runs out first (half size or full size) depends on the
+    // machine; after it, the detector is skipped on the remaining copies.
     assert!(
-        err.contains("left_01.png") && err.contains("classic out of its 1 s time budget"),
+        err.contains("left_01.png") && err.contains("out of its 1 s time budget"),
         "{err}"
     );
     assert!(err.contains("classic+equalised skipped"), "{err}");
