@@ -125,6 +125,14 @@ fn fuzz_euroc() {
 }
 
 #[test]
+fn fuzz_kalibr() {
+    let base = calib_io::kalibr::to_string(&truth()).unwrap().into_bytes();
+    fuzz("kalibr", &[("camchain.yaml", base)], |d| {
+        load(&[d.join("camchain.yaml")], Format::Kalibr)
+    });
+}
+
+#[test]
 fn fuzz_layout_toml() {
     let base = std::fs::read(repo("configs/layout-laparoscope.toml")).unwrap();
     fuzz("layout", &[("layout.toml", base)], |d| {

@@ -82,8 +82,14 @@ pub fn write_trajectory(
     )?)
 }
 
+/// How far a file's rotation may be from orthonormal (KITTI's `R`: largest entry of
+/// `R^T R - I`) or its quaternion from unit norm (TUM): a few digits lost in printing, not a
+/// different matrix.
+pub const ROTATION_TOLERANCE: f64 = 1e-3;
+
 /// Read a trajectory: KITTI (12 numbers a line) or TUM (8 numbers a line, `#` comments),
-/// told apart by the first data line. Metres.
+/// told apart by the first data line. Metres. A rotation that is not one (beyond
+/// [`ROTATION_TOLERANCE`]) is an error naming the line.
 pub fn read_trajectory(path: &Path) -> Result<Vec<StampedPose>, SlamError> {
     let text = std::fs::read_to_string(path).map_err(|e| SlamError::file(path, e.to_string()))?;
     let mut out = Vec::new();
@@ -120,14 +126,40 @@ pub fn read_trajectory(path: &Path) -> Result<Vec<StampedPose>, SlamError> {
             let r = Matrix3::new(
                 vals[0], vals[1], vals[2], vals[4], vals[5], vals[6], vals[8], vals[9], vals[10],
             );
+            // A rotation, up to the digits a file keeps; anything else has no nearest
+            // rotation worth taking (and entries like 1e308 would never converge).
+            // Entries beyond +-1 first: their products could overflow to inf and NaN.
+            let off = if r.iter().all(|v| v.abs() <= 1.0 + ROTATION_TOLERANCE) {
+                (r.transpose() * r - Matrix3::identity()).abs().max()
+            } else {
+                f64::INFINITY
+            };
+            if off > ROTATION_TOLERANCE {
+                return Err(SlamError::file(
+                    path,
+                    format!(
+                        "line {}: the 3x3 part is not a rotation (|R^T R - I| = {off:.3e}, allowed {ROTATION_TOLERANCE:e})",
+                        n + 1
+                    ),
+                ));
+            }
             StampedPose {
                 timestamp_s: None,
                 t_world_cam_m: pose_from_rt(&r, &Vector3::new(vals[3], vals[7], vals[11])),
             }
         } else {
-            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                vals[7], vals[4], vals[5], vals[6],
-            ));
+            let q = nalgebra::Quaternion::new(vals[7], vals[4], vals[5], vals[6]);
+            let norm = q.norm();
+            if !((1.0 - ROTATION_TOLERANCE..=1.0 + ROTATION_TOLERANCE).contains(&norm)) {
+                return Err(SlamError::file(
+                    path,
+                    format!(
+                        "line {}: the quaternion qx qy qz qw has norm {norm:.6e}; a rotation's is 1 (allowed {ROTATION_TOLERANCE:e} off)",
+                        n + 1
+                    ),
+                ));
+            }
+            let q = UnitQuaternion::from_quaternion(q);
             StampedPose {
                 timestamp_s: Some(vals[0]),
                 t_world_cam_m: Isometry3::from_parts(Translation3::new(vals[1], vals[2], vals[3]), q),
