@@ -5,6 +5,8 @@
 //! plus 64 times the input's size; a counting global allocator records the largest single
 //! allocation of each parse).
 //!
+//! A case that runs longer than 20 s is a hang: its input is kept and the process exits.
+//!
 //! Environment:
 //! - `FUZZ_CASES` (default 1000): cases per parser; CI runs the default, a second or two per
 //!   parser.

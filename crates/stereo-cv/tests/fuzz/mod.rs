@@ -18,9 +18,11 @@
 
 use std::alloc::System;
 use std::cell::Cell;
+use std::io::Write as _;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::Once;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, Once};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
@@ -202,30 +204,84 @@ fn fail(name: &str, case: Option<usize>, dir: &Path, bases: &[(&str, Vec<u8>)], 
     );
 }
 
+/// A case that runs longer than this is a hang: its input is kept and the process exits
+/// (a thread cannot be stopped, and a hung target would stall a long run unseen).
+pub const CASE_TIMEOUT: Duration = Duration::from_secs(20);
+
 /// Feeds mutations of each of `bases` (file name -> bytes, written together into one folder)
 /// to `parse`, which reads the folder: `FUZZ_CASES` cases, or as many as fit in
-/// `FUZZ_SECONDS`. A case fails if `parse` panics or makes an allocation larger than
-/// [`alloc_bound`] of the case's total input size; it prints the target, case and seed and
-/// keeps the input. The unmutated inputs must pass the same check.
+/// `FUZZ_SECONDS`. A case fails if `parse` panics, makes an allocation larger than
+/// [`alloc_bound`] of the case's total input size, or runs longer than [`CASE_TIMEOUT`]; it
+/// prints the target, case and seed and keeps the input. The unmutated inputs must pass the
+/// same checks.
 pub fn fuzz(name: &str, bases: &[(&str, Vec<u8>)], parse: impl Fn(&Path)) {
     let dir = tempfile::tempdir().unwrap();
+    // The case running and since when, for the watchdog; `done` ends it.
+    let current: Mutex<Option<(Option<usize>, Instant)>> = Mutex::new(None);
+    let done = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(200));
+                let running = *current.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some((case, since)) = running {
+                    if since.elapsed() > CASE_TIMEOUT {
+                        let what = format!("ran longer than {} s (a hang)", CASE_TIMEOUT.as_secs());
+                        let msg = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                            fail(name, case, dir.path(), bases, &what)
+                        }));
+                        if let Err(m) = msg {
+                            let text = m
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .unwrap_or_else(|| what.clone());
+                            // To the file descriptor: the test harness's capture of
+                            // `eprintln!` is lost when the process exits.
+                            let _ = writeln!(std::io::stderr(), "{text}");
+                        }
+                        std::process::exit(1);
+                    }
+                }
+            }
+        });
+        let timed = |case: Option<usize>, f: &dyn Fn() -> usize| {
+            *current.lock().unwrap_or_else(|e| e.into_inner()) = Some((case, Instant::now()));
+            let peak = f();
+            *current.lock().unwrap_or_else(|e| e.into_inner()) = None;
+            peak
+        };
+        fuzz_cases(name, bases, &parse, dir.path(), &timed);
+        done.store(true, Ordering::Relaxed);
+    });
+}
+
+/// The loop of [`fuzz`]; `timed` runs one case under the watchdog.
+fn fuzz_cases(
+    name: &str,
+    bases: &[(&str, Vec<u8>)],
+    parse: &dyn Fn(&Path),
+    dir: &Path,
+    timed: &dyn Fn(Option<usize>, &dyn Fn() -> usize) -> usize,
+) {
     let run = |case: Option<usize>, input_len: usize| {
-        let (r, peak) = peak_alloc(|| catch_unwind(AssertUnwindSafe(|| parse(dir.path()))));
-        if r.is_err() {
-            fail(name, case, dir.path(), bases, "panicked");
-        }
-        let bound = alloc_bound(input_len);
-        if peak > bound {
-            let what = format!(
-                "made an allocation of {peak} bytes, above the bound {bound} for {input_len} input bytes"
-            );
-            fail(name, case, dir.path(), bases, &what);
-        }
-        peak
+        timed(case, &|| {
+            let (r, peak) = peak_alloc(|| catch_unwind(AssertUnwindSafe(|| parse(dir))));
+            if r.is_err() {
+                fail(name, case, dir, bases, "panicked");
+            }
+            let bound = alloc_bound(input_len);
+            if peak > bound {
+                let what = format!(
+                    "made an allocation of {peak} bytes, above the bound {bound} for {input_len} input bytes"
+                );
+                fail(name, case, dir, bases, &what);
+            }
+            peak
+        })
     };
     // The unmutated inputs parse within the bound.
     for (file, bytes) in bases {
-        std::fs::write(dir.path().join(file), bytes).unwrap();
+        std::fs::write(dir.join(file), bytes).unwrap();
     }
     let base_len: usize = bases.iter().map(|(_, b)| b.len()).sum();
     let base_peak = run(None, base_len);
@@ -252,7 +308,7 @@ pub fn fuzz(name: &str, bases: &[(&str, Vec<u8>)], parse: impl Fn(&Path)) {
                 bytes.clone()
             };
             input_len += data.len();
-            std::fs::write(dir.path().join(file), data).unwrap();
+            std::fs::write(dir.join(file), data).unwrap();
         }
         max_peak = max_peak.max(run(Some(case), input_len));
         case += 1;
