@@ -255,14 +255,12 @@ pub fn fuzz(name: &str, bases: &[(&str, Vec<u8>)], parse: impl Fn(&Path)) {
     });
 }
 
+/// Runs one case (its number, `None` for the unmutated input) under the watchdog; returns
+/// the case's largest allocation.
+type Timed<'a> = dyn Fn(Option<usize>, &dyn Fn() -> usize) -> usize + 'a;
+
 /// The loop of [`fuzz`]; `timed` runs one case under the watchdog.
-fn fuzz_cases(
-    name: &str,
-    bases: &[(&str, Vec<u8>)],
-    parse: &dyn Fn(&Path),
-    dir: &Path,
-    timed: &dyn Fn(Option<usize>, &dyn Fn() -> usize) -> usize,
-) {
+fn fuzz_cases(name: &str, bases: &[(&str, Vec<u8>)], parse: &dyn Fn(&Path), dir: &Path, timed: &Timed) {
     let run = |case: Option<usize>, input_len: usize| {
         timed(case, &|| {
             let (r, peak) = peak_alloc(|| catch_unwind(AssertUnwindSafe(|| parse(dir))));
