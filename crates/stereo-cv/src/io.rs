@@ -11,16 +11,25 @@ use opencv::prelude::*;
 use crate::error::{CvContext, CvError};
 
 /// Read an image with OpenCV (`imgcodecs::IMREAD_*` flags), refusing a missing, unreadable
-/// or empty file with a message that names it.
+/// or empty file with a message that names it. A path that is not valid UTF-8 (which OpenCV
+/// cannot open by name) is read by Rust and decoded from memory.
 pub fn read_image(path: &Path, flags: i32) -> Result<Mat, CvError> {
     if !path.is_file() {
         return Err(CvError::file(path, "no such file"));
     }
-    let name = path
-        .to_str()
-        .ok_or_else(|| CvError::file(path, "path is not valid UTF-8"))?;
     check_image_file(path, flags)?;
-    let mat = imgcodecs::imread(name, flags).cv_context(|| format!("reading {}", path.display()))?;
+    let mat = match path.to_str() {
+        Some(name) => imgcodecs::imread(name, flags),
+        // OpenCV opens files by UTF-8 name only: decode the bytes instead.
+        None => {
+            let bytes = std::fs::read(path).map_err(|source| CvError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            imgcodecs::imdecode(&opencv::core::Vector::<u8>::from_slice(&bytes), flags)
+        }
+    }
+    .cv_context(|| format!("reading {}", path.display()))?;
     if mat.empty() {
         return Err(CvError::file(
             path,

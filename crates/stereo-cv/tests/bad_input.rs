@@ -87,3 +87,28 @@ fn non_finite_rig_values_are_refused() {
         }
     }
 }
+
+/// Issue 10, item 8: an image at a non-UTF-8 path (which OpenCV cannot open by name) is read
+/// like any other, and the checks on its bytes still run (a PFM is refused naming it).
+#[cfg(unix)]
+#[test]
+fn issue_10_an_image_at_a_non_utf8_path_is_read() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    use stereo_cv::opencv::imgcodecs;
+    use stereo_cv::opencv::prelude::*;
+    let dir = tempfile::tempdir().unwrap();
+    let src = repo_file("calib-data/synthetic-9x6/left_01.png");
+    let odd = dir.path().join(OsStr::from_bytes(b"left-\xff.png"));
+    std::fs::copy(&src, &odd).unwrap();
+    let a = stereo_cv::io::read_image(&src, imgcodecs::IMREAD_GRAYSCALE).unwrap();
+    let b = stereo_cv::io::read_image(&odd, imgcodecs::IMREAD_GRAYSCALE).unwrap();
+    assert_eq!((a.cols(), a.rows()), (b.cols(), b.rows()));
+    assert_eq!(a.data_bytes().unwrap(), b.data_bytes().unwrap());
+    let pfm = dir.path().join(OsStr::from_bytes(b"d-\xff.pfm"));
+    stereo_cv::io::write_pfm(&pfm, &stereo_cv::io::FloatImage::new(4, 4, 1.0)).unwrap();
+    let e = stereo_cv::io::read_image(&pfm, imgcodecs::IMREAD_GRAYSCALE)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("d-") && e.contains("PFM float map"), "{e}");
+}
