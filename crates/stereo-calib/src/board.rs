@@ -22,16 +22,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
 
-/// The kind of target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Kind {
-    /// A chessboard; --size counts inner corners.
-    Chessboard,
-    /// A symmetric grid of circles; --size counts circles.
-    Circles,
-    /// OpenCV's asymmetric circle grid; --size counts circles per row and rows.
-    Acircles,
-}
+use crate::calibrate::Target;
 
 /// The sheet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -59,8 +50,8 @@ impl Paper {
     Print at 100 % (no \"fit to page\") and measure the 100 mm bar and one square before calibrating.")]
 pub struct BoardArgs {
     /// Target kind.
-    #[arg(long, value_enum, default_value_t = Kind::Chessboard)]
-    pub kind: Kind,
+    #[arg(long, value_enum, default_value_t = Target::Chessboard)]
+    pub kind: Target,
     /// COLSxROWS: inner corners for a chessboard (as --board), circles for a grid.
     #[arg(long)]
     pub size: String,
@@ -82,7 +73,7 @@ const TEXT_MM: f64 = 17.0;
 
 /// A target laid out in millimetres, origin at its top-left corner.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Target {
+pub struct Layout {
     /// Width and height of the printed pattern, mm.
     pub size_mm: (f64, f64),
     /// Black squares: top-left corner and side, mm.
@@ -92,14 +83,14 @@ pub struct Target {
 }
 
 /// Lay out the pattern of `kind` with `cols x rows` (as `--size` counts) and spacing `s`.
-pub fn layout(kind: Kind, cols: u32, rows: u32, s: f64) -> Target {
-    let mut t = Target {
+pub fn layout(kind: Target, cols: u32, rows: u32, s: f64) -> Layout {
+    let mut t = Layout {
         size_mm: (0.0, 0.0),
         squares: Vec::new(),
         circles: Vec::new(),
     };
     match kind {
-        Kind::Chessboard => {
+        Target::Chessboard => {
             // (cols + 1) x (rows + 1) squares; the top-left one black, as OpenCV draws it.
             for r in 0..=rows {
                 for c in 0..=cols {
@@ -110,7 +101,7 @@ pub fn layout(kind: Kind, cols: u32, rows: u32, s: f64) -> Target {
             }
             t.size_mm = ((cols + 1) as f64 * s, (rows + 1) as f64 * s);
         }
-        Kind::Circles => {
+        Target::Circles => {
             // A white border of one spacing around the centres, so the blobs stand alone.
             let radius = 0.2 * s;
             for r in 0..rows {
@@ -120,7 +111,7 @@ pub fn layout(kind: Kind, cols: u32, rows: u32, s: f64) -> Target {
             }
             t.size_mm = ((cols + 1) as f64 * s, (rows + 1) as f64 * s);
         }
-        Kind::Acircles => {
+        Target::Acircles => {
             let radius = 0.4 * s;
             for i in 0..rows {
                 for j in 0..cols {
@@ -135,7 +126,7 @@ pub fn layout(kind: Kind, cols: u32, rows: u32, s: f64) -> Target {
 }
 
 /// The SVG text of a sheet with `target` centred, its description under it.
-pub fn svg(target: &Target, paper: Paper, lines: &[String]) -> anyhow::Result<String> {
+pub fn svg(target: &Layout, paper: Paper, lines: &[String]) -> anyhow::Result<String> {
     let (pw, ph) = paper.size_mm();
     let (tw, th) = target.size_mm;
     let fits = |w: f64, h: f64| w + 2.0 * MARGIN_MM <= pw && h + 2.0 * MARGIN_MM + TEXT_MM <= ph;
@@ -218,8 +209,8 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let min = match args.kind {
-        Kind::Chessboard => 2,
-        Kind::Circles | Kind::Acircles => 3,
+        Target::Chessboard => 2,
+        Target::Circles | Target::Acircles => 3,
     };
     if cols < min || rows < min {
         bail!(
@@ -230,7 +221,7 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
     let target = layout(args.kind, cols, rows, args.square_mm);
     let s = args.square_mm;
     let (name, what, detector) = match args.kind {
-        Kind::Chessboard => (
+        Target::Chessboard => (
             "chessboard",
             format!(
                 "{cols}x{rows} inner corners ({}x{} squares), squares {s} mm",
@@ -239,12 +230,12 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
             ),
             format!("stereo-calib --board {cols}x{rows} --square-mm {s}"),
         ),
-        Kind::Circles => (
+        Target::Circles => (
             "symmetric circle grid",
             format!("{cols}x{rows} circles, centres {s} mm apart"),
             format!("findCirclesGrid(patternSize=({cols}, {rows}), CALIB_CB_SYMMETRIC_GRID), spacing {s} mm"),
         ),
-        Kind::Acircles => (
+        Target::Acircles => (
             "asymmetric circle grid",
             format!(
                 "{cols}x{rows} circles (OpenCV's convention), s = {s} mm, in-row spacing {} mm",
@@ -280,14 +271,14 @@ mod tests {
 
     #[test]
     fn chessboard_has_one_more_square_than_inner_corners_per_side() {
-        let t = layout(Kind::Chessboard, 9, 6, 25.0);
+        let t = layout(Target::Chessboard, 9, 6, 25.0);
         assert_eq!(t.size_mm, (250.0, 175.0));
         assert_eq!(t.squares.len(), 35);
     }
 
     #[test]
     fn asymmetric_rows_are_shifted_by_s() {
-        let t = layout(Kind::Acircles, 4, 11, 20.0);
+        let t = layout(Target::Acircles, 4, 11, 20.0);
         assert_eq!(t.circles.len(), 44);
         assert_eq!(t.circles[0].0 + 20.0, t.circles[4].0);
         assert_eq!(t.circles[1].0 - t.circles[0].0, 40.0);
@@ -295,14 +286,14 @@ mod tests {
 
     #[test]
     fn a_target_too_large_for_the_sheet_is_refused() {
-        let t = layout(Kind::Chessboard, 9, 6, 40.0);
+        let t = layout(Target::Chessboard, 9, 6, 40.0);
         let e = svg(&t, Paper::A4, &[]).unwrap_err().to_string();
         assert!(e.contains("400.0 x 280.0 mm") && e.contains("--square-mm"), "{e}");
     }
 
     #[test]
     fn a_wide_target_turns_the_sheet() {
-        let t = layout(Kind::Chessboard, 9, 6, 25.0); // 250 x 175 mm
+        let t = layout(Target::Chessboard, 9, 6, 25.0); // 250 x 175 mm
         let text = svg(&t, Paper::A4, &[]).unwrap();
         assert!(text.contains(r#"width="297mm" height="210mm""#), "{text}");
     }

@@ -11,11 +11,7 @@ use stereo_calib::calibrate::detect::{detect, match_order, SubPixWindow};
 use stereo_calib::calibrate::{Board, Detector};
 use stereo_cv::testdata::require;
 
-const BOARD: Board = Board {
-    cols: 9,
-    rows: 6,
-    square_mm: 24.23,
-};
+const BOARD: Board = Board::chessboard(9, 6, 24.23);
 
 fn grey(path: &std::path::Path) -> Mat {
     imgcodecs::imread(path.to_str().unwrap(), imgcodecs::IMREAD_GRAYSCALE).unwrap()

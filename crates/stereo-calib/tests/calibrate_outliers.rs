@@ -20,11 +20,7 @@ fn settings(dir: &Path) -> Settings {
             left: dir.join("left*.jpg").display().to_string(),
             right: dir.join("right*.jpg").display().to_string(),
         },
-        Board {
-            cols: 9,
-            rows: 6,
-            square_mm: 24.23,
-        },
+        Board::chessboard(9, 6, 24.23),
     )
 }
 

@@ -27,11 +27,7 @@ fn settings(dir: &Path, square_mm: f64, window: SubPixWindow, reject_outliers: b
         left: dir.join("left*.jpg").display().to_string(),
         right: dir.join("right*.jpg").display().to_string(),
     };
-    let board = Board {
-        cols: 9,
-        rows: 6,
-        square_mm,
-    };
+    let board = Board::chessboard(9, 6, square_mm);
     let mut settings = Settings::new(source, board);
     settings.subpix_window = window;
     settings.solve.reject_outliers = reject_outliers;

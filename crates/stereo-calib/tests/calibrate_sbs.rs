@@ -26,14 +26,7 @@ const VIDEO_BASELINE_REL_TOL: f64 = 0.02;
 fn settings(source: Source) -> Settings {
     Settings {
         preview_pairs: 1,
-        ..Settings::new(
-            source,
-            Board {
-                cols: 9,
-                rows: 6,
-                square_mm: 24.23,
-            },
-        )
+        ..Settings::new(source, Board::chessboard(9, 6, 24.23))
     }
 }
 

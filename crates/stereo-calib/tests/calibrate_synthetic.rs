@@ -32,11 +32,7 @@ fn settings(dir: &Path) -> Settings {
             left: dir.join("left_*.png").display().to_string(),
             right: dir.join("right_*.png").display().to_string(),
         },
-        Board {
-            cols: 9,
-            rows: 6,
-            square_mm: 25.0,
-        },
+        Board::chessboard(9, 6, 25.0),
     )
 }
 
@@ -144,4 +140,65 @@ fn rendered_30_view_set_meets_the_issue_bounds() {
         e.rotation_deg
     );
     within_sigma(&out.report, &set.rig);
+}
+
+/// Issue 14: circle grids (`--target circles|acircles`), rendered with exact truth. Blob
+/// centroids are not the projected circle centres under perspective, so the bounds are
+/// looser than the chessboard's: 0.2 % on focal lengths and baseline, 0.1 degree on the rig
+/// rotation, on 15 views (seeds 3 and 8 of each kind passed at 4 samples per pixel: worst
+/// focal 0.008 % asymmetric, 0.15 % symmetric). CI renders one seed per kind at 2.
+#[test]
+fn circle_grid_sets_recover_the_rig() {
+    use stereo_calib::calibrate::Target;
+    use stereo_synth::chessboard::Pattern;
+    for (pattern, target, cols, rows, s) in [
+        (Pattern::Acircles, Target::Acircles, 4, 11, 15.0),
+        (Pattern::Circles, Target::Circles, 7, 5, 20.0),
+    ] {
+        for seed in [8] {
+            let scene = ChessboardScene {
+                pattern,
+                cols,
+                rows,
+                square_mm: s,
+                views: 15,
+                supersample: 2,
+                ..ChessboardScene::default()
+            };
+            let set = render_chessboard(&scene, seed).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            write_chessboard(dir.path(), &set).unwrap();
+            let mut settings = settings(dir.path());
+            settings.board = Board {
+                cols,
+                rows,
+                square_mm: s,
+                target,
+            };
+            let out = calibrate(&settings).unwrap();
+            let what = format!("{target:?} seed {seed}");
+            assert!(out.report.pairs_used >= 10, "{what}: {:?}", out.report.rejected);
+            let e = errors(&out.calibration.rig, &set.rig);
+            for f in e.focal_rel {
+                assert!(f <= 0.002, "{what}: focal off by {:.4} %", 100.0 * f);
+            }
+            assert!(
+                e.baseline_rel <= 0.002,
+                "{what}: baseline off by {:.4} %",
+                100.0 * e.baseline_rel
+            );
+            assert!(
+                e.rotation_deg <= 0.1,
+                "{what}: rotation off by {} deg",
+                e.rotation_deg
+            );
+            eprintln!(
+                "{what}: {} pairs, focal {:.3} % worst, baseline {:.3} %, rotation {:.4} deg",
+                out.report.pairs_used,
+                100.0 * e.focal_rel.iter().cloned().fold(0.0, f64::max),
+                100.0 * e.baseline_rel,
+                e.rotation_deg
+            );
+        }
+    }
 }

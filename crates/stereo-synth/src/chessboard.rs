@@ -8,6 +8,11 @@
 //! inner corners on every side and is surrounded by a white margin (`margin_squares`),
 //! the quiet zone `findChessboardCorners` needs. Poses are `r_left_board`, `t_left_board_mm`:
 //! board-frame points into the left camera frame.
+//!
+//! `pattern` draws circle grids instead of squares, with the point conventions of OpenCV's
+//! `findCirclesGrid` (and of `stereo-calib board`): `circles`, centre `(c, r)` at
+//! `(c s, r s)`, diameter 0.4 s; `acircles`, centre `(c, r)` at `((2c + r mod 2) s, r s)`,
+//! diameter 0.8 s (`s = square_mm`). `corners.csv` then holds the true circle centres.
 
 use std::path::Path;
 
@@ -47,6 +52,19 @@ impl CameraParams {
     }
 }
 
+/// What is printed on the board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Pattern {
+    /// Black and white squares; points are the inner corners.
+    #[default]
+    Chessboard,
+    /// A symmetric grid of black circles; points are the centres.
+    Circles,
+    /// OpenCV's asymmetric circle grid; points are the centres.
+    Acircles,
+}
+
 /// Parameters of a chessboard calibration set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -56,6 +74,8 @@ pub struct ChessboardScene {
     /// Inner corners per column (along the board's y axis).
     pub rows: u32,
     pub square_mm: f64,
+    /// Squares or circles.
+    pub pattern: Pattern,
     /// Width of the white border around the checkered area, in squares.
     pub margin_squares: f64,
     pub views: usize,
@@ -86,6 +106,7 @@ impl Default for ChessboardScene {
             cols: 9,
             rows: 6,
             square_mm: 25.0,
+            pattern: Pattern::Chessboard,
             margin_squares: 1.0,
             views: 15,
             width: 640,
@@ -182,21 +203,73 @@ impl ChessboardScene {
         })
     }
 
-    /// Board-frame positions of the inner corners, in OpenCV's order (row by row).
+    /// Board-frame positions of the inner corners (or circle centres), in OpenCV's order
+    /// (row by row).
     pub fn object_points(&self) -> Vec<Point3<f64>> {
         (0..self.rows)
-            .flat_map(|r| {
-                (0..self.cols).map(move |c| {
-                    Point3::new(f64::from(c) * self.square_mm, f64::from(r) * self.square_mm, 0.0)
-                })
-            })
+            .flat_map(|r| (0..self.cols).map(move |c| self.point(c, r)))
             .collect()
+    }
+
+    /// Board-frame position of point `(c, r)`.
+    fn point(&self, c: u32, r: u32) -> Point3<f64> {
+        let s = self.square_mm;
+        let x = match self.pattern {
+            Pattern::Chessboard | Pattern::Circles => f64::from(c) * s,
+            Pattern::Acircles => f64::from(2 * c + r % 2) * s,
+        };
+        Point3::new(x, f64::from(r) * s, 0.0)
+    }
+
+    /// Whether board-frame `(x, y)` (inside the patterned area) is black.
+    fn is_black(&self, x: f64, y: f64, checker: &[f64; 4]) -> bool {
+        let s = self.square_mm;
+        match self.pattern {
+            Pattern::Chessboard => {
+                let i = ((x - checker[0]) / s).floor() as i64;
+                let j = ((y - checker[1]) / s).floor() as i64;
+                (i + j) % 2 == 0
+            }
+            Pattern::Circles | Pattern::Acircles => {
+                let radius = if self.pattern == Pattern::Circles {
+                    0.2 * s
+                } else {
+                    0.4 * s
+                };
+                let r0 = (y / s).round() as i64;
+                (r0 - 1..=r0 + 1)
+                    .filter(|&r| r >= 0 && r < i64::from(self.rows))
+                    .any(|r| {
+                        let shift = if self.pattern == Pattern::Acircles {
+                            (r % 2) as f64
+                        } else {
+                            0.0
+                        };
+                        let step = if self.pattern == Pattern::Acircles {
+                            2.0
+                        } else {
+                            1.0
+                        };
+                        let c0 = ((x / s - shift) / step).round() as i64;
+                        (c0 - 1..=c0 + 1)
+                            .filter(|&c| c >= 0 && c < i64::from(self.cols))
+                            .any(|c| {
+                                let p = self.point(c as u32, r as u32);
+                                (p.x - x).powi(2) + (p.y - y).powi(2) <= radius * radius
+                            })
+                    })
+            }
+        }
     }
 
     /// Corners of the checkered area and of the white margin (board frame), x0, y0, x1, y1.
     fn extents(&self) -> ([f64; 4], [f64; 4]) {
         let s = self.square_mm;
-        let checker = [-s, -s, f64::from(self.cols) * s, f64::from(self.rows) * s];
+        let width = match self.pattern {
+            Pattern::Chessboard | Pattern::Circles => f64::from(self.cols) * s,
+            Pattern::Acircles => f64::from(2 * self.cols) * s,
+        };
+        let checker = [-s, -s, width, f64::from(self.rows) * s];
         let m = self.margin_squares * s;
         (
             checker,
@@ -362,9 +435,7 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
                     let in_checker =
                         p.x >= checker[0] && p.x < checker[2] && p.y >= checker[1] && p.y < checker[3];
                     let albedo = if in_checker {
-                        let i = ((p.x - checker[0]) / s.square_mm).floor() as i64;
-                        let j = ((p.y - checker[1]) / s.square_mm).floor() as i64;
-                        if (i + j) % 2 == 0 {
+                        if s.is_black(p.x, p.y, &checker) {
                             BLACK
                         } else {
                             WHITE

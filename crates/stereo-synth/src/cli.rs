@@ -94,9 +94,13 @@ pub enum Kind {
         /// Inner corners per column.
         #[arg(long)]
         rows: Option<u32>,
-        /// Square size, mm.
+        /// Square size, mm (the centre spacing of a circle grid).
         #[arg(long)]
         square_mm: Option<f64>,
+        /// What is printed on the board: chessboard, circles (symmetric grid) or acircles
+        /// (OpenCV's asymmetric grid); --cols/--rows then count circles.
+        #[arg(long, value_enum)]
+        pattern: Option<crate::chessboard::Pattern>,
         /// Number of views (stereo pairs).
         #[arg(long)]
         views: Option<usize>,
@@ -299,6 +303,7 @@ pub fn run(args: Args) -> Result<()> {
             cols,
             rows,
             square_mm,
+            pattern,
             views,
             size,
             keep_partial,
@@ -309,6 +314,7 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.cols, cols);
             set(&mut s.rows, rows);
             set(&mut s.square_mm, square_mm);
+            set(&mut s.pattern, pattern);
             set(&mut s.views, views);
             if let Some((w, h)) = size {
                 s.width = w;

@@ -11,7 +11,7 @@ use opencv::core::Vector;
 use opencv::imgcodecs;
 use stereo_cv::io::write_atomic;
 
-use super::detect::{Board, Detector, SubPixWindow};
+use super::detect::{Board, Detector, SubPixWindow, Target};
 use super::pipeline::{self, Outcome, Settings, Source};
 use super::quality::Level;
 use super::solve::{DistortionModel, SolveOptions};
@@ -28,12 +28,19 @@ use calib_io::{opencv_yaml, ros};
 pub struct CalibrateArgs {
     #[command(flatten)]
     pub input: Box<InputArgs>,
-    /// Chessboard inner corners, COLSxROWS (a board of 10x7 squares has 9x6 inner corners).
+    /// Chessboard inner corners, COLSxROWS (a board of 10x7 squares has 9x6 inner corners);
+    /// for circle grids, circles per row x rows.
     #[arg(long)]
     pub board: String,
-    /// Side of one chessboard square in millimetres (no default: measure it).
+    /// Side of one chessboard square in millimetres (no default: measure it); for circle
+    /// grids the spacing s (see --target).
     #[arg(long)]
     pub square_mm: f64,
+    /// Calibration target: chessboard, circles (symmetric grid, centres s apart) or acircles
+    /// (OpenCV's asymmetric grid, centre (c, r) at ((2c + r mod 2) s, r s)), as
+    /// `stereo-calib board` prints them. --detector applies to chessboards only.
+    #[arg(long, value_enum, default_value_t = Target::Chessboard)]
+    pub target: Target,
     /// Corner detector: auto (classic, SB as fallback), classic, or sb.
     #[arg(long, value_enum, default_value_t = Detector::Auto)]
     pub detector: Detector,
@@ -194,6 +201,7 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             cols,
             rows,
             square_mm: args.square_mm,
+            target: args.target,
         },
         detector: args.detector,
         subpix_window: if args.subpix_window == 0 {

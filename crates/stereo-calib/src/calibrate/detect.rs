@@ -32,15 +32,31 @@ use stereo_cv::CvContext;
 use super::error::CalibError;
 use super::worker::{Outcome, Pool};
 
-/// The chessboard: inner corners per row and column, and the square size.
+/// What is printed on the board (`--target`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Target {
+    /// A chessboard; `cols x rows` inner corners.
+    #[default]
+    Chessboard,
+    /// A symmetric grid of `cols x rows` dark circles, centres `square_mm` apart.
+    Circles,
+    /// OpenCV's asymmetric circle grid: `rows` rows of `cols` circles, centre `(c, r)` at
+    /// `((2c + r mod 2) s, r s)` with `s = square_mm`.
+    Acircles,
+}
+
+/// The calibration target: points per row and column, their spacing, and what is printed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Board {
-    /// Inner corners along a row.
+    /// Inner corners (or circles) along a row.
     pub cols: u32,
-    /// Inner corners along a column.
+    /// Inner corners (or rows of circles) along a column.
     pub rows: u32,
-    /// Side of one square, millimetres (any unit works; translations come out in it).
+    /// Side of one square (the spacing `s` of a circle grid), millimetres (any unit works;
+    /// translations come out in it).
     pub square_mm: f64,
+    pub target: Target,
 }
 
 /// The smallest chessboard square findChessboardCorners can see, px: it drops quads under
@@ -52,10 +68,23 @@ impl Board {
     /// `(cols + 1) x (rows + 1)` squares at [`MIN_SQUARE_PX`] each, in either orientation),
     /// instead of letting every detector search each view for it.
     pub fn check_fits(&self, size: camera_model::ImageSize) -> Result<(), CalibError> {
-        let (w, h) = ((self.cols + 1) * MIN_SQUARE_PX, (self.rows + 1) * MIN_SQUARE_PX);
+        let across = match self.target {
+            Target::Chessboard | Target::Circles => self.cols + 1,
+            Target::Acircles => 2 * self.cols + 1,
+        };
+        let (w, h) = (across * MIN_SQUARE_PX, (self.rows + 1) * MIN_SQUARE_PX);
         let fits = |a: u32, b: u32| a <= size.width && b <= size.height;
         if fits(w, h) || fits(h, w) {
             return Ok(());
+        }
+        if self.target != Target::Chessboard {
+            return Err(CalibError::setting(
+                "--board",
+                format!(
+                    "{}x{} circles need at least {w}x{h} px at {MIN_SQUARE_PX} px spacing: they cannot appear whole in the {size} images",
+                    self.cols, self.rows
+                ),
+            ));
         }
         Err(CalibError::Setting {
             name: "--board".into(),
@@ -96,13 +125,28 @@ impl Board {
         Size::new(self.cols as i32, self.rows as i32)
     }
 
-    /// Board corners in the board frame (z = 0), row by row, in millimetres.
+    /// A chessboard of `cols x rows` inner corners.
+    pub const fn chessboard(cols: u32, rows: u32, square_mm: f64) -> Self {
+        Board {
+            cols,
+            rows,
+            square_mm,
+            target: Target::Chessboard,
+        }
+    }
+
+    /// Board points (corners or circle centres) in the board frame (z = 0), row by row, in
+    /// millimetres, as OpenCV's detectors order them.
     pub fn object_points(&self) -> Vector<opencv::core::Point3f> {
         let mut v = Vector::new();
         for r in 0..self.rows {
             for c in 0..self.cols {
+                let x = match self.target {
+                    Target::Chessboard | Target::Circles => c,
+                    Target::Acircles => 2 * c + r % 2,
+                };
                 v.push(opencv::core::Point3f::new(
-                    (f64::from(c) * self.square_mm) as f32,
+                    (f64::from(x) * self.square_mm) as f32,
                     (f64::from(r) * self.square_mm) as f32,
                     0.0,
                 ));
@@ -134,6 +178,10 @@ pub enum Detector {
 pub(super) enum Method {
     Classic,
     Sb,
+    /// `findCirclesGrid`, symmetric.
+    Circles,
+    /// `findCirclesGrid`, asymmetric.
+    Acircles,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -159,13 +207,16 @@ pub type Detection = Result<Found, String>;
 /// size first: it is cheap, and a board whose squares are large enough to be found there
 /// is refined at full size anyway; the full-size searches (the slow ones on a board that runs
 /// out of the view) come after.
-fn attempts(detector: Detector, scale: f64) -> Vec<(Method, Prep)> {
-    let methods: &[Method] = match detector {
-        Detector::Auto => &[Method::Classic, Method::Sb],
-        Detector::Classic => &[Method::Classic],
-        Detector::Sb => &[Method::Sb],
+fn attempts(board: &Board, detector: Detector, scale: f64) -> Vec<(Method, Prep)> {
+    let methods: &[Method] = match (board.target, detector) {
+        (Target::Circles, _) => &[Method::Circles],
+        (Target::Acircles, _) => &[Method::Acircles],
+        (Target::Chessboard, Detector::Auto) => &[Method::Classic, Method::Sb],
+        (Target::Chessboard, Detector::Classic) => &[Method::Classic],
+        (Target::Chessboard, Detector::Sb) => &[Method::Sb],
     };
-    let preps: &[Prep] = if scale < 1.0 {
+    // Circle centres are not refined afterwards: they are searched at full size first.
+    let preps: &[Prep] = if scale < 1.0 && board.target == Target::Chessboard {
         &[Prep::Scaled, Prep::Plain, Prep::Equalised]
     } else {
         &[Prep::Plain, Prep::Equalised, Prep::Scaled]
@@ -188,6 +239,8 @@ fn label(method: Method, prep: Prep, scale: f64) -> String {
     let m = match method {
         Method::Classic => "classic",
         Method::Sb => "sb",
+        Method::Circles => "circles",
+        Method::Acircles => "acircles",
     };
     match prep {
         Prep::Plain => m.to_owned(),
@@ -309,8 +362,31 @@ pub(super) fn find_board(
             &mut corners,
             calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_EXHAUSTIVE,
         )?,
+        Method::Circles | Method::Acircles => {
+            let flags = if method == Method::Circles {
+                calib3d::CALIB_CB_SYMMETRIC_GRID
+            } else {
+                calib3d::CALIB_CB_ASYMMETRIC_GRID
+            };
+            let blobs = blob_detector(image, cols * rows)?;
+            calib3d::find_circles_grid(image, pattern, &mut corners, flags, Some(&blobs))?
+        }
     };
     Ok((found && corners.len() == (cols * rows) as usize).then_some(corners))
+}
+
+/// OpenCV's blob detector for dark circles. Its default upper size limit (5000 px², a
+/// circle of 80 px) misses close views of a printed grid, and no limit lets a dark patch of
+/// the background stand in for a circle the detector missed (11-18 px off in rendered
+/// views): each of the `count` circles covers less than `1 / count` of the image.
+fn blob_detector(
+    image: &Mat,
+    count: u32,
+) -> opencv::Result<opencv::core::Ptr<opencv::features2d::Feature2D>> {
+    let mut params = opencv::features2d::SimpleBlobDetector_Params::default()?;
+    params.min_area = 10.0;
+    params.max_area = (f64::from(image.cols()) * f64::from(image.rows()) / f64::from(count.max(1))) as f32;
+    Ok(opencv::features2d::SimpleBlobDetector::create(params)?.into())
 }
 
 /// One attempt, in a budgeted worker when there is a pool.
@@ -319,6 +395,7 @@ fn find(image: &Mat, board: &Board, method: Method, pool: Option<&Pool>) -> Resu
         let found = find_board(image, board.cols, board.rows, method).cv_context(|| match method {
             Method::Classic => "findChessboardCorners".into(),
             Method::Sb => "findChessboardCornersSB".into(),
+            Method::Circles | Method::Acircles => "findCirclesGrid".into(),
         })?;
         return Ok(found.map_or(Outcome::NotFound, Outcome::Found));
     };
@@ -350,7 +427,8 @@ pub fn detect(
     // A detector that ran out of its budget on an image is not run again on another copy of
     // it: its search follows the board's squares, which every copy has.
     let mut out_of_budget: Vec<Method> = Vec::new();
-    for (method, prep) in attempts(detector, scale) {
+    let circles = board.target != Target::Chessboard;
+    for (method, prep) in attempts(board, detector, scale) {
         let name = label(method, prep, scale);
         if out_of_budget.contains(&method) {
             tried.push(format!("{name} skipped"));
@@ -392,9 +470,10 @@ pub fn detect(
         // (full size, or the enlarged copy); corners found at half size are refined at
         // full size. SB's corners on the enlarged copy are kept as found: refining them
         // on the interpolated image moved them away from the truth in our tests.
+        // Circle centres (blob centroids) are sub-pixel already: no cornerSubPix.
         let downscaled = prep == Prep::Scaled && scale < 1.0;
         let sb_upscaled = method == Method::Sb && prep == Prep::Scaled && scale > 1.0;
-        if !downscaled && !sb_upscaled {
+        if !downscaled && !sb_upscaled && !circles {
             refine(image, &mut corners, board, window)?;
         }
         if prep == Prep::Scaled {
@@ -404,7 +483,7 @@ pub fn detect(
                 .iter()
                 .map(|p| Point2f::new((p.x + 0.5) / s - 0.5, (p.y + 0.5) / s - 0.5))
                 .collect();
-            if downscaled {
+            if downscaled && !circles {
                 refine(grey, &mut corners, board, window)?;
             }
         }
@@ -452,9 +531,14 @@ pub fn guess_board_size(grey: &Mat, board: &Board, pool: Option<&Pool>) -> Optio
             let b = Board {
                 cols: c,
                 rows: r,
-                square_mm: board.square_mm,
+                ..*board
             };
-            matches!(find(grey, &b, Method::Sb, pool), Ok(Outcome::Found(_)))
+            let method = match board.target {
+                Target::Chessboard => Method::Sb,
+                Target::Circles => Method::Circles,
+                Target::Acircles => Method::Acircles,
+            };
+            matches!(find(grey, &b, method, pool), Ok(Outcome::Found(_)))
         })
 }
 

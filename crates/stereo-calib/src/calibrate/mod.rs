@@ -31,7 +31,7 @@ pub mod report;
 pub mod solve;
 pub mod worker;
 
-pub use detect::{Board, Detector};
+pub use detect::{Board, Detector, Target};
 pub use error::CalibError;
 pub use pipeline::{calibrate, Outcome, Settings, Source};
 pub use solve::SolveOptions;

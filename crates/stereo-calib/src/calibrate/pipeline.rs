@@ -427,6 +427,7 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
     let b = &settings.board;
     let report = Report {
         board: BoardReport {
+            target: b.target,
             cols: b.cols,
             rows: b.rows,
             square_mm: b.square_mm,

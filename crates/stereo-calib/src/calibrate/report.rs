@@ -77,6 +77,8 @@ impl CameraReport {
 /// Board description in the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct BoardReport {
+    /// `chessboard`, `circles` or `acircles`.
+    pub target: super::detect::Target,
     pub cols: u32,
     pub rows: u32,
     pub square_mm: f64,
@@ -135,12 +137,21 @@ impl Report {
         let b = &self.board;
         let _ = writeln!(
             s,
-            "stereo-calib: {} of {} pairs used (board {}x{} inner corners, {} mm squares, {}x{} images)",
+            "stereo-calib: {} of {} pairs used (board {}x{} {}, {} mm {}, {}x{} images)",
             self.pairs_used,
             self.pairs_total,
             b.cols,
             b.rows,
+            match b.target {
+                super::detect::Target::Chessboard => "inner corners",
+                super::detect::Target::Circles => "circles",
+                super::detect::Target::Acircles => "circles (asymmetric grid)",
+            },
             b.square_mm,
+            match b.target {
+                super::detect::Target::Chessboard => "squares",
+                _ => "spacing",
+            },
             self.image_width,
             self.image_height
         );

@@ -10,8 +10,8 @@
 //! costs that attempt, not the run.
 //!
 //! The protocol on the worker's stdin and stdout, integers little-endian: a request is
-//! `method u8, cols u32, rows u32, width u32, height u32` followed by `width * height` grey
-//! bytes, row by row; the reply is `status u8` (0: not found, 1: found, 2: OpenCV error),
+//! `method u8` (0 classic, 1 SB, 2 symmetric circles, 3 asymmetric circles), `cols u32,
+//! rows u32, width u32, height u32`, then `width * height` grey bytes, row by row; the reply is `status u8` (0: not found, 1: found, 2: OpenCV error),
 //! then for 1 `n u32` and `n` corners as two `f32`, for 2 `len u32` and `len` bytes of text.
 
 use std::io::{self, BufReader, BufWriter, Read, Write};
@@ -233,6 +233,8 @@ fn method_code(method: Method) -> u8 {
     match method {
         Method::Classic => 0,
         Method::Sb => 1,
+        Method::Circles => 2,
+        Method::Acircles => 3,
     }
 }
 
@@ -299,6 +301,8 @@ pub fn serve() -> io::Result<()> {
         let method = match method[0] {
             0 => Method::Classic,
             1 => Method::Sb,
+            2 => Method::Circles,
+            3 => Method::Acircles,
             m => {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
