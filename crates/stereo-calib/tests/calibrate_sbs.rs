@@ -1,5 +1,6 @@
 //! Side-by-side input: frames split by a layout give the same calibration as the separate
-//! left/right files they were made from; a side-by-side video works end to end.
+//! left/right files they were made from; a side-by-side video and a pair of left/right
+//! videos work end to end.
 
 // Tests may unwrap, helpers included (the workspace lint is for library code).
 #![allow(clippy::unwrap_used)]
@@ -160,5 +161,114 @@ fn side_by_side_video_every_second_frame() {
         "video {} vs files {}",
         r.baseline_mm,
         a.baseline_mm
+    );
+}
+
+/// Issue 14: a left and a right video (`--left L.avi --right R.avi`), read in step, give the
+/// calibration of the image pairs they were made from (within the MJPG loss).
+#[test]
+fn a_pair_of_videos_matches_the_image_pairs() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../calib-data/synthetic-9x6");
+    let dir = tempfile::tempdir().unwrap();
+    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    let mut frames = 0;
+    for side in ["left", "right"] {
+        let path = dir.path().join(format!("{side}.avi"));
+        let mut writer =
+            videoio::VideoWriter::new(path.to_str().unwrap(), fourcc, 10.0, Size::new(640, 480), true)
+                .unwrap();
+        if !writer.is_opened().unwrap() {
+            eprintln!("skipping: this OpenCV build cannot write MJPG video");
+            return;
+        }
+        let mut files: Vec<_> = std::fs::read_dir(&src)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| {
+                p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with(&format!("{side}_"))
+            })
+            .collect();
+        files.sort();
+        frames = files.len();
+        for f in files {
+            let grey = imgcodecs::imread(f.to_str().unwrap(), imgcodecs::IMREAD_GRAYSCALE).unwrap();
+            let mut bgr = Mat::default();
+            opencv::imgproc::cvt_color_def(&grey, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR).unwrap();
+            writer.write(&bgr).unwrap();
+        }
+        writer.release().unwrap();
+    }
+    let board = Board::chessboard(9, 6, 25.0);
+    let videos = calibrate(&Settings::new(
+        Source::Videos {
+            left: dir.path().join("left.avi"),
+            right: dir.path().join("right.avi"),
+            every: 1,
+        },
+        board,
+    ))
+    .unwrap()
+    .report;
+    assert_eq!(videos.pairs_total, frames);
+    let files = calibrate(&Settings::new(
+        Source::Pairs {
+            left: src.join("left_*.png").display().to_string(),
+            right: src.join("right_*.png").display().to_string(),
+        },
+        board,
+    ))
+    .unwrap()
+    .report;
+    assert_eq!(videos.pairs_used, files.pairs_used, "{:?}", videos.rejected);
+    let rel = (videos.baseline_mm - files.baseline_mm).abs() / files.baseline_mm;
+    assert!(
+        rel < VIDEO_BASELINE_REL_TOL,
+        "videos {} vs files {}",
+        videos.baseline_mm,
+        files.baseline_mm
+    );
+}
+
+/// The command line takes two video files as --left/--right.
+#[test]
+fn two_videos_on_the_command_line_are_read_as_videos() {
+    let dir = tempfile::tempdir().unwrap();
+    for side in ["left", "right"] {
+        std::fs::write(dir.path().join(format!("{side}.mp4")), b"not a video").unwrap();
+    }
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.path().join("left.mp4"))
+        .arg("--right")
+        .arg(dir.path().join("right.mp4"))
+        .args(["--board", "9x6", "--square-mm", "25", "-q", "-o"])
+        .arg(dir.path().join("out.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("left.mp4") && err.contains("not a readable video"),
+        "{err}"
+    );
+    // An output onto one of the videos is refused before anything is read.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--left")
+        .arg(dir.path().join("left.mp4"))
+        .arg("--right")
+        .arg(dir.path().join("right.mp4"))
+        .args(["--board", "9x6", "--square-mm", "25", "-q", "--report"])
+        .arg(dir.path().join("right.mp4"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--report") && err.contains("--right"), "{err}");
+    assert_eq!(
+        std::fs::read(dir.path().join("right.mp4")).unwrap(),
+        b"not a video"
     );
 }

@@ -2,7 +2,7 @@
 //! calibration has succeeded (every file through a temporary file and a rename).
 
 use std::io::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
@@ -107,8 +107,9 @@ fn video_path() -> impl TypedValueParser<Value = PathBuf> {
 /// Where the views come from (one of three forms).
 #[derive(clap::Args, Debug)]
 pub struct InputArgs {
-    /// Left images: a glob ('DIR/left*.jpg') or a folder. Paired with --right by equal names
-    /// without left/right, or by the number in the names.
+    /// Left images: a glob ('DIR/left*.jpg') or a folder, paired with --right by equal names
+    /// without left/right or by the number in the names; or a left video (with a right
+    /// video as --right, read frame by frame in step; see --every).
     #[arg(long, requires = "right", value_parser = glob_pattern())]
     pub left: Option<String>,
     /// Right images: a glob or a folder.
@@ -123,7 +124,7 @@ pub struct InputArgs {
     /// Side-by-side layout file (TOML with [left] and [right] crop rectangles).
     #[arg(long)]
     pub layout: Option<PathBuf>,
-    /// Use every N-th frame of --sbs-video.
+    /// Use every N-th frame of --sbs-video, or of --left/--right videos.
     #[arg(long, default_value_t = 1)]
     pub every: usize,
 }
@@ -172,9 +173,16 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
         &args.input.sbs,
         &args.input.sbs_video,
     ) {
-        (Some(l), Some(r), None, None) => Source::Pairs {
-            left: l.clone(),
-            right: r.clone(),
+        (Some(l), Some(r), None, None) => match stereo_cv::source::StereoInput::pair(l, r) {
+            stereo_cv::source::StereoInput::Videos { left, right } => Source::Videos {
+                left,
+                right,
+                every: args.input.every,
+            },
+            _ => Source::Pairs {
+                left: l.clone(),
+                right: r.clone(),
+            },
         },
         (None, None, Some(p), None) => Source::SbsImages {
             pattern: p.clone(),
@@ -298,6 +306,10 @@ pub fn check_outputs(args: &CalibrateArgs) -> anyhow::Result<()> {
             // A spec that matches nothing is reported by the pipeline with its own message.
             for f in stereo_cv::files::expand(spec, None).unwrap_or_default() {
                 inputs.push(Input::new(arg, f));
+            }
+            // A video given as --left/--right.
+            if Path::new(spec).is_file() {
+                inputs.push(Input::new(arg, spec));
             }
         }
     }

@@ -25,7 +25,8 @@ pub enum ViewSource {
     Files { left: PathBuf, right: PathBuf },
     /// One side-by-side image file, split by the layout.
     SbsFile { path: PathBuf, layout: SbsLayout },
-    /// One decoded frame of a side-by-side video, already split by the layout (BGR views).
+    /// One decoded frame of a side-by-side video, already split by the layout, or of a pair
+    /// of videos (`video` is the left one); BGR views.
     SbsFrame {
         video: PathBuf,
         frame_index: usize,
@@ -108,13 +109,28 @@ pub fn sbs_video_frames(
     layout: &SbsLayout,
     every: usize,
 ) -> Result<Vec<PairInput>, CalibError> {
-    if every == 0 {
-        return Err(CalibError::setting("--every", "must be at least 1"));
-    }
     let input = StereoInput::SideBySide {
         input: video.display().to_string(),
         layout: *layout,
     };
+    video_frames(&input, video, every)
+}
+
+/// Every `every`-th frame pair of a left and a right video, read in step. Videos of
+/// different lengths, or one that stops before its announced frame count, are an error.
+pub fn two_video_frames(left: &Path, right: &Path, every: usize) -> Result<Vec<PairInput>, CalibError> {
+    let input = StereoInput::Videos {
+        left: left.to_path_buf(),
+        right: right.to_path_buf(),
+    };
+    video_frames(&input, left, every)
+}
+
+/// `video` names the views in messages (`VIDEO#frameN`).
+fn video_frames(input: &StereoInput, video: &Path, every: usize) -> Result<Vec<PairInput>, CalibError> {
+    if every == 0 {
+        return Err(CalibError::setting("--every", "must be at least 1"));
+    }
     let options = SourceOptions {
         every,
         ..SourceOptions::default()
@@ -127,7 +143,7 @@ pub fn sbs_video_frames(
         other => input_error(other),
     };
     let mut out = Vec::new();
-    for frame in StereoSource::open(&input, &options).map_err(layout_error)? {
+    for frame in StereoSource::open(input, &options).map_err(layout_error)? {
         let frame = frame.map_err(layout_error)?;
         out.push(PairInput {
             name: frame.name,

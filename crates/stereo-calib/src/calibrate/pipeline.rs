@@ -27,6 +27,12 @@ pub enum Source {
     Pairs { left: String, right: String },
     /// Side-by-side images (glob or folder), split by a layout file.
     SbsImages { pattern: String, layout: PathBuf },
+    /// Every `every`-th frame pair of a left and a right video, read in step.
+    Videos {
+        left: PathBuf,
+        right: PathBuf,
+        every: usize,
+    },
     /// Every `every`-th frame of a side-by-side video, split by a layout file.
     SbsVideo {
         video: PathBuf,
@@ -139,6 +145,9 @@ fn load_inputs(source: &Source) -> Result<(Vec<PairInput>, Vec<Unpaired>), Calib
             layout: l,
             every,
         } => Ok((inputs::sbs_video_frames(video, &layout(l)?, *every)?, Vec::new())),
+        Source::Videos { left, right, every } => {
+            Ok((inputs::two_video_frames(left, right, *every)?, Vec::new()))
+        }
     }
 }
 
