@@ -119,6 +119,9 @@ pub struct CameraSummary {
     pub cx_px: f64,
     pub cy_px: f64,
     pub baseline_mm: f64,
+    /// The disparity offset used: `Z = f B / (d + doffs_px)`, the calibration's
+    /// `cx_right - cx_left` plus `stereo.disparity_offset_px`.
+    pub doffs_px: f64,
     /// True when the input was remapped (it was not rectified).
     pub rectified_by_stereo_slam: bool,
 }
@@ -332,6 +335,7 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
             cx_px: c.cx_px,
             cy_px: c.cy_px,
             baseline_mm: c.baseline_mm,
+            doffs_px: c.doffs_px,
             rectified_by_stereo_slam: result.rectified_here,
         },
         frames_lost: result

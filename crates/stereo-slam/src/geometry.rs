@@ -14,6 +14,10 @@ pub struct StereoCamera {
     pub cx_px: f64,
     pub cy_px: f64,
     pub baseline_mm: f64,
+    /// `cx_right - cx_left` of the rectified pair, px: a point at depth `Z` has disparity
+    /// `d = f B / Z - doffs_px`, so `Z = f B / (d + doffs_px)` (docs/conventions.md; 0 after
+    /// `stereoRectify` with `CALIB_ZERO_DISPARITY`).
+    pub doffs_px: f64,
     pub width: u32,
     pub height: u32,
 }
@@ -30,8 +34,10 @@ impl StereoCamera {
         ))
     }
 
-    /// Back-project a left pixel with a disparity (px) into the camera frame (mm).
+    /// Back-project a left pixel with a measured disparity (px) into the camera frame (mm):
+    /// depth `f B / (d + doffs)`.
     pub fn triangulate(&self, u_px: f64, v_px: f64, disparity_px: f64) -> Option<Point3<f64>> {
+        let disparity_px = disparity_px + self.doffs_px;
         if disparity_px.is_nan() || disparity_px <= 0.0 {
             return None;
         }
@@ -41,6 +47,12 @@ impl StereoCamera {
             (v_px - self.cy_px) * z / self.fy_px,
             z,
         ))
+    }
+
+    /// The right-image column of a camera-frame point (mm), px: `f (x - B) / z + cx_right`.
+    pub fn project_right_u(&self, p_cam_mm: &Point3<f64>) -> Option<f64> {
+        (p_cam_mm.z > 1e-6)
+            .then(|| self.fx_px * (p_cam_mm.x - self.baseline_mm) / p_cam_mm.z + self.cx_px + self.doffs_px)
     }
 
     /// True when the pixel lies inside the image (with a margin in px).
@@ -91,4 +103,36 @@ pub fn pose_from_rt(r: &Matrix3<f64>, t: &Vector3<f64>) -> Isometry3<f64> {
 pub fn left_update(pose: &Isometry3<f64>, omega: &Vector3<f64>, rho: &Vector3<f64>) -> Isometry3<f64> {
     let d = Isometry3::from_parts(Translation3::from(*rho), UnitQuaternion::from_scaled_axis(*omega));
     d * pose
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point projected into both rectified images (the right one with its own principal
+    /// point) gives a disparity that triangulates back to the point.
+    #[test]
+    fn triangulation_inverts_projection_with_a_disparity_offset() {
+        for doffs_px in [0.0, 1.25, -3.0] {
+            let cam = StereoCamera {
+                fx_px: 718.856,
+                fy_px: 718.856,
+                cx_px: 607.19,
+                cy_px: 185.22,
+                baseline_mm: 537.2,
+                doffs_px,
+                width: 1241,
+                height: 376,
+            };
+            for p in [
+                Point3::new(-2000.0, 300.0, 8000.0),
+                Point3::new(5000.0, -700.0, 60000.0),
+            ] {
+                let uv = cam.project(&p).expect("in front");
+                let u_right = cam.project_right_u(&p).expect("in front");
+                let back = cam.triangulate(uv.x, uv.y, uv.x - u_right).expect("positive");
+                assert!((back - p).norm() < 1e-6 * p.z, "doffs {doffs_px}: {back} vs {p}");
+            }
+        }
+    }
 }

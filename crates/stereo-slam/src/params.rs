@@ -75,6 +75,10 @@ pub struct StereoParams {
     pub far_baselines: f64,
     /// Points farther than this many baselines make no map points.
     pub max_depth_baselines: f64,
+    /// A correction added to the calibration's disparity offset, px: depth is
+    /// `Z = f B / (d + doffs + disparity_offset_px)` with `doffs = cx_right - cx_left` of the
+    /// rectified pair (docs/conventions.md). 0 trusts the calibration.
+    pub disparity_offset_px: f64,
 }
 
 impl Default for StereoParams {
@@ -89,6 +93,7 @@ impl Default for StereoParams {
             sad_search_px: 5,
             far_baselines: 30.0,
             max_depth_baselines: 30.0,
+            disparity_offset_px: 0.0,
         }
     }
 }
@@ -242,6 +247,13 @@ impl SlamParams {
         pos("stereo.row_tolerance_px", s.row_tolerance_px)?;
         pos("stereo.far_baselines", s.far_baselines)?;
         pos("stereo.max_depth_baselines", s.max_depth_baselines)?;
+        if !(s.disparity_offset_px.is_finite() && s.disparity_offset_px.abs() <= 20.0) {
+            return Err(SlamError::param(
+                "stereo.disparity_offset_px",
+                s.disparity_offset_px,
+                "must be a finite number in -20..=20 px",
+            ));
+        }
         if !(1..=256).contains(&s.max_hamming) {
             return Err(SlamError::param(
                 "stereo.max_hamming",

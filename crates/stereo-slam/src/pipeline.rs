@@ -152,12 +152,14 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
             let r =
                 Rectifier::new(&calib, size).map_err(|e| SlamError::input(label.clone(), e.to_string()))?;
             let p = r.rectification().p_left;
+            let p_right = r.rectification().p_right;
             let cam = StereoCamera {
                 fx_px: p[(0, 0)],
                 fy_px: p[(1, 1)],
                 cx_px: p[(0, 2)],
                 cy_px: p[(1, 2)],
                 baseline_mm: r.baseline_mm(),
+                doffs_px: p_right[(0, 2)] - p[(0, 2)],
                 width: size.width,
                 height: size.height,
             };

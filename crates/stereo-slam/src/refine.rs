@@ -127,7 +127,7 @@ fn residual(
         return Some((r, j, n));
     }
     if let Some(ur) = o.u_right_px {
-        let u_r = cam.fx_px * (x - cam.baseline_mm) * iz + cam.cx_px;
+        let u_r = cam.fx_px * (x - cam.baseline_mm) * iz + cam.cx_px + cam.doffs_px;
         r[2] = (u_r - ur) * s;
         j[2] = jac(cam.fx_px * iz, 0.0, -cam.fx_px * (x - cam.baseline_mm) * iz * iz);
         n = 3;
@@ -147,6 +147,7 @@ mod tests {
             cx_px: 320.0,
             cy_px: 240.0,
             baseline_mm: 150.0,
+            doffs_px: 0.0,
             width: 640,
             height: 480,
         }

@@ -132,8 +132,10 @@ fn ms(d: std::time::Duration) -> f64 {
 }
 
 impl Tracker {
-    pub fn new(cam: StereoCamera, params: &SlamParams) -> Result<Self, SlamError> {
+    /// `cam.doffs_px` is the calibration's; `stereo.disparity_offset_px` is added to it.
+    pub fn new(mut cam: StereoCamera, params: &SlamParams) -> Result<Self, SlamError> {
         params.validate()?;
+        cam.doffs_px += params.stereo.disparity_offset_px;
         let left_ex = Extractor::new(&params.feature, params.features)?;
         let right_ex = Extractor::new(&params.feature, params.features)?;
         let sgbm = match params.stereo.mode {
