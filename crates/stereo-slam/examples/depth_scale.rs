@@ -5,7 +5,8 @@
 //! Hamming), the pose is found by PnP RANSAC and refined on the inliers, and the length of
 //! its translation is divided by the true one. A disparity (depth) error that is an offset
 //! makes the ratio grow as the band gets farther; a wrong baseline or focal length makes it
-//! the same in every band.
+//! the same in every band. The last column needs no ground truth: each band's translation
+//! over the 25..50 px band's, in the same pair of frames (1 when depths agree).
 //!
 //!   cargo run --release -p stereo-slam --example depth_scale [SEQ_DIR [DISPARITY_OFFSET_PX]]
 //!
@@ -28,6 +29,8 @@ use stereo_slam::SlamParams;
 
 /// Disparity bands, px.
 const BANDS: [(f64, f64); 4] = [(4.0, 12.0), (12.0, 25.0), (25.0, 50.0), (50.0, 200.0)];
+/// The band the others are compared with when no ground truth is used (25..50 px).
+const REFERENCE_BAND: usize = 2;
 
 struct Frame {
     features: Features,
@@ -124,7 +127,10 @@ fn main() -> Result<()> {
         cam.doffs_px
     );
     let mut ratios = vec![Vec::new(); BANDS.len()];
+    // Per pair, each band's translation length (mm), for the ratio to the reference band.
+    let mut lengths: Vec<Vec<Option<f64>>> = Vec::new();
     for (i, w) in frames.windows(2).enumerate() {
+        lengths.push(vec![None; BANDS.len()]);
         let t_true = (truth[i + 1].t_world_cam_m.inverse() * truth[i].t_world_cam_m)
             .translation
             .vector
@@ -178,6 +184,7 @@ fn main() -> Result<()> {
             let inliers: Vec<Observation> = inl.iter().map(|i| obs[i as usize]).collect();
             let (pose, _) = refine_pose(&cam, &start, &inliers, 4);
             ratios[band].push(pose.translation.vector.norm() / t_true.norm());
+            lengths[i][band] = Some(pose.translation.vector.norm());
         }
     }
     println!(
@@ -191,14 +198,22 @@ fn main() -> Result<()> {
         }
         v.sort_by(f64::total_cmp);
         let depth = |d: f64| cam.fx_px * cam.baseline_mm / (d + cam.doffs_px) / 1000.0;
+        // No ground truth: this band's translation over the reference band's, same pair.
+        let mut rel: Vec<f64> = lengths
+            .iter()
+            .filter_map(|l| Some(l[band]? / l[REFERENCE_BAND]?))
+            .collect();
+        rel.sort_by(f64::total_cmp);
+        let rel_median = rel.get(rel.len() / 2).copied().unwrap_or(f64::NAN);
         println!(
-            "{:>6.0}..{:<6.0} {:>4.0}..{:<4.0} {:>8} {:>10.4}",
+            "{:>6.0}..{:<6.0} {:>4.0}..{:<4.0} {:>8} {:>10.4} {:>16.4}",
             lo,
             hi,
             depth(hi),
             depth(lo),
             v.len(),
-            v[v.len() / 2]
+            v[v.len() / 2],
+            rel_median
         );
     }
     Ok(())
