@@ -135,6 +135,36 @@ def calib_table(c):
     return "\n".join(lines)
 
 
+def forceps_table(f):
+    base = next(r for r in f["rows"] if r["pipeline"].startswith("paper pipeline (as published)"))
+    lines = [
+        f"Run {f['date']} on {f['cores']} cores (load average {f['load_before']:.1f} before), {f['frames']} frames of a "
+        f"{f['video']}. \"reported tip\": the point each pipeline reports (forceps-track's tip, the paper "
+        f"pipeline's box centre) within 10 px of the true tip; \"box centre\": the tracker's box centre, which "
+        f"favours a tool that re-centres its box on its own tip. The peer is `{f['peer_python']}`.",
+        "",
+        "| pipeline | OpenCV | frames/s | vs paper | reported tip within 10 px | median tip error px | box centre within 10 px | tip depth median error | frames with depth |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in f["rows"]:
+        d = r["depth_median_rel_err"]
+        t = r["tip_median_px"]
+        lines.append(
+            f"| {r['pipeline']} | {r['opencv']} | {r['frames_per_s']:.1f} | {r['frames_per_s'] / base['frames_per_s']:.1f}x | "
+            f"{100 * r['tip_near_10px']:.1f} % | {'-' if t is None else f'{t:.1f}'} | {100 * r['box_near_10px']:.1f} % | "
+            f"{'-' if d is None else f'{100 * d:.2f} %'} | {r['depth_frames']}/{r['frames']} |")
+    t = f["tool_timing_ms_per_frame"]
+    st = f["tool_statuses"]
+    lines += [
+        "",
+        "forceps-track time per frame (ms; tracking and disparity run in parallel): "
+        + ", ".join(f"{k} {x:.1f}" for k, x in t.items()),
+        f"tip measured in parallel with the tracker in {st['parallel_measurements']} of {st['frames']} frames; "
+        f"statuses: {st['tracked']} tracked, {st['suspect']} suspect, {st['reacquired']} reacquired, {st['lost']} lost",
+    ]
+    return "\n".join(lines)
+
+
 def main():
     doc = os.path.join(ROOT, "docs", "benchmarks.md")
     readme = os.path.join(ROOT, "README.md")
@@ -148,6 +178,10 @@ def main():
     if c:
         replace_block(doc, "calib", calib_table(c))
         done.append("calib")
+    f = load("forceps")
+    if f:
+        replace_block(doc, "forceps", forceps_table(f))
+        done.append("forceps")
     print("bench_report: tables written for", ", ".join(done) if done else "nothing (no docs/bench/*.json)")
 
 

@@ -3,9 +3,11 @@
 
 Truth: stereo-synth's ground_truth.csv (frame,tip_u,tip_v,tip_z_mm,...) or the drawn test
 video's truth.csv (frame,tip_u,tip_v,disparity_px,depth_mm).
-Prints one JSON line: frames, near_10px (fraction of frames whose box centre is within
-NEAR_PX of the true tip, scaled by --scale), depth_median_rel_err, tip_median_px (when the
-CSV has tip columns).
+Prints one JSON line: frames; tip_near_10px, the fraction of frames whose *reported* point
+(the tip columns when the CSV has them, else the box centre, which is what the paper's
+pipeline reports) is within NEAR_PX of the true tip (scaled by --scale), and tip_median_px;
+box_near_10px, the same for the box centre (which favours a tool that re-centres its box on
+its own tip); depth_median_rel_err.
 Setup: python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
 """
 import argparse
@@ -43,7 +45,7 @@ def main():
     ap.add_argument("--scale", type=float, default=1.0, help="video scale (the 10 px bound scales with it)")
     a = ap.parse_args()
     truth = {int(r["frame"]): r for r in rows(a.truth)}
-    near, n, derr, terr = 0, 0, [], []
+    near, tip_near, n, derr, terr = 0, 0, 0, [], []
     for r in rows(a.track):
         t = truth.get(int(r["frame"]))
         if t is None:
@@ -52,19 +54,25 @@ def main():
         tu, tv = float(t["tip_u"]), float(t["tip_v"])
         tz = num(t, "tip_z_mm") or num(t, "depth_mm")
         bx, by, bw, bh = (num(r, k) for k in ("box_x", "box_y", "box_w", "box_h"))
+        centre = None
         if None not in (bx, by, bw, bh):
-            cu, cv = bx + bw / 2 - 0.5, by + bh / 2 - 0.5
-            if math.hypot(cu - tu, cv - tv) <= NEAR_PX * a.scale:
+            centre = (bx + bw / 2 - 0.5, by + bh / 2 - 0.5)
+            if math.hypot(centre[0] - tu, centre[1] - tv) <= NEAR_PX * a.scale:
                 near += 1
         z = num(r, "depth_mm")
         if z is not None and tz:
             derr.append(abs(z - tz) / tz)
         u, v = num(r, "tip_x"), num(r, "tip_y")
-        if u is not None and v is not None:
-            terr.append(math.hypot(u - tu, v - tv))
+        reported = (u, v) if u is not None and v is not None else centre
+        if reported is not None:
+            e = math.hypot(reported[0] - tu, reported[1] - tv)
+            terr.append(e)
+            if e <= NEAR_PX * a.scale:
+                tip_near += 1
     print(json.dumps({
         "frames": n,
-        "near_10px": near / n if n else 0.0,
+        "tip_near_10px": tip_near / n if n else 0.0,
+        "box_near_10px": near / n if n else 0.0,
         "depth_frames": len(derr),
         "depth_median_rel_err": median(derr),
         "tip_median_px": median(terr),

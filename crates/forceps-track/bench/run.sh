@@ -5,8 +5,9 @@
 #
 # Usage, from the repository root:
 #   crates/forceps-track/bench/run.sh [FRAMES]        (default 150)
-# Python peer setup (once): python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
-# Environment: PYTHON (default .venv/bin/python), BENCH_DIR (default target/forceps-bench).
+# Environment: PYTHON (default /usr/bin/python3, Debian's python3-opencv: the tool's own
+# OpenCV build), BENCH_DIR (default target/forceps-bench), BENCH_JSON (default
+# docs/bench/forceps.json; scripts/bench_report.py makes the docs' table from it).
 #
 # The first box is the size of the renderer's first jaw box, centred on the first frame's
 # true tip (the box a user draws around the tip); later frames are only compared with the
@@ -15,7 +16,8 @@
 # crop, resize, CSRT, full-frame SGBM, box mean).
 set -euo pipefail
 FRAMES=${1:-150}
-PY=${PYTHON:-.venv/bin/python}
+LOAD_BEFORE=$(cut -d' ' -f1 /proc/loadavg)
+PY=${PYTHON:-/usr/bin/python3}
 OUT=${BENCH_DIR:-target/forceps-bench}
 HERE=crates/forceps-track/bench
 V=$OUT/video-$FRAMES
@@ -44,9 +46,11 @@ COMMON=(--video "$V/video.mp4" --layout "$V/layout.toml" --calib "$V/calib.toml"
 "$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper.csv" > "$OUT/paper.json"
 "$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper-fixed.csv" --fixed > "$OUT/paper-fixed.json"
 
-"$PY" - "$OUT" "$V" "$HERE" <<'PYEOF'
-import json, subprocess, sys
-out, v, here = sys.argv[1:4]
+JSON=${BENCH_JSON:-docs/bench/forceps.json}
+TOOL_OPENCV=$(pkg-config --modversion opencv4 2>/dev/null || echo unknown)
+"$PY" - "$OUT" "$V" "$HERE" "$JSON" "$FRAMES" "$TOOL_OPENCV" "$LOAD_BEFORE" <<'PYEOF'
+import cv2, datetime, json, os, subprocess, sys
+out, v, here, dest, frames, tool_cv, load = sys.argv[1:8]
 def ev(csv):
     r = subprocess.run([sys.executable, f"{here}/evaluate.py", csv, f"{v}/ground_truth.csv"], capture_output=True, text=True, check=True)
     return json.loads(r.stdout)
@@ -55,20 +59,24 @@ ann = json.load(open(f"{out}/track-annotated.json"))
 paper = json.load(open(f"{out}/paper.json"))
 fixed = json.load(open(f"{out}/paper-fixed.json"))
 rows = [
-    ("forceps-track (CSV, summary, plot)", ours["frames_per_s"], ev(f"{out}/track.csv")),
-    ("forceps-track + annotated video", ann["frames_per_s"], ev(f"{out}/track-annotated.csv")),
-    ("paper pipeline (as published)", paper["frames_per_s"], ev(f"{out}/paper.csv")),
-    ("paper pipeline, flaws fixed", fixed["frames_per_s"], ev(f"{out}/paper-fixed.csv")),
+    ("forceps-track (CSV, summary, plot)", "tool", tool_cv, ours["frames_per_s"], ev(f"{out}/track.csv")),
+    ("forceps-track + annotated video", "tool", tool_cv, ann["frames_per_s"], ev(f"{out}/track-annotated.csv")),
+    ("paper pipeline (as published)", "peer", cv2.__version__, paper["frames_per_s"], ev(f"{out}/paper.csv")),
+    ("paper pipeline, flaws fixed", "peer", cv2.__version__, fixed["frames_per_s"], ev(f"{out}/paper-fixed.csv")),
 ]
-base = paper["frames_per_s"]
-print("| pipeline | frames/s | vs paper | box centre within 10 px of tip | tip depth median error | frames with depth |")
-print("|---|---|---|---|---|---|")
-for name, fps, e in rows:
-    d = e["depth_median_rel_err"]
-    print(f"| {name} | {fps:.1f} | {fps / base:.1f}x | {100 * e['near_10px']:.1f} % | {'-' if d is None else f'{100 * d:.2f} %'} | {e['depth_frames']}/{e['frames']} |")
-t = ours["timing_ms_per_frame"]
-print()
-print("forceps-track time per frame (ms; tracking and disparity run in parallel): " + ", ".join(f"{k} {x:.1f}" for k, x in t.items()))
-print(f"tip measured in parallel with the tracker in {ours['parallel_measurements']} of {ours['frames']} frames; "
-      f"statuses: {ours['tracked']} tracked, {ours['suspect']} suspect, {ours['reacquired']} reacquired, {ours['lost']} lost")
+result = {
+    "date": datetime.date.today().isoformat(),
+    "cores": os.cpu_count(),
+    "load_before": float(load),
+    "frames": int(frames),
+    "video": "stereo-synth video, 2600x1000 side by side",
+    "peer_python": sys.executable,
+    "rows": [{"pipeline": n, "who": who, "opencv": cv, "frames_per_s": fps, **e} for n, who, cv, fps, e in rows],
+    "tool_timing_ms_per_frame": ours["timing_ms_per_frame"],
+    "tool_statuses": {k: ours[k] for k in ("parallel_measurements", "frames", "tracked", "suspect", "reacquired", "lost")},
+}
+with open(dest + ".partial", "w") as f:
+    json.dump(result, f, indent=1)
+os.replace(dest + ".partial", dest)
+print(f"forceps-track bench: wrote {dest}", file=sys.stderr)
 PYEOF
