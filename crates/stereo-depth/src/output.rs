@@ -1,7 +1,8 @@
 //! The files written for one pair: `disparity.pfm` (px, `inf` invalid), `disparity.png`
 //! (uint16, `d * 256`, 0 invalid), `disparity_color.png` (Turbo over a fixed range, with a
-//! legend), `depth.pfm` (mm), `cloud.ply` (binary, coloured, valid points only) and
-//! `summary.json`. Every file is written to a temporary name and renamed into place.
+//! legend), `depth.pfm` (mm), `depth.png` (uint16 mm, 0 invalid: the Open3D / RGB-D
+//! convention), `cloud.ply` (binary, coloured, valid points only, or organised) and
+//! `summary.json`; a batch also gets `summary.json` and `summary.csv` with one row per pair. Every file is written to a temporary name and renamed into place.
 
 use std::path::Path;
 
@@ -73,14 +74,37 @@ pub fn write_depth_pfm(path: &Path, depth_mm: &FloatImage) -> Result<(), DepthEr
     Ok(write_pfm(path, depth_mm)?)
 }
 
+/// `depth.png`: uint16 depth in mm (rounded), 0 where unknown or beyond 65535 mm (Open3D's
+/// and the RGB-D data sets' convention, depth scale 1000 for metres).
+pub fn write_depth_png(path: &Path, depth_mm: &FloatImage) -> Result<(), DepthError> {
+    let (w, h) = (depth_mm.width as i32, depth_mm.height as i32);
+    let mut m =
+        Mat::new_rows_cols_with_default(h, w, CV_16UC1, Scalar::all(0.0)).ctx("allocating depth PNG")?;
+    {
+        let data = m.data_typed_mut::<u16>().ctx("depth PNG data")?;
+        for (o, &z) in data.iter_mut().zip(&depth_mm.data) {
+            let v = z.round();
+            *o = if z.is_finite() && (1.0..=65535.0).contains(&v) {
+                v as u16
+            } else {
+                0
+            };
+        }
+    }
+    Ok(write_image(path, &m)?)
+}
+
 /// `cloud.ply`: binary little-endian PLY, `x y z` float (mm, rectified left frame) and
 /// `red green blue` uchar from `color` (8-bit BGR or grey, same size as the disparity).
-/// Only valid points are written. Returns the number of points.
+/// Only valid points are written, or with `organised` one vertex per pixel in row order
+/// (`obj_info num_cols` / `num_rows` in the header, as PCL writes them), NaN where there is
+/// no point. Returns the number of valid points.
 pub fn write_ply(
     path: &Path,
     disparity: &FloatImage,
     geometry: &DepthGeometry,
     color: &Mat,
+    organised: bool,
 ) -> Result<usize, DepthError> {
     if color.cols() as usize != disparity.width || color.rows() as usize != disparity.height {
         return Err(DepthError::input(
@@ -88,11 +112,30 @@ pub fn write_ply(
             "colour image and disparity differ in size",
         ));
     }
-    let points = geometry.points(disparity);
+    let valid = geometry.points(disparity);
+    let count = valid.len();
+    let (w, h) = (disparity.width, disparity.height);
+    let points: Vec<([f32; 3], (usize, usize))> = if organised {
+        let mut grid = vec![[f32::NAN; 3]; w * h];
+        for (p, (u, v)) in &valid {
+            grid[v * w + u] = *p;
+        }
+        grid.into_iter()
+            .enumerate()
+            .map(|(i, p)| (p, (i % w, i / w)))
+            .collect()
+    } else {
+        valid
+    };
+    let organised_info = if organised {
+        format!("obj_info is_dense 0\nobj_info num_cols {w}\nobj_info num_rows {h}\n")
+    } else {
+        String::new()
+    };
     let mut body = Vec::with_capacity(points.len() * 15 + 256);
     body.extend_from_slice(
         format!(
-            "ply\nformat binary_little_endian 1.0\ncomment stereo-depth: mm, rectified left camera frame (x right, y down, z forward)\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+            "ply\nformat binary_little_endian 1.0\ncomment stereo-depth: mm, rectified left camera frame (x right, y down, z forward)\n{organised_info}element vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
             points.len()
         )
         .as_bytes(),
@@ -112,12 +155,21 @@ pub fn write_ply(
         body.extend_from_slice(&rgb);
     }
     write_atomic(path, &body)?;
-    Ok(points.len())
+    Ok(count)
 }
+
+/// Version of the layout of the `summary.json` files: 2 nests `times_ms.match` (was dotted
+/// keys) and adds `tool`, `version`, `schema`.
+pub const SUMMARY_SCHEMA: u32 = 2;
 
 /// `summary.json` of one pair.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// Always `stereo-depth`.
+    pub tool: &'static str,
+    pub version: &'static str,
+    /// [`SUMMARY_SCHEMA`].
+    pub schema: u32,
     pub left: String,
     pub right: String,
     pub width: usize,
@@ -134,7 +186,9 @@ pub struct Summary {
     pub focal_px: Option<f64>,
     pub baseline_mm: Option<f64>,
     pub ply_points: Option<usize>,
-    /// Milliseconds per stage.
+    /// Pixels dropped by `--max-depth-mm`.
+    pub beyond_max_depth_px: Option<usize>,
+    /// Milliseconds per stage (`match` holds the matcher's own stages).
     pub times_ms: serde_json::Map<String, serde_json::Value>,
 }
 

@@ -32,16 +32,23 @@ struct Setup {
     geometry: Option<DepthGeometry>,
     size: Option<ImageSize>,
     ply: bool,
+    organised: bool,
+    max_depth_mm: Option<f64>,
+    rectified_out: bool,
 }
 
 /// What one pair writes into its folder.
-const PAIR_OUTPUTS: [&str; 7] = [
+const PAIR_OUTPUTS: [&str; 11] = [
     "disparity.pfm",
     "disparity.png",
     "disparity_color.png",
     "depth.pfm",
+    "depth.png",
     "cloud.ply",
+    "rectified_left.png",
+    "rectified_right.png",
     "summary.json",
+    "summary.csv",
     "params.toml",
 ];
 
@@ -86,7 +93,7 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
         .collect();
     let writes: Vec<String> = if pairs.len() > 1 {
         let mut w: Vec<String> = pairs.iter().map(|p| p.name.clone()).collect();
-        w.push("params.toml".into());
+        w.extend(["params.toml".into(), "summary.json".into(), "summary.csv".into()]);
         w
     } else {
         PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect()
@@ -164,7 +171,10 @@ fn make_setup(
         rectify: None,
         geometry: None,
         size: None,
-        ply: args.ply,
+        ply: args.ply || args.organised,
+        organised: args.organised,
+        max_depth_mm: args.max_depth_mm,
+        rectified_out: args.rectified_out,
     };
     let calib = if args.calib.is_empty() {
         None
@@ -204,6 +214,17 @@ fn make_setup(
     if setup.ply && setup.geometry.is_none() {
         bail!("--ply needs depth: give --calib, or --focal-px and --baseline-mm");
     }
+    if let Some(z) = setup.max_depth_mm {
+        if !(z.is_finite() && z > 0.0) {
+            bail!("invalid --max-depth-mm {z}: must be a depth in mm above 0");
+        }
+        if setup.geometry.is_none() {
+            bail!("--max-depth-mm needs depth: give --calib, or --focal-px and --baseline-mm");
+        }
+    }
+    if setup.rectified_out && setup.rectify.is_none() {
+        bail!("--rectified-out writes the views this run rectifies: it needs --calib without --rectified");
+    }
     // The exact parameter set used, next to the outputs.
     stereo_cv::io::write_atomic(
         &args.output.join("params.toml"),
@@ -232,8 +253,9 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
     };
     let pb = progress(pairs.len() as u64);
     let failures = Mutex::new(Vec::<String>::new());
+    let done = Mutex::new(Vec::<(String, Summary)>::new());
     let work = |matcher: &mut Matcher, p: &PairPaths| {
-        let r = (|| -> Result<()> {
+        let r = (|| -> Result<Summary> {
             let l = read_image(&p.left, imgcodecs::IMREAD_COLOR)?;
             let r = read_image(&p.right, imgcodecs::IMREAD_COLOR)?;
             process(
@@ -246,9 +268,16 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
                 &out_dir(p),
             )
         })();
-        if let Err(e) = r {
-            if let Ok(mut f) = failures.lock() {
-                f.push(format!("{}: {e:#}", p.left.display()));
+        match r {
+            Ok(summary) => {
+                if let Ok(mut d) = done.lock() {
+                    d.push((p.name.clone(), summary));
+                }
+            }
+            Err(e) => {
+                if let Ok(mut f) = failures.lock() {
+                    f.push(format!("{}: {e:#}", p.left.display()));
+                }
             }
         }
         pb.inc(1);
@@ -285,6 +314,9 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
     }
     pb.finish_and_clear();
     let failures = failures.into_inner().unwrap_or_default();
+    let mut done = done.into_inner().unwrap_or_default();
+    done.sort_by(|a, b| a.0.cmp(&b.0));
+    finish_run(args, &done, failures.len(), batch)?;
     if !failures.is_empty() {
         for f in &failures {
             eprintln!("stereo-depth: error: {f}");
@@ -317,7 +349,7 @@ fn run_sbs(
             .ok_or_else(|| anyhow!("{name}: no frame could be read"))?;
         let setup = make_setup(args, params, params_name, mat_size(&frame.left))?;
         let mut m = Matcher::new(&setup.params)?;
-        return process(
+        let summary = process(
             &mut m,
             &setup,
             &frame.left,
@@ -325,7 +357,8 @@ fn run_sbs(
             &format!("{name} [left]"),
             &format!("{name} [right]"),
             &args.output,
-        );
+        )?;
+        return finish_run(args, &[(name, summary)], 0, false);
     }
     let total = source.announced_len().unwrap_or(0) as u64;
     let limit = args.max_frames.map(|n| n as u64).unwrap_or(u64::MAX);
@@ -333,6 +366,7 @@ fn run_sbs(
     let mut setup: Option<Setup> = None;
     let mut matcher: Option<Matcher> = None;
     let mut frames = 0u64;
+    let mut done = Vec::new();
     while let Some(frame) = source.next_frame()? {
         let index = frame.index;
         if setup.is_none() {
@@ -341,8 +375,9 @@ fn run_sbs(
             setup = Some(s);
         }
         if let (Some(s), Some(m)) = (setup.as_ref(), matcher.as_mut()) {
-            let dir = args.output.join(format!("frame_{index:06}"));
-            process(
+            let frame_name = format!("frame_{index:06}");
+            let dir = args.output.join(&frame_name);
+            let summary = process(
                 m,
                 s,
                 &frame.left,
@@ -352,6 +387,7 @@ fn run_sbs(
                 &dir,
             )
             .with_context(|| format!("{name}: frame {index}"))?;
+            done.push((frame_name, summary));
         }
         frames += 1;
         pb.inc(1);
@@ -360,7 +396,80 @@ fn run_sbs(
     if frames == 0 {
         bail!("{name}: no frame could be read");
     }
+    finish_run(args, &done, 0, true)
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.retain(|x| x.is_finite());
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied()
+}
+
+/// The end of a run: for a batch or a video, `summary.json` and `summary.csv` in `-o` with
+/// one row per pair; and, unless `--quiet`, one line saying what was done and where.
+fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, many: bool) -> Result<()> {
+    let density = median(done.iter().map(|(_, s)| s.density_pct).collect());
+    let depth_min = done.iter().filter_map(|(_, s)| s.depth_min_mm).reduce(f64::min);
+    let depth_max = done.iter().filter_map(|(_, s)| s.depth_max_mm).reduce(f64::max);
+    if many {
+        let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.3}"));
+        let mut csv = String::from(
+            "name,left,right,density_pct,disparity_min_px,disparity_max_px,depth_min_mm,depth_max_mm,total_ms\n",
+        );
+        for (name, s) in done {
+            let total = s.times_ms.get("total").and_then(|v| v.as_f64());
+            csv.push_str(&format!(
+                "{},{},{},{:.3},{},{},{},{},{}\n",
+                csv_field(name),
+                csv_field(&s.left),
+                csv_field(&s.right),
+                s.density_pct,
+                opt(s.disparity_min_px.map(f64::from)),
+                opt(s.disparity_max_px.map(f64::from)),
+                opt(s.depth_min_mm),
+                opt(s.depth_max_mm),
+                opt(total)
+            ));
+        }
+        stereo_cv::io::write_atomic(&args.output.join("summary.csv"), csv.as_bytes())?;
+        let json = serde_json::json!({
+            "tool": "stereo-depth",
+            "version": env!("CARGO_PKG_VERSION"),
+            "schema": output::SUMMARY_SCHEMA,
+            "pairs": done.len(),
+            "failed": failed,
+            "density_median_pct": density,
+            "depth_min_mm": depth_min,
+            "depth_max_mm": depth_max,
+            "rows": done.iter().map(|(name, s)| serde_json::json!({"name": name, "summary": s})).collect::<Vec<_>>(),
+        });
+        let text = serde_json::to_string_pretty(&json)?;
+        stereo_cv::io::write_atomic(&args.output.join("summary.json"), format!("{text}\n").as_bytes())?;
+    }
+    if !args.quiet && !done.is_empty() {
+        let depth = match (depth_min, depth_max) {
+            (Some(a), Some(b)) => format!(", depth {a:.0}-{b:.0} mm"),
+            _ => String::new(),
+        };
+        let what = if many { " (summary.csv, summary.json)" } else { "" };
+        println!(
+            "stereo-depth: {} pair(s), density {:.1} %{}{depth} -> {}{what}",
+            done.len(),
+            density.unwrap_or(0.0),
+            if many { " (median)" } else { "" },
+            args.output.display()
+        );
+    }
     Ok(())
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_owned()
+    }
 }
 
 /// Rectify (when configured), match, and write every output of one pair into `dir`.
@@ -372,7 +481,7 @@ fn process(
     left_name: &str,
     right_name: &str,
     dir: &Path,
-) -> Result<()> {
+) -> Result<Summary> {
     let t0 = Instant::now();
     if let Some(size) = setup.size {
         let got = mat_size(left);
@@ -394,11 +503,27 @@ fn process(
         None => (left.clone(), right.clone()),
     };
     let t1 = Instant::now();
-    let (disp, times) = matcher
+    let (mut disp, times) = matcher
         .compute_timed(&l, &r)
         .with_context(|| format!("matching {left_name} with {right_name}"))?;
     let t2 = Instant::now();
+    // --max-depth-mm: pixels beyond it are invalid in every output.
+    let mut beyond = None;
+    if let (Some(max), Some(g)) = (setup.max_depth_mm, &setup.geometry) {
+        let mut n = 0;
+        for d in &mut disp.data {
+            if d.is_finite() && g.depth_mm(*d).is_none_or(|z| z > max) {
+                *d = f32::NAN;
+                n += 1;
+            }
+        }
+        beyond = Some(n);
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    if setup.rectified_out {
+        stereo_cv::io::write_image(&dir.join("rectified_left.png"), &l)?;
+        stereo_cv::io::write_image(&dir.join("rectified_right.png"), &r)?;
+    }
     output::write_disparity_pfm(&dir.join("disparity.pfm"), &disp)?;
     output::write_disparity_png(&dir.join("disparity.png"), &disp)?;
     let m = &setup.params.matcher;
@@ -414,9 +539,16 @@ fn process(
     if let Some(g) = &setup.geometry {
         let depth = g.depth_map(&disp);
         output::write_depth_pfm(&dir.join("depth.pfm"), &depth)?;
+        output::write_depth_png(&dir.join("depth.png"), &depth)?;
         depth_range = output::finite_range(&depth);
         if setup.ply {
-            ply_points = Some(output::write_ply(&dir.join("cloud.ply"), &disp, g, &l)?);
+            ply_points = Some(output::write_ply(
+                &dir.join("cloud.ply"),
+                &disp,
+                g,
+                &l,
+                setup.organised,
+            )?);
         }
     }
     let t3 = Instant::now();
@@ -424,17 +556,23 @@ fn process(
     let mut times_ms = serde_json::Map::new();
     let ms = |d: std::time::Duration| serde_json::json!((d.as_secs_f64() * 1e4).round() / 10.0);
     times_ms.insert("rectify".into(), ms(t1 - t0));
+    // The matcher's stages nested, so that `jq .times_ms.match.total` reads them.
+    let mut stages_ms = serde_json::Map::new();
     if let serde_json::Value::Object(stages) = serde_json::to_value(&times)? {
         for (k, v) in stages {
             let v = v
                 .as_f64()
                 .map_or(v, |x| serde_json::json!((x * 10.0).round() / 10.0));
-            times_ms.insert(format!("match.{}", k.trim_end_matches("_ms")), v);
+            stages_ms.insert(k.trim_end_matches("_ms").to_owned(), v);
         }
     }
+    times_ms.insert("match".into(), serde_json::Value::Object(stages_ms));
     times_ms.insert("write".into(), ms(t3 - t2));
     times_ms.insert("total".into(), ms(t3 - t0));
     let summary = Summary {
+        tool: "stereo-depth",
+        version: env!("CARGO_PKG_VERSION"),
+        schema: output::SUMMARY_SCHEMA,
         left: left_name.to_owned(),
         right: right_name.to_owned(),
         width: disp.width,
@@ -448,8 +586,9 @@ fn process(
         focal_px: setup.geometry.as_ref().map(|g| g.focal_px),
         baseline_mm: setup.geometry.as_ref().map(|g| g.baseline_mm),
         ply_points,
+        beyond_max_depth_px: beyond,
         times_ms,
     };
     output::write_summary(&dir.join("summary.json"), &summary)?;
-    Ok(())
+    Ok(summary)
 }

@@ -125,6 +125,20 @@ pub struct ComputeArgs {
     /// Also write cloud.ply (needs depth: --calib, or --focal-px and --baseline-mm).
     #[arg(long)]
     pub ply: bool,
+    /// Write cloud.ply organised: one vertex per pixel in row order (width x height, as PCL's
+    /// obj_info num_cols/num_rows), NaN where there is no depth. Implies --ply.
+    #[arg(long)]
+    pub organised: bool,
+    /// Drop pixels deeper than this, mm (near-zero disparities give depths far beyond the
+    /// scene): they become invalid in every output. Needs depth.
+    #[arg(long)]
+    pub max_depth_mm: Option<f64>,
+    /// Also write the rectified views (rectified_left.png, rectified_right.png) of each pair.
+    #[arg(long)]
+    pub rectified_out: bool,
+    /// Print nothing on success (errors and warnings still go to stderr).
+    #[arg(short, long)]
+    pub quiet: bool,
     /// Worker threads for a batch (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -1,0 +1,227 @@
+//! Issue 14's outputs: the uint16 depth PNG, the organised point cloud, the depth cut, the
+//! rectified views, the batch summary (JSON and CSV), the one line on success, and JSON
+//! keys that `jq` can follow.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use stereo_cv::io::{read_image, read_pfm, write_image};
+use stereo_synth::pair::{render_pair, PairScene};
+
+fn tool() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stereo-depth"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Two small rendered unrectified pairs in `dir` (`a_left.png`, ...), and their calibration.
+fn pairs(dir: &Path) -> PathBuf {
+    let scene = PairScene {
+        width: 320,
+        height: 240,
+        focal_px: 300.0,
+        baseline_mm: 60.0,
+        min_disparity_px: 16.0,
+        max_disparity_px: 56.0,
+        objects: 4,
+        supersample: 1,
+        unrectified: true,
+        ..PairScene::default()
+    };
+    let mut calib = PathBuf::new();
+    for (seed, name) in [(3, "a"), (4, "b")] {
+        let pair = render_pair(&scene, seed).unwrap();
+        write_image(&dir.join(format!("{name}_left.png")), &pair.left).unwrap();
+        write_image(&dir.join(format!("{name}_right.png")), &pair.right).unwrap();
+        calib = dir.join("calib.toml");
+        std::fs::write(&calib, pair.calibration.to_toml_string()).unwrap();
+    }
+    calib
+}
+
+fn ply_header(path: &Path) -> (String, usize) {
+    let ply = std::fs::read(path).unwrap();
+    let end = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    (String::from_utf8_lossy(&ply[..end]).into_owned(), ply.len() - end)
+}
+
+#[test]
+fn one_pair_writes_depth_png_organised_cloud_and_rectified_views_within_the_depth_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = pairs(dir.path());
+    let out = dir.path().join("out");
+    let o = tool()
+        .arg("--left")
+        .arg(dir.path().join("a_left.png"))
+        .arg("--right")
+        .arg(dir.path().join("a_right.png"))
+        .arg("--calib")
+        .arg(&calib)
+        .args([
+            "--num-disparities",
+            "64",
+            "--max-depth-mm",
+            "800",
+            "--organised",
+            "--rectified-out",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        line.starts_with("stereo-depth: 1 pair(s), density ") && line.contains("depth "),
+        "{line}"
+    );
+    // depth.png: round(depth.pfm) in mm, 0 where unknown; nothing beyond the cut.
+    let depth = read_pfm(&out.join("depth.pfm")).unwrap();
+    let png = read_image(&out.join("depth.png"), imgcodecs::IMREAD_UNCHANGED).unwrap();
+    assert_eq!(png.depth(), opencv::core::CV_16U);
+    let png = png.data_typed::<u16>().unwrap().to_vec();
+    let mut valid = 0;
+    for (&z, &p) in depth.data.iter().zip(&png) {
+        if z.is_finite() {
+            assert!(z <= 800.0, "depth {z} beyond --max-depth-mm");
+            assert_eq!(p, z.round() as u16);
+            valid += 1;
+        } else {
+            assert_eq!(p, 0);
+        }
+    }
+    assert!(valid > 1000, "{valid} valid depths");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["tool"], "stereo-depth");
+    assert_eq!(summary["schema"], 2);
+    assert!(
+        summary["beyond_max_depth_px"].as_u64().unwrap() > 0,
+        "the cut must drop something here"
+    );
+    assert!(
+        summary["times_ms"]["match"]["total"].as_f64().is_some(),
+        "{summary}"
+    );
+    assert!(summary["times_ms"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .all(|k| !k.contains('.')));
+    // Organised cloud: one vertex per pixel, PCL's obj_info lines, NaN where no point.
+    let (header, body) = ply_header(&out.join("cloud.ply"));
+    assert!(
+        header.contains("obj_info num_cols 320\nobj_info num_rows 240\n"),
+        "{header}"
+    );
+    assert!(header.contains("element vertex 76800\n"), "{header}");
+    assert_eq!(body, 76800 * 15);
+    assert_eq!(summary["ply_points"].as_u64().unwrap() as usize, valid);
+    for side in ["rectified_left.png", "rectified_right.png"] {
+        let m = read_image(&out.join(side), imgcodecs::IMREAD_UNCHANGED).unwrap();
+        assert_eq!((m.cols(), m.rows()), (320, 240));
+    }
+}
+
+#[test]
+fn a_batch_writes_summary_json_and_csv_and_quiet_prints_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = pairs(dir.path());
+    for quiet in [false, true] {
+        let out = dir.path().join(format!("out-{quiet}"));
+        let mut cmd = tool();
+        cmd.arg("--left")
+            .arg(dir.path().join("*_left.png"))
+            .arg("--right")
+            .arg(dir.path().join("*_right.png"))
+            .arg("--calib")
+            .arg(&calib)
+            .args(["--num-disparities", "64", "-o"])
+            .arg(&out);
+        if quiet {
+            cmd.arg("-q");
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        if quiet {
+            assert!(stdout.is_empty(), "{stdout}");
+        } else {
+            assert!(
+                stdout.contains("2 pair(s)") && stdout.contains("summary.csv"),
+                "{stdout}"
+            );
+        }
+        let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 3, "{csv}");
+        assert!(lines[0].starts_with("name,left,right,density_pct,"));
+        // Each pair is named by its left file's stem, in name order.
+        assert!(
+            lines[1].starts_with("a_left,") && lines[2].starts_with("b_left,"),
+            "{csv}"
+        );
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(json["pairs"], 2);
+        assert_eq!(json["failed"], 0);
+        assert_eq!(json["rows"][0]["name"], "a_left");
+        assert!(out.join("a_left").join("depth.png").is_file());
+    }
+}
+
+#[test]
+fn cuts_and_rectified_views_that_cannot_apply_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = pairs(dir.path());
+    for (extra, needle) in [
+        (
+            vec!["--rectified", "--max-depth-mm", "500"],
+            "--max-depth-mm needs depth",
+        ),
+        (
+            vec![
+                "--rectified",
+                "--focal-px",
+                "300",
+                "--baseline-mm",
+                "60",
+                "--rectified-out",
+            ],
+            "--rectified-out",
+        ),
+        (
+            vec![
+                "--rectified",
+                "--focal-px",
+                "300",
+                "--baseline-mm",
+                "60",
+                "--max-depth-mm=-3",
+            ],
+            "--max-depth-mm",
+        ),
+    ] {
+        let out = dir.path().join("refused");
+        let o = tool()
+            .arg("--left")
+            .arg(dir.path().join("a_left.png"))
+            .arg("--right")
+            .arg(dir.path().join("a_right.png"))
+            .args(&extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!out.join("disparity.png").exists());
+    }
+}
