@@ -106,6 +106,9 @@ pub struct Summary {
     pub stereo_points_per_frame: Vec<usize>,
     pub time_ms: TimeSummary,
     pub frames_per_s: f64,
+    /// The disparity offset estimated from the first frames (`estimate_disparity_offset`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disparity_offset_estimate: Option<crate::offset::OffsetEstimate>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_truth: Option<TrajectoryErrors>,
     pub params: SlamParams,
@@ -362,6 +365,7 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
         } else {
             0.0
         },
+        disparity_offset_estimate: result.offset_estimate.clone(),
         ground_truth,
         params: opts.params.clone(),
     }

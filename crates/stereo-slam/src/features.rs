@@ -54,7 +54,7 @@ struct Grid {
 }
 
 impl Features {
-    fn new(points: Vec<Feature>, descriptors: Vec<Descriptor>, width: u32, height: u32) -> Self {
+    pub(crate) fn new(points: Vec<Feature>, descriptors: Vec<Descriptor>, width: u32, height: u32) -> Self {
         let cell_px = 24.0;
         let cols = (f64::from(width) / cell_px).ceil().max(1.0) as usize;
         let rows = (f64::from(height) / cell_px).ceil().max(1.0) as usize;

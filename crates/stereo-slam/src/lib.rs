@@ -25,6 +25,7 @@ pub mod features;
 pub mod geometry;
 pub mod map;
 pub mod metrics;
+pub mod offset;
 pub mod output;
 pub mod params;
 pub mod pipeline;

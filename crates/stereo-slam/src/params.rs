@@ -79,6 +79,16 @@ pub struct StereoParams {
     /// `Z = f B / (d + doffs + disparity_offset_px)` with `doffs = cx_right - cx_left` of the
     /// rectified pair (docs/conventions.md). 0 trusts the calibration.
     pub disparity_offset_px: f64,
+    /// Estimate the offset from the motion over the first `offset_frames` frames, without
+    /// ground truth ([`crate::offset`]); used instead of the calibration's (plus
+    /// `disparity_offset_px`) when its standard error is at most `offset_max_sigma_px`.
+    pub estimate_disparity_offset: bool,
+    /// Frames the estimate uses (their consecutive pairs).
+    pub offset_frames: usize,
+    /// Offsets tried: the calibration's (plus `disparity_offset_px`) +- this, px.
+    pub offset_search_px: f64,
+    /// Largest standard error of an estimate that is used, px.
+    pub offset_max_sigma_px: f64,
 }
 
 impl Default for StereoParams {
@@ -94,6 +104,10 @@ impl Default for StereoParams {
             far_baselines: 30.0,
             max_depth_baselines: 30.0,
             disparity_offset_px: 0.0,
+            estimate_disparity_offset: false,
+            offset_frames: 20,
+            offset_search_px: 3.0,
+            offset_max_sigma_px: 0.25,
         }
     }
 }
@@ -254,6 +268,21 @@ impl SlamParams {
                 "must be a finite number in -20..=20 px",
             ));
         }
+        if !(3..=1000).contains(&s.offset_frames) {
+            return Err(SlamError::param(
+                "stereo.offset_frames",
+                s.offset_frames,
+                "must be in 3..=1000",
+            ));
+        }
+        if !(s.offset_search_px > 0.0 && s.offset_search_px <= 20.0) {
+            return Err(SlamError::param(
+                "stereo.offset_search_px",
+                s.offset_search_px,
+                "must be in (0, 20] px",
+            ));
+        }
+        pos("stereo.offset_max_sigma_px", s.offset_max_sigma_px)?;
         if !(1..=256).contains(&s.max_hamming) {
             return Err(SlamError::param(
                 "stereo.max_hamming",

@@ -12,8 +12,48 @@ use stereo_cv::source::{Color, SourceOptions, StereoInput, StereoSource};
 
 use crate::error::SlamError;
 use crate::geometry::StereoCamera;
+use crate::offset::{estimate_disparity_offset, OffsetEstimate};
 use crate::params::SlamParams;
-use crate::tracker::{FrameReport, Tracker};
+use crate::tracker::{FrameReport, Measured, Tracker};
+
+/// A frame measured and kept while the disparity offset is estimated, tracked afterwards.
+struct Pending {
+    index: usize,
+    name: String,
+    timestamp_s: f64,
+    measured: Measured,
+}
+
+/// Estimate the disparity offset from the pending frames, use it when it is well
+/// determined, then track them.
+fn flush(
+    trk: &mut Tracker,
+    pending: &mut Vec<Pending>,
+    frames: &mut Vec<FrameRecord>,
+    estimate: &mut Option<OffsetEstimate>,
+    params: &SlamParams,
+) -> Result<(), SlamError> {
+    if pending.is_empty() {
+        return Ok(());
+    }
+    let t0 = Instant::now();
+    let measured: Vec<Measured> = pending.iter().map(|p| p.measured.clone()).collect();
+    let e = estimate_disparity_offset(trk.camera(), &measured, params)?;
+    if let (true, Some(doffs)) = (e.used, e.estimate_px) {
+        trk.set_doffs_px(doffs);
+    }
+    trk.times.offset_ms += t0.elapsed().as_secs_f64() * 1000.0;
+    *estimate = Some(e);
+    for p in pending.drain(..) {
+        let report = trk.process_measured(p.index, &p.measured)?;
+        frames.push(FrameRecord {
+            name: p.name,
+            timestamp_s: p.timestamp_s,
+            report,
+        });
+    }
+    Ok(())
+}
 
 /// What to run on.
 #[derive(Debug, Clone)]
@@ -48,6 +88,8 @@ pub struct RunResult {
     pub read_ms: f64,
     pub rectify_ms: f64,
     pub total_s: f64,
+    /// The disparity offset estimated from the first frames, when asked for.
+    pub offset_estimate: Option<OffsetEstimate>,
 }
 
 impl RunResult {
@@ -118,6 +160,10 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     let (mut read_ms, mut rectify_ms) = (0.0, 0.0);
     let mut previous_number: Option<(u64, String)> = None;
     let mut t_read = Instant::now();
+    // While the disparity offset is estimated, frames are measured and kept, then tracked.
+    let mut estimating = opts.params.stereo.estimate_disparity_offset;
+    let mut pending: Vec<Pending> = Vec::new();
+    let mut offset_estimate: Option<OffsetEstimate> = None;
     loop {
         let next = source.next_frame();
         let frame = match next {
@@ -176,21 +222,38 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
             .right(&frame.right)
             .map_err(|e| SlamError::input(label.clone(), e.to_string()))?;
         rectify_ms += t0.elapsed().as_secs_f64() * 1000.0;
-        let report = trk.process(frame.index, &left, &right)?;
         let timestamp_s = match frame.timestamp_ns {
             Some(ns) => ns as f64 * 1e-9,
             None => frame.index as f64 / fps,
         };
-        if report.status == crate::tracker::FrameStatus::Lost {
-            bar.set_message(format!("lost at {}", frame.name));
+        let measured = trk.measure(&left, &right)?;
+        if estimating {
+            pending.push(Pending {
+                index: frame.index,
+                name: frame.name.clone(),
+                timestamp_s,
+                measured,
+            });
+            if pending.len() >= opts.params.stereo.offset_frames {
+                flush(trk, &mut pending, &mut frames, &mut offset_estimate, &opts.params)?;
+                estimating = false;
+            }
+        } else {
+            let report = trk.process_measured(frame.index, &measured)?;
+            if report.status == crate::tracker::FrameStatus::Lost {
+                bar.set_message(format!("lost at {}", frame.name));
+            }
+            frames.push(FrameRecord {
+                name: frame.name.clone(),
+                timestamp_s,
+                report,
+            });
         }
-        frames.push(FrameRecord {
-            name: frame.name.clone(),
-            timestamp_s,
-            report,
-        });
         bar.inc(1);
         t_read = Instant::now();
+    }
+    if let Some(trk) = tracker.as_mut() {
+        flush(trk, &mut pending, &mut frames, &mut offset_estimate, &opts.params)?;
     }
     bar.finish_and_clear();
     let (Some(tracker), Some(rect)) = (tracker, rectifier) else {
@@ -198,6 +261,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     };
     let camera = *tracker.camera();
     Ok(RunResult {
+        offset_estimate,
         frames,
         tracker,
         camera,

@@ -88,6 +88,15 @@ pub struct StageTimes {
     pub stereo_ms: f64,
     pub tracking_ms: f64,
     pub mapping_ms: f64,
+    /// Estimating the disparity offset ([`crate::offset`]).
+    pub offset_ms: f64,
+}
+
+/// One frame's left features and the measured disparity of each (px, `None`: no match).
+#[derive(Debug, Clone)]
+pub struct Measured {
+    pub features: Features,
+    pub disparities_px: Vec<Option<f64>>,
 }
 
 /// A matched map point and the feature it matched.
@@ -171,6 +180,13 @@ impl Tracker {
 
     /// Track one rectified grey frame pair.
     pub fn process(&mut self, index: usize, left: &Mat, right: &Mat) -> Result<FrameReport, SlamError> {
+        let measured = self.measure(left, right)?;
+        self.process_measured(index, &measured)
+    }
+
+    /// The features of a rectified grey frame pair and the measured disparity of each left
+    /// key point.
+    pub fn measure(&mut self, left: &Mat, right: &Mat) -> Result<Measured, SlamError> {
         let t0 = Instant::now();
         let n = self.params.features;
         let bucket = self.params.feature.bucket;
@@ -191,7 +207,7 @@ impl Tracker {
         };
         let t1 = Instant::now();
         self.times.features_ms += ms(t1 - t0);
-        let disparities = match (&mut self.sgbm, rf) {
+        let disparities_px = match (&mut self.sgbm, rf) {
             (Some(m), _) => {
                 let (d, _) = m.compute_timed(left, right)?;
                 sample_disparities(&lf, &d)
@@ -203,13 +219,29 @@ impl Tracker {
             }
             (None, None) => vec![None; lf.len()],
         };
+        self.times.stereo_ms += ms(t1.elapsed());
+        Ok(Measured {
+            features: lf,
+            disparities_px,
+        })
+    }
+
+    /// Use `doffs_px` as the camera's disparity offset for the frames tracked from now on.
+    pub fn set_doffs_px(&mut self, doffs_px: f64) {
+        self.cam.doffs_px = doffs_px;
+    }
+
+    /// Track one frame from its measurements ([`Tracker::measure`]).
+    pub fn process_measured(&mut self, index: usize, measured: &Measured) -> Result<FrameReport, SlamError> {
+        let t1 = Instant::now();
+        let lf = &measured.features;
         let far_mm = self.params.stereo.far_baselines * self.cam.baseline_mm;
         let max_mm = self.params.stereo.max_depth_baselines * self.cam.baseline_mm;
         // (right column, or None for far points; camera-frame point)
         let stereo: Vec<Option<(Option<f64>, Point3<f64>)>> = lf
             .points
             .iter()
-            .zip(&disparities)
+            .zip(&measured.disparities_px)
             .map(|(p, d)| {
                 let d = (*d)?;
                 let pc = self.cam.triangulate(p.u_px, p.v_px, d)?;
@@ -220,7 +252,7 @@ impl Tracker {
         self.times.stereo_ms += ms(t2 - t1);
         let stereo_points = stereo.iter().filter(|s| s.is_some()).count();
 
-        let (mut report, inliers) = self.track(index, &lf, &stereo)?;
+        let (mut report, inliers) = self.track(index, lf, &stereo)?;
         report.features = lf.len();
         report.stereo_points = stereo_points;
         let t3 = Instant::now();
@@ -228,7 +260,7 @@ impl Tracker {
         match report.status {
             FrameStatus::Lost => {}
             FrameStatus::Initialised => {
-                self.initialise(index, &report.t_world_cam, &lf, &stereo);
+                self.initialise(index, &report.t_world_cam, lf, &stereo);
                 self.keyframe_inliers = stereo_points;
                 report.keyframe = true;
             }
@@ -240,7 +272,7 @@ impl Tracker {
                     || weak
                     || report.inliers < t.keyframe_min_inliers
                 {
-                    self.insert_keyframe(index, &report.t_world_cam, &lf, &stereo, &inliers);
+                    self.insert_keyframe(index, &report.t_world_cam, lf, &stereo, &inliers);
                     self.keyframe_inliers = report.inliers;
                     report.keyframe = true;
                 }

@@ -86,6 +86,29 @@ fn rendered_sequence_ate_is_below_half_a_percent_of_the_path() {
     assert!(result.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
 }
 
+/// With the disparity-offset estimate on, a rendered sequence (exact calibration, offset 0)
+/// keeps an offset near 0 (or none is used) and its accuracy (issue 11).
+#[test]
+fn issue_11_offset_estimate_keeps_an_exact_calibration() {
+    let dir = sequence();
+    let mut opts = options(dir);
+    opts.params.stereo.estimate_disparity_offset = true;
+    let result = run(&opts).expect("run");
+    let e = result.offset_estimate.as_ref().expect("an estimate was tried");
+    assert!(
+        result.camera.doffs_px.abs() <= 0.2,
+        "doffs {} from {e:?}",
+        result.camera.doffs_px
+    );
+    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
+    let ate = evaluate(&est, &truth(dir));
+    assert!(
+        ate.ate_pct_of_path <= 0.5,
+        "ATE {:.2} % with {e:?}",
+        ate.ate_pct_of_path
+    );
+}
+
 /// The CLI writes every output: the trajectory (one line per frame), the map, the pictures
 /// and a summary with the ground-truth figures.
 #[test]
