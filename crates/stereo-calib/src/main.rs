@@ -8,7 +8,8 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "stereo-calib",
     version,
-    about = "Chessboard stereo calibration and calibration file conversion"
+    propagate_version = true,
+    about = "Chessboard and circle-grid stereo calibration, calibration file conversion, printable targets"
 )]
 struct Cli {
     #[command(subcommand)]

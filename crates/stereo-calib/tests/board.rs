@@ -192,3 +192,18 @@ fn bad_board_arguments_are_named() {
         assert!(!dir.path().join("board.svg").exists(), "{args:?} wrote a file");
     }
 }
+
+#[test]
+fn every_subcommand_answers_version() {
+    for sub in ["calibrate", "convert", "board"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+            .args([sub, "--version"])
+            .output()
+            .unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && out.contains(env!("CARGO_PKG_VERSION")),
+            "{sub}: {out}"
+        );
+    }
+}

@@ -225,3 +225,15 @@ fn cuts_and_rectified_views_that_cannot_apply_are_refused() {
         assert!(!out.join("disparity.png").exists());
     }
 }
+
+#[test]
+fn every_subcommand_answers_version() {
+    for sub in ["compute", "eval", "tune"] {
+        let o = tool().args([sub, "--version"]).output().unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && out.contains(env!("CARGO_PKG_VERSION")),
+            "{sub}: {out}"
+        );
+    }
+}

@@ -14,7 +14,7 @@ use crate::video::{write_video, VideoScene};
 
 /// Render synthetic stereo scenes with exact ground truth.
 #[derive(Debug, Parser)]
-#[command(name = "stereo-synth", version, about)]
+#[command(name = "stereo-synth", version, propagate_version = true, about)]
 pub struct Args {
     #[command(subcommand)]
     pub kind: Kind,

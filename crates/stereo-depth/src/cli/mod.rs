@@ -18,6 +18,7 @@ pub use tune::{run as run_tune, TuneArgs};
 #[command(
     name = "stereo-depth",
     version,
+    propagate_version = true,
     about = "Disparity, depth and point clouds from stereo pairs (SGBM/BM with post-processing), and their evaluation"
 )]
 pub struct Cli {
