@@ -90,6 +90,16 @@ fn committed_synthetic_set_recovers_the_rig() {
     let out = calibrate(&settings(&dir)).unwrap();
     let r = &out.report;
     assert_eq!(r.pairs_used, 12, "{:?}", r.rejected);
+    // The report's JSON conventions (issue 14): tool, version, schema; shares in %.
+    let json = serde_json::to_value(r).unwrap();
+    assert_eq!(json["tool"], "stereo-calib");
+    assert_eq!(json["schema"], 2);
+    assert_eq!(json["board"]["target"], "chessboard");
+    let cov = json["left"]["coverage_pct"].as_f64().unwrap();
+    assert!(
+        cov > 1.0 && cov <= 100.0,
+        "coverage_pct {cov} must be a percentage"
+    );
     let e = errors(&out.calibration.rig, &truth);
     assert!(
         e.baseline_rel <= BASELINE_REL_TOL,

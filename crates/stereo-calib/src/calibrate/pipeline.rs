@@ -435,6 +435,9 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
 
     let b = &settings.board;
     let report = Report {
+        tool: "stereo-calib",
+        version: env!("CARGO_PKG_VERSION"),
+        schema: super::report::REPORT_SCHEMA,
         board: BoardReport {
             target: b.target,
             cols: b.cols,

@@ -46,8 +46,8 @@ pub struct CameraReport {
     pub std_cy_px: f64,
     /// RMS reprojection error of the per-camera calibration, pixels.
     pub mono_rms_px: f64,
-    /// Fraction of the 10 x 10 grid cells with at least one corner.
-    pub coverage: f64,
+    /// Share of the 10 x 10 grid cells with at least one corner, %.
+    pub coverage_pct: f64,
     pub uncovered_regions: Vec<String>,
     /// Corner count per grid cell, `[row][col]`.
     pub coverage_grid: Vec<Vec<u32>>,
@@ -67,7 +67,7 @@ impl CameraReport {
             std_cx_px: std[2],
             std_cy_px: std[3],
             mono_rms_px,
-            coverage: coverage.fraction,
+            coverage_pct: 100.0 * coverage.fraction,
             uncovered_regions: coverage.uncovered_regions.clone(),
             coverage_grid: coverage.counts.clone(),
         }
@@ -92,9 +92,18 @@ pub struct Timing {
     pub total_s: f64,
 }
 
+/// Version of the report's layout: 2 has `tool`, `version`, `schema`, `board.target` and
+/// `coverage_pct` (was `coverage`, a fraction).
+pub const REPORT_SCHEMA: u32 = 2;
+
 /// Everything `--report` writes.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
+    /// Always `stereo-calib`.
+    pub tool: &'static str,
+    pub version: &'static str,
+    /// [`REPORT_SCHEMA`].
+    pub schema: u32,
     pub board: BoardReport,
     pub image_width: u32,
     pub image_height: u32,
@@ -178,7 +187,7 @@ impl Report {
                 c.cy_px,
                 c.std_cy_px,
                 c.mono_rms_px,
-                100.0 * c.coverage
+                c.coverage_pct
             );
         }
         let _ = writeln!(
