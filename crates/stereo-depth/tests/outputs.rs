@@ -237,3 +237,52 @@ fn every_subcommand_answers_version() {
         );
     }
 }
+
+/// Issue 14: a left and a right video (`--left L.avi --right R.avi`), read in step: one
+/// folder per frame and the run's summary, as for a side-by-side video.
+#[test]
+fn a_pair_of_videos_is_read_frame_by_frame() {
+    use opencv::core::Size;
+    use opencv::videoio;
+    let dir = tempfile::tempdir().unwrap();
+    let _ = pairs(dir.path());
+    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    for side in ["left", "right"] {
+        let path = dir.path().join(format!("{side}.avi"));
+        let mut w =
+            videoio::VideoWriter::new(path.to_str().unwrap(), fourcc, 10.0, Size::new(320, 240), true)
+                .unwrap();
+        if !w.is_opened().unwrap() {
+            eprintln!("skipping: this OpenCV build cannot write MJPG video");
+            return;
+        }
+        for name in ["a", "b", "a"] {
+            let img = read_image(
+                &dir.path().join(format!("{name}_{side}.png")),
+                imgcodecs::IMREAD_COLOR,
+            )
+            .unwrap();
+            w.write(&img).unwrap();
+        }
+        w.release().unwrap();
+    }
+    let out = dir.path().join("out");
+    let o = tool()
+        .arg("--left")
+        .arg(dir.path().join("left.avi"))
+        .arg("--right")
+        .arg(dir.path().join("right.avi"))
+        .args(["--rectified", "--num-disparities", "64", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in 0..3 {
+        assert!(
+            out.join(format!("frame_{f:06}")).join("disparity.png").is_file(),
+            "frame {f}"
+        );
+    }
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+}

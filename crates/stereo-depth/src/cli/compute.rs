@@ -86,6 +86,19 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
         bail!("give --left and --right, or --sbs with --layout");
     };
+    // A left and a right video, read in step.
+    if let StereoInput::Videos { left, right } = StereoInput::pair(l, r) {
+        let mut writes: Vec<String> = PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect();
+        writes.push("frame_000000".into());
+        check_output(
+            args,
+            &[("--left", left.as_path()), ("--right", right.as_path())],
+            &writes,
+        )?;
+        let name = left.display().to_string();
+        let mut source = StereoSource::open(&StereoInput::Videos { left, right }, &frame_options(args))?;
+        return run_frames(args, params, params_name, &mut source, &name);
+    }
     let (pairs, unmatched) = pairs_of(l, r)?;
     let images: Vec<(&str, &Path)> = pairs
         .iter()
@@ -338,11 +351,7 @@ fn run_sbs(
         input: name.clone(),
         layout: *layout,
     };
-    let options = SourceOptions {
-        max_frames: args.max_frames,
-        ..SourceOptions::default()
-    };
-    let mut source = StereoSource::open(&input, &options)?;
+    let mut source = StereoSource::open(&input, &frame_options(args))?;
     if stereo_cv::files::is_image_file(sbs) {
         let frame = source
             .next_frame()?
@@ -360,6 +369,24 @@ fn run_sbs(
         )?;
         return finish_run(args, &[(name, summary)], 0, false);
     }
+    run_frames(args, params, params_name, &mut source, &name)
+}
+
+fn frame_options(args: &ComputeArgs) -> SourceOptions {
+    SourceOptions {
+        max_frames: args.max_frames,
+        ..SourceOptions::default()
+    }
+}
+
+/// Every frame of a video source (side by side, or two videos) into `-o/frame_NNNNNN/`.
+fn run_frames(
+    args: &ComputeArgs,
+    params: DepthParams,
+    params_name: String,
+    source: &mut StereoSource,
+    name: &str,
+) -> Result<()> {
     let total = source.announced_len().unwrap_or(0) as u64;
     let limit = args.max_frames.map(|n| n as u64).unwrap_or(u64::MAX);
     let pb = progress(total.min(limit));

@@ -63,7 +63,8 @@ pub(crate) fn video_path() -> impl TypedValueParser<Value = PathBuf> {
 #[derive(Args, Debug, Clone)]
 pub struct ComputeArgs {
     /// Left image: a file, a folder of images or a glob (a batch is paired by equal names
-    /// without left/right, or by the number in the names).
+    /// without left/right, or by the number in the names); or a left video, with a right
+    /// video as --right (read in step, one output folder per frame).
     #[arg(long, requires = "right", conflicts_with = "sbs", value_parser = glob_pattern())]
     pub left: Option<String>,
     /// Right image(s), as for --left.
