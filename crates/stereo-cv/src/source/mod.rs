@@ -96,10 +96,12 @@ impl StereoInput {
     }
 }
 
-/// A path read as a video: not a folder, not an image file, no glob characters.
+/// A path read as a video: not a folder, not an image file (a PFM counts as one: OpenCV
+/// would open it as a one-frame "video"), no glob characters.
 pub(crate) fn is_video_path(p: &Path) -> bool {
     let glob_chars = p.to_string_lossy().contains(['*', '?', '[']);
-    !p.is_dir() && !crate::files::is_image_file(p) && !glob_chars
+    let pfm = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pfm"));
+    !p.is_dir() && !crate::files::is_image_file(p) && !pfm && !glob_chars
 }
 
 /// Pixel format of the views.
