@@ -149,9 +149,17 @@ impl Drop for CsvWriter {
     }
 }
 
+/// Version of `track.json`'s layout: 2 adds `tool`, `version`, `schema`.
+pub const SUMMARY_SCHEMA: u32 = 2;
+
 /// The JSON summary written next to the CSV.
 #[derive(Debug, Clone, Default, Serialize, PartialEq)]
 pub struct Summary {
+    /// Always `forceps-track`.
+    pub tool: &'static str,
+    pub version: &'static str,
+    /// [`SUMMARY_SCHEMA`].
+    pub schema: u32,
     pub frames: usize,
     pub tracked: usize,
     pub suspect: usize,

@@ -516,6 +516,9 @@ impl<'a> Session<'a> {
         let n = rows.len().max(1) as f64;
         let t = &self.timing;
         Summary {
+            tool: "forceps-track",
+            version: env!("CARGO_PKG_VERSION"),
+            schema: crate::output::SUMMARY_SCHEMA,
             frames: rows.len(),
             tracked: count(Status::Tracked) + count(Status::Init),
             suspect: count(Status::Suspect),

@@ -47,6 +47,8 @@ fn csv_is_plain_json_has_the_notes_and_tum_is_the_tip_in_metres() {
     assert!(notes.iter().any(|n| n.contains("depth in mm")), "{notes:?}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("track.json")).unwrap()).unwrap();
+    assert_eq!(summary["tool"], "forceps-track");
+    assert_eq!(summary["schema"], 2);
     let fps = summary["frame_rate_fps"]
         .as_f64()
         .expect("the video's frame rate in the summary");

@@ -86,9 +86,17 @@ pub struct Args {
     pub quiet: bool,
 }
 
+/// Version of `summary.json`'s layout.
+pub const SUMMARY_SCHEMA: u32 = 1;
+
 /// What `summary.json` holds.
 #[derive(Debug, Serialize)]
 pub struct Summary {
+    /// Always `stereo-slam`.
+    pub tool: &'static str,
+    pub version: &'static str,
+    /// [`SUMMARY_SCHEMA`].
+    pub schema: u32,
     pub frames: usize,
     pub keyframes: usize,
     pub map_points: usize,
@@ -326,6 +334,9 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
     let total_ms = result.total_s * 1000.0;
     let c = &result.camera;
     Summary {
+        tool: "stereo-slam",
+        version: env!("CARGO_PKG_VERSION"),
+        schema: SUMMARY_SCHEMA,
         frames,
         keyframes: t.map.keyframes.len(),
         map_points: t.map.good_points().count(),

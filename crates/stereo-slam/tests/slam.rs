@@ -155,6 +155,8 @@ fn cli_writes_trajectory_map_pictures_and_summary() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(o.join("summary.json")).expect("summary"))
             .expect("json");
+    assert_eq!(json["tool"], "stereo-slam");
+    assert_eq!(json["schema"], 1);
     assert_eq!(json["inliers_per_frame"].as_array().map(Vec::len), Some(12));
     assert!(json["ground_truth"]["ate_rmse_m"].as_f64().is_some());
     assert!(json["keyframes"].as_u64().unwrap_or(0) >= 1);
