@@ -10,6 +10,7 @@ fn main() -> ExitCode {
         Command::Compute(a) => cli::run_compute(a),
         Command::Eval(a) => cli::run_eval(a),
         Command::Tune(a) => cli::run_tune(a),
+        Command::Merge(a) => cli::run_merge(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

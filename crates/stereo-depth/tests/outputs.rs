@@ -286,3 +286,79 @@ fn a_pair_of_videos_is_read_frame_by_frame() {
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "{csv}");
 }
+
+/// Issue 14: `--shard K/N` splits a batch into disjoint parts that cover it exactly once, and
+/// `stereo-depth merge` joins their summaries into the whole run's.
+#[test]
+fn shards_cover_the_batch_once_and_merge_into_its_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = pairs(dir.path());
+    let run = |out: &Path, extra: &[&str]| {
+        let o = tool()
+            .arg("--left")
+            .arg(dir.path().join("*_left.png"))
+            .arg("--right")
+            .arg(dir.path().join("*_right.png"))
+            .arg("--calib")
+            .arg(&calib)
+            .args(["--num-disparities", "64", "-q"])
+            .args(extra)
+            .arg("-o")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+    };
+    let whole = dir.path().join("whole");
+    run(&whole, &[]);
+    let sharded = dir.path().join("sharded");
+    // Three shards of two pairs: one shard is empty, which is not an error.
+    for k in 1..=3 {
+        run(&sharded, &["--shard", &format!("{k}/3")]);
+    }
+    assert!(sharded.join("a_left").join("disparity.png").is_file());
+    assert!(sharded.join("b_left").join("disparity.png").is_file());
+    let o = tool().arg("merge").arg("-o").arg(&sharded).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let columns = |p: &Path| -> Vec<String> {
+        // Everything but the time column, which differs between runs.
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_owned())
+            .collect()
+    };
+    assert_eq!(
+        columns(&sharded.join("summary.csv")),
+        columns(&whole.join("summary.csv"))
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sharded.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["pairs"], 2);
+    assert_eq!(json["merged_shards"], 3);
+    // A missing shard is named.
+    std::fs::remove_file(sharded.join("summary-2-of-3.json")).unwrap();
+    let o = tool().arg("merge").arg("-o").arg(&sharded).output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("shard(s) 2 of 3 missing"), "{err}");
+    for bad in ["0/2", "3/2", "2", "a/b"] {
+        let o = tool()
+            .args([
+                "--left",
+                "x.png",
+                "--right",
+                "y.png",
+                "--rectified",
+                "--shard",
+                bad,
+                "-o",
+            ])
+            .arg(dir.path().join("bad"))
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--shard"), "{bad}: {err}");
+    }
+}

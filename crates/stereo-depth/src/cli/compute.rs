@@ -72,6 +72,9 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             bail!("--threads must be at least 1");
         }
     }
+    if args.shard.is_some() && (args.sbs.is_some() || args.max_frames.is_some()) {
+        bail!("--shard splits a batch of image pairs; a video is one input (split it by frames first)");
+    }
     if let Some(sbs) = &args.sbs {
         let layout_path = args
             .layout
@@ -99,14 +102,45 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
         let mut source = StereoSource::open(&StereoInput::Videos { left, right }, &frame_options(args))?;
         return run_frames(args, params, params_name, &mut source, &name);
     }
-    let (pairs, unmatched) = pairs_of(l, r)?;
+    let (mut pairs, unmatched) = pairs_of(l, r)?;
+    if let Some(shard) = args.shard {
+        pairs.sort_by(|a, b| a.name.cmp(&b.name));
+        let range = shard.range(pairs.len());
+        pairs = pairs[range].to_vec();
+        if pairs.is_empty() {
+            // More shards than pairs: this one has nothing to do, which is not an error;
+            // its empty summary lets `merge` see that it ran.
+            check_output(
+                args,
+                &[],
+                &[
+                    format!("{}.json", shard.summary_stem()),
+                    format!("{}.csv", shard.summary_stem()),
+                ],
+            )?;
+            std::fs::create_dir_all(&args.output)
+                .with_context(|| format!("creating {}", args.output.display()))?;
+            if !args.quiet {
+                println!(
+                    "stereo-depth: shard {}/{}: no pairs (the batch has fewer pairs than shards)",
+                    shard.index, shard.count
+                );
+            }
+            return finish_run(args, &[], 0, true);
+        }
+    }
     let images: Vec<(&str, &Path)> = pairs
         .iter()
         .flat_map(|p| [("--left", p.left.as_path()), ("--right", p.right.as_path())])
         .collect();
-    let writes: Vec<String> = if pairs.len() > 1 {
+    let writes: Vec<String> = if pairs.len() > 1 || args.shard.is_some() {
         let mut w: Vec<String> = pairs.iter().map(|p| p.name.clone()).collect();
-        w.extend(["params.toml".into(), "summary.json".into(), "summary.csv".into()]);
+        let stem = summary_stem(args);
+        w.extend([
+            "params.toml".into(),
+            format!("{stem}.json"),
+            format!("{stem}.csv"),
+        ]);
         w
     } else {
         PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect()
@@ -255,8 +289,15 @@ fn progress(n: u64) -> ProgressBar {
     pb
 }
 
+/// `summary`, or `summary-K-of-N` for a shard.
+fn summary_stem(args: &ComputeArgs) -> String {
+    args.shard
+        .map_or_else(|| "summary".to_owned(), |s| s.summary_stem())
+}
+
 fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<()> {
-    let batch = pairs.len() > 1;
+    // A shard is always a batch: its pairs go in sub-folders, as in the whole run.
+    let batch = pairs.len() > 1 || args.shard.is_some();
     let out_dir = |p: &PairPaths| -> PathBuf {
         if batch {
             args.output.join(&p.name)
@@ -458,27 +499,37 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
                 opt(total)
             ));
         }
-        stereo_cv::io::write_atomic(&args.output.join("summary.csv"), csv.as_bytes())?;
+        let stem = summary_stem(args);
+        stereo_cv::io::write_atomic(&args.output.join(format!("{stem}.csv")), csv.as_bytes())?;
         let json = serde_json::json!({
             "tool": "stereo-depth",
             "version": env!("CARGO_PKG_VERSION"),
             "schema": output::SUMMARY_SCHEMA,
             "pairs": done.len(),
             "failed": failed,
+            "shard": args.shard.map(|s| serde_json::json!({"index": s.index, "count": s.count})),
             "density_median_pct": density,
             "depth_min_mm": depth_min,
             "depth_max_mm": depth_max,
             "rows": done.iter().map(|(name, s)| serde_json::json!({"name": name, "summary": s})).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&json)?;
-        stereo_cv::io::write_atomic(&args.output.join("summary.json"), format!("{text}\n").as_bytes())?;
+        stereo_cv::io::write_atomic(
+            &args.output.join(format!("{stem}.json")),
+            format!("{text}\n").as_bytes(),
+        )?;
     }
     if !args.quiet && !done.is_empty() {
         let depth = match (depth_min, depth_max) {
             (Some(a), Some(b)) => format!(", depth {a:.0}-{b:.0} mm"),
             _ => String::new(),
         };
-        let what = if many { " (summary.csv, summary.json)" } else { "" };
+        let stem = summary_stem(args);
+        let what = if many {
+            format!(" ({stem}.csv, {stem}.json)")
+        } else {
+            String::new()
+        };
         println!(
             "stereo-depth: {} pair(s), density {:.1} %{}{depth} -> {}{what}",
             done.len(),

@@ -3,6 +3,7 @@
 mod compute;
 mod eval;
 pub mod inputs;
+mod merge;
 mod tune;
 
 use std::path::PathBuf;
@@ -12,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 
 pub use compute::run as run_compute;
 pub use eval::run as run_eval;
+pub use merge::{run as run_merge, MergeArgs};
 pub use tune::{run as run_tune, TuneArgs};
 
 #[derive(Parser, Debug)]
@@ -34,6 +36,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Find matcher parameters: a window with a trackbar per parameter, or `--auto`.
     Tune(Box<TuneArgs>),
+    /// Join the summaries of a batch run in shards (`--shard K/N`) into summary.csv/json.
+    Merge(MergeArgs),
 }
 
 /// Subcommand names (and help flags) that must not get `compute` inserted before them.
@@ -41,6 +45,7 @@ pub const SUBCOMMANDS: &[&str] = &[
     "compute",
     "eval",
     "tune",
+    "merge",
     "help",
     "-h",
     "--help",
@@ -150,6 +155,52 @@ pub struct ComputeArgs {
     /// Stop a side-by-side video after this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Process only shard K of N of a batch (1 <= K <= N): the K-th of N equal contiguous
+    /// blocks of the pairs sorted by name, so that N jobs (a Slurm array, GNU parallel)
+    /// cover the batch exactly once. Summaries go to summary-K-of-N.*; `stereo-depth merge`
+    /// joins them.
+    #[arg(long, value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+}
+
+/// `--shard K/N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based.
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The part of `len` sorted items this shard takes: `[(K-1) len / N, K len / N)`.
+    pub fn range(&self, len: usize) -> std::ops::Range<usize> {
+        ((self.index - 1) * len / self.count)..(self.index * len / self.count)
+    }
+
+    /// The stem of this shard's summary files, `summary-K-of-N`.
+    pub fn summary_stem(&self) -> String {
+        format!("summary-{}-of-{}", self.index, self.count)
+    }
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    let (k, n) = text
+        .split_once('/')
+        .ok_or_else(|| format!("expected K/N (shard K of N, e.g. 3/8), got '{text}'"))?;
+    let (k, n) = (
+        k.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("K in '{text}' is not a whole number"))?,
+        n.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("N in '{text}' is not a whole number"))?,
+    );
+    if n == 0 || k == 0 || k > n {
+        return Err(format!(
+            "'{text}': shards are numbered 1 to N (1 <= K <= N, N >= 1)"
+        ));
+    }
+    Ok(Shard { index: k, count: n })
 }
 
 #[derive(Args, Debug, Clone)]
