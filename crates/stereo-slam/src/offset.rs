@@ -13,18 +13,16 @@
 //! over pairs, its standard error from their spread. A still or purely rotating camera gives
 //! no translation to compare, few crossings and a large spread: the estimate is not used.
 
-use nalgebra::Vector3;
-use opencv::calib3d;
 use opencv::core::{Mat, Point2f, Point3f, Vector};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::error::{CvResultExt, SlamError};
+use crate::error::SlamError;
 use crate::features::hamming;
-use crate::geometry::{pose_from_rvec, StereoCamera};
+use crate::geometry::StereoCamera;
 use crate::params::SlamParams;
 use crate::refine::{refine_pose, Observation};
-use crate::tracker::Measured;
+use crate::tracker::{pnp_ransac, pose_of_mats, Measured};
 
 /// Offsets tried on each side of the calibration's, in steps of `offset_search_px / STEPS`.
 const STEPS: usize = 12;
@@ -176,35 +174,15 @@ fn half_lengths(
         .iter()
         .map(|o| Point2f::new(o.u_px as f32, o.v_px as f32))
         .collect();
-    let (mut rvec, mut tvec, mut inl) = (Mat::default(), Mat::default(), Vector::<i32>::new());
-    let t = &params.tracking;
-    let ok = calib3d::solve_pnp_ransac(
-        &object,
-        &image,
-        k,
-        &Mat::default(),
-        &mut rvec,
-        &mut tvec,
-        false,
-        t.ransac_iterations,
-        t.ransac_threshold_px as f32,
-        0.99,
-        &mut inl,
-        calib3d::SOLVEPNP_EPNP,
-    )
-    .ctx("solvePnPRansac")?;
-    if !ok || inl.len() < MIN_HALF_INLIERS {
+    let Some((rvec, tvec, inl)) = pnp_ransac(&object, &image, k, &params.tracking)? else {
+        return Ok(None);
+    };
+    if inl.len() < MIN_HALF_INLIERS {
         return Ok(None);
     }
-    let r = stereo_cv::mat::to_vec(&rvec)?;
-    let tv = stereo_cv::mat::to_vec(&tvec)?;
-    if r.len() != 3 || tv.len() != 3 {
+    let Some(start) = pose_of_mats(&rvec, &tvec)? else {
         return Ok(None);
-    }
-    let start = pose_from_rvec(
-        &Vector3::new(r[0], r[1], r[2]),
-        &Vector3::new(tv[0], tv[1], tv[2]),
-    );
+    };
     let inliers: Vec<(usize, usize)> = inl.iter().map(|i| half[i as usize]).collect();
     Ok(Some(
         offsets

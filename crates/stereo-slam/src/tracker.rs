@@ -32,7 +32,7 @@ use crate::error::{CvResultExt, SlamError};
 use crate::features::{hamming, Descriptor, Extractor, Features};
 use crate::geometry::{pose_from_rvec, StereoCamera};
 use crate::map::{Keyframe, Map, MapPoint};
-use crate::params::{DepthMode, SlamParams};
+use crate::params::{DepthMode, SlamParams, TrackingParams};
 use crate::refine::{refine_pose, Observation};
 use crate::stereo::{sample_disparities, sparse_disparities, GreyView};
 
@@ -601,23 +601,10 @@ impl Tracker {
             .collect();
         let k = stereo_cv::mat::to_mat(&self.cam.k())?;
         let dist = Mat::default();
-        let (mut rvec, mut tvec, mut inl) = (Mat::default(), Mat::default(), Vector::<i32>::new());
-        let ok = calib3d::solve_pnp_ransac(
-            &object,
-            &image,
-            &k,
-            &dist,
-            &mut rvec,
-            &mut tvec,
-            false,
-            t.ransac_iterations,
-            t.ransac_threshold_px as f32,
-            0.99,
-            &mut inl,
-            calib3d::SOLVEPNP_EPNP,
-        )
-        .ctx("solvePnPRansac")?;
-        if !ok || inl.len() < min_inliers || inl.len() < 6 {
+        let Some((mut rvec, mut tvec, inl)) = pnp_ransac(&object, &image, &k, t)? else {
+            return Ok(None);
+        };
+        if inl.len() < min_inliers || inl.len() < 6 {
             return Ok(None);
         }
         let obj_in: Vector<Point3f> = inl.iter().filter_map(|i| object.get(i as usize).ok()).collect();
@@ -630,15 +617,9 @@ impl Tracker {
         .ctx("TermCriteria")?;
         calib3d::solve_pnp_refine_lm(&obj_in, &img_in, &k, &dist, &mut rvec, &mut tvec, criteria)
             .ctx("solvePnPRefineLM")?;
-        let r = stereo_cv::mat::to_vec(&rvec)?;
-        let tv = stereo_cv::mat::to_vec(&tvec)?;
-        if r.len() != 3 || tv.len() != 3 {
+        let Some(pose) = pose_of_mats(&rvec, &tvec)? else {
             return Ok(None);
-        }
-        let pose = pose_from_rvec(
-            &Vector3::new(r[0], r[1], r[2]),
-            &Vector3::new(tv[0], tv[1], tv[2]),
-        );
+        };
         Ok(Some((pose, inl.iter().map(|i| matches[i as usize]).collect())))
     }
 
@@ -792,4 +773,44 @@ fn grey_view(m: &Mat) -> Result<GreyView<'_>, SlamError> {
         width: m.cols() as usize,
         height: m.rows() as usize,
     })
+}
+
+/// `solvePnPRansac` (EPnP, no distortion: the points are rectified) with the tracking
+/// settings: `(rvec, tvec, inlier indices)`, or `None` when it finds no pose.
+pub(crate) fn pnp_ransac(
+    object: &Vector<Point3f>,
+    image: &Vector<Point2f>,
+    k: &Mat,
+    t: &TrackingParams,
+) -> Result<Option<(Mat, Mat, Vector<i32>)>, SlamError> {
+    let (mut rvec, mut tvec, mut inl) = (Mat::default(), Mat::default(), Vector::<i32>::new());
+    let ok = calib3d::solve_pnp_ransac(
+        object,
+        image,
+        k,
+        &Mat::default(),
+        &mut rvec,
+        &mut tvec,
+        false,
+        t.ransac_iterations,
+        t.ransac_threshold_px as f32,
+        0.99,
+        &mut inl,
+        calib3d::SOLVEPNP_EPNP,
+    )
+    .ctx("solvePnPRansac")?;
+    Ok(ok.then_some((rvec, tvec, inl)))
+}
+
+/// The pose of OpenCV's `rvec` and `tvec` (`None` when they are not 3-vectors).
+pub(crate) fn pose_of_mats(rvec: &Mat, tvec: &Mat) -> Result<Option<Isometry3<f64>>, SlamError> {
+    let r = stereo_cv::mat::to_vec(rvec)?;
+    let t = stereo_cv::mat::to_vec(tvec)?;
+    if r.len() != 3 || t.len() != 3 {
+        return Ok(None);
+    }
+    Ok(Some(pose_from_rvec(
+        &Vector3::new(r[0], r[1], r[2]),
+        &Vector3::new(t[0], t[1], t[2]),
+    )))
 }

@@ -533,11 +533,8 @@ pub fn guess_board_size(grey: &Mat, board: &Board, pool: Option<&Pool>) -> Optio
                 rows: r,
                 ..*board
             };
-            let method = match board.target {
-                Target::Chessboard => Method::Sb,
-                Target::Circles => Method::Circles,
-                Target::Acircles => Method::Acircles,
-            };
+            // The robust detector of the target: SB for a chessboard.
+            let method = attempts(board, Detector::Sb, 1.0)[0].0;
             matches!(find(grey, &b, method, pool), Ok(Outcome::Found(_)))
         })
 }

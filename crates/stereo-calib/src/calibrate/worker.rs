@@ -187,15 +187,16 @@ impl Pool {
         rows: u32,
         method: Method,
     ) -> Result<Outcome, CalibError> {
+        // The pixels as one block: a view into a larger image is copied first.
+        let copy;
         let image = if image.is_continuous() {
-            image.try_clone()
+            image
         } else {
-            image.try_clone().and_then(|m| {
-                let mut c = Mat::default();
-                m.copy_to(&mut c).map(|_| c)
-            })
-        }
-        .cv_context(|| "copying the image for the detection worker".into())?;
+            copy = image
+                .try_clone()
+                .cv_context(|| "copying the image for the detection worker".into())?;
+            &copy
+        };
         let bytes = image
             .data_bytes()
             .cv_context(|| "reading the image for the detection worker".into())?;

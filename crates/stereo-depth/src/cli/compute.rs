@@ -52,6 +52,14 @@ const PAIR_OUTPUTS: [&str; 11] = [
     "params.toml",
 ];
 
+/// What a video run may write in `-o`: one frame's outputs (a side-by-side image), or the
+/// frame folders.
+fn video_writes() -> Vec<String> {
+    let mut writes: Vec<String> = PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect();
+    writes.push("frame_000000".into());
+    writes
+}
+
 /// The toolkit's rule for outputs (`stereo_cv::outputs`), before any work: `-o` never
 /// replaces an input, and is not the inputs' folder, a stereo-synth set or another tool's
 /// output folder unless `--force`. `images` are the input images; `writes` what goes in `-o`.
@@ -81,9 +89,7 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             .as_ref()
             .ok_or_else(|| anyhow!("--sbs needs --layout"))?;
         let layout = SbsLayout::load(layout_path)?;
-        let mut writes: Vec<String> = PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect();
-        writes.push("frame_000000".into());
-        check_output(args, &[("--sbs", sbs.as_path())], &writes)?;
+        check_output(args, &[("--sbs", sbs.as_path())], &video_writes())?;
         return run_sbs(args, params, params_name, sbs, &layout);
     }
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
@@ -91,12 +97,10 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
     };
     // A left and a right video, read in step.
     if let StereoInput::Videos { left, right } = StereoInput::pair(l, r) {
-        let mut writes: Vec<String> = PAIR_OUTPUTS.iter().map(|s| s.to_string()).collect();
-        writes.push("frame_000000".into());
         check_output(
             args,
             &[("--left", left.as_path()), ("--right", right.as_path())],
-            &writes,
+            &video_writes(),
         )?;
         let name = left.display().to_string();
         let mut source = StereoSource::open(&StereoInput::Videos { left, right }, &frame_options(args))?;
@@ -585,12 +589,14 @@ fn process(
         .compute_timed(&l, &r)
         .with_context(|| format!("matching {left_name} with {right_name}"))?;
     let t2 = Instant::now();
-    // --max-depth-mm: pixels beyond it are invalid in every output.
+    // --max-depth-mm: pixels beyond it are invalid in every output. Z = f B / (d + doffs)
+    // is at most `max` exactly where d >= f B / max - doffs.
     let mut beyond = None;
     if let (Some(max), Some(g)) = (setup.max_depth_mm, &setup.geometry) {
+        let min_d = g.focal_px * g.baseline_mm / max - g.doffs_px;
         let mut n = 0;
         for d in &mut disp.data {
-            if d.is_finite() && g.depth_mm(*d).is_none_or(|z| z > max) {
+            if d.is_finite() && f64::from(*d) < min_d {
                 *d = f32::NAN;
                 n += 1;
             }
