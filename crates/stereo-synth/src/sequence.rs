@@ -322,15 +322,7 @@ impl SequenceRenderer {
             centre_world_mm: pose.centre_world_mm
                 + pose.r_world_cam * Vector3::new(self.scene.baseline_mm, 0.0, 0.0),
         };
-        let shade = |ray: &crate::geom::Ray, _: usize| self.world.shade(ray);
-        let seed = self.seed.wrapping_mul(0x9E37_79B9).wrapping_add(index as u64);
-        let grey = |img: Mat| -> Result<Mat, SynthError> {
-            let mut g = Mat::default();
-            opencv::imgproc::cvt_color_def(&img, &mut g, opencv::imgproc::COLOR_BGR2GRAY)?;
-            Ok(g)
-        };
-        let left = grey(render(&left_view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed ^ 0x1EF7)?)?;
-        let right = grey(render(&right_view, &self.rays, shade).to_bgr8(&self.scene.sensor, seed ^ 0x6A17)?)?;
+        let (left, right) = self.render_views(index, [&left_view, &right_view], [&self.rays, &self.rays])?;
         let (w, h) = (self.scene.width as usize, self.scene.height as usize);
         if !with_depth {
             return Ok(SequenceFrame {
@@ -365,6 +357,50 @@ impl SequenceRenderer {
             depth_mm,
             pose,
         })
+    }
+}
+
+impl SequenceRenderer {
+    /// Grey images of frame `index` seen through two views (left, right) with their rays.
+    fn render_views(
+        &self,
+        index: usize,
+        views: [&View; 2],
+        rays: [&RayTable; 2],
+    ) -> Result<(Mat, Mat), SynthError> {
+        let shade = |ray: &crate::geom::Ray, _: usize| self.world.shade(ray);
+        let seed = self.seed.wrapping_mul(0x9E37_79B9).wrapping_add(index as u64);
+        let grey = |img: Mat| -> Result<Mat, SynthError> {
+            let mut g = Mat::default();
+            opencv::imgproc::cvt_color_def(&img, &mut g, opencv::imgproc::COLOR_BGR2GRAY)?;
+            Ok(g)
+        };
+        let left = grey(render(views[0], rays[0], shade).to_bgr8(&self.scene.sensor, seed ^ 0x1EF7)?)?;
+        let right = grey(render(views[1], rays[1], shade).to_bgr8(&self.scene.sensor, seed ^ 0x6A17)?)?;
+        Ok((left, right))
+    }
+
+    /// Frame `index` seen through another rig (grey left and right images, no depth), its
+    /// left camera where the sequence's left camera is: raw input for a rectification path,
+    /// for example a distorted, rotated [`crate::rig::unrectified_rig`] of the same size.
+    /// `rays` are the rig's left and right ray tables ([`RayTable::new`], made once). The
+    /// poses (`T_0_i` of the left camera) are those of the rectified sequence.
+    pub fn render_raw_frame(
+        &self,
+        index: usize,
+        rig: &StereoRig,
+        rays: [&RayTable; 2],
+    ) -> Result<(Mat, Mat), SynthError> {
+        let pose = self.pose(index);
+        let (left, right) = crate::rig::rig_views(rig);
+        // The rig's views are placed in its left camera frame; move them with the pose.
+        let place = |v: View| View {
+            r_world_cam: pose.r_world_cam * v.r_world_cam,
+            centre_world_mm: pose.centre_world_mm + pose.r_world_cam * v.centre_world_mm,
+            model: v.model,
+        };
+        let (left, right) = (place(left), place(right));
+        self.render_views(index, [&left, &right], rays)
     }
 }
 
