@@ -188,6 +188,9 @@ pub struct Summary {
     pub ply_points: Option<usize>,
     /// Pixels dropped by `--max-depth-mm`.
     pub beyond_max_depth_px: Option<usize>,
+    /// When the frame was taken, ns: a bag message's header stamp, a video frame's
+    /// `index / frame rate`, a EuRoC-style nanosecond file name; `null` otherwise.
+    pub timestamp_ns: Option<u64>,
     /// Milliseconds per stage (`match` holds the matcher's own stages).
     pub times_ms: serde_json::Map<String, serde_json::Value>,
 }

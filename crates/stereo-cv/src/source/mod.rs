@@ -9,6 +9,11 @@
 //!   other.
 //! - [`StereoInput::SideBySide`]: one side-by-side video (or side-by-side image files: a file,
 //!   folder or glob), each frame cut into its two views by a [`SbsLayout`].
+//! - [`StereoInput::Bag`]: a left and a right image topic (`sensor_msgs/Image` or
+//!   `sensor_msgs/CompressedImage`) of a ROS 1 `.bag` or a ROS 2 MCAP file, paired by header
+//!   stamp: exact, or each the other's nearest within half a frame period (the median step
+//!   of the left stamps). Frames come in stamp order, named and timestamped by the left
+//!   stamp; unpaired messages are treated as unpaired files are.
 //!
 //! [`StereoInput::pair`] picks images or videos for two command-line paths.
 //!
@@ -20,7 +25,7 @@
 //!   [`SourceOptions::every`] count: with `every = 3` the indices are 0, 3, 6, ...);
 //! - `name`: for image pairs the pairing key (the number as written in the left name, else
 //!   the left file stem), for side-by-side images the file stem, for videos `frame000042`;
-//! - `timestamp_ns`: from the left file name when it is a nanosecond timestamp as EuRoC writes
+//! - `timestamp_ns`: for a bag, the left message's header stamp; from the left file name when it is a nanosecond timestamp as EuRoC writes
 //!   them (`1403636579763555584.png`, see [`crate::files::timestamp_ns_in_name`]), otherwise
 //!   `index / frame rate` with the frame rate of [`SourceOptions::frame_rate_hz`] or, when
 //!   that is not given, the video's; `None` when no rate is known;
@@ -53,7 +58,9 @@
 //! ```
 
 mod ahead;
+mod bag;
 mod reader;
+mod rosmsg;
 
 use std::path::{Path, PathBuf};
 
@@ -75,6 +82,12 @@ pub enum StereoInput {
     /// A side-by-side video, or side-by-side image files (a file, a folder or a glob), split
     /// by `layout`.
     SideBySide { input: String, layout: SbsLayout },
+    /// Two image topics of a ROS 1 bag or an MCAP file.
+    Bag {
+        path: PathBuf,
+        left_topic: String,
+        right_topic: String,
+    },
 }
 
 impl StereoInput {

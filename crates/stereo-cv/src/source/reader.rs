@@ -109,6 +109,7 @@ enum Streams {
     SbsImages(Vec<PathBuf>, SbsLayout),
     SbsVideo(Video, SbsLayout),
     Videos(Video, Video),
+    Bag(Box<super::bag::BagStream>),
 }
 
 /// Reads frames on the thread that owns it.
@@ -146,6 +147,15 @@ impl Reader {
                 Streams::Pairs(pairing.pairs)
             }
             StereoInput::Videos { left, right } => Streams::Videos(Video::open(left)?, Video::open(right)?),
+            StereoInput::Bag {
+                path,
+                left_topic,
+                right_topic,
+            } => {
+                let bag = super::bag::BagStream::open_for(path, left_topic, right_topic, o)?;
+                unpaired = bag.unpaired().to_vec();
+                Streams::Bag(Box::new(bag))
+            }
             StereoInput::SideBySide { input, layout } => {
                 layout
                     .check_shape()
@@ -178,6 +188,7 @@ impl Reader {
     pub(super) fn video_fps(&self) -> Option<f64> {
         match &self.streams {
             Streams::SbsVideo(v, _) | Streams::Videos(v, _) => v.fps(),
+            Streams::Bag(b) => b.fps(),
             _ => None,
         }
     }
@@ -186,6 +197,7 @@ impl Reader {
         match &self.streams {
             Streams::Pairs(p) => Some(p.len()),
             Streams::SbsImages(f, _) => Some(f.len()),
+            Streams::Bag(b) => Some(b.len()),
             Streams::SbsVideo(v, _) => v.announced,
             Streams::Videos(l, r) => match (l.announced, r.announced) {
                 (Some(a), Some(b)) => Some(a.min(b)),
@@ -227,7 +239,7 @@ impl Reader {
                     }
                     a
                 }
-                Streams::Pairs(_) | Streams::SbsImages(..) => true,
+                Streams::Pairs(_) | Streams::SbsImages(..) | Streams::Bag(_) => true,
             };
             if !more {
                 return Ok(false);
@@ -247,6 +259,7 @@ impl Reader {
         } else {
             imgcodecs::IMREAD_COLOR
         };
+        let mut bag_stamp = None;
         let (name, stamp_file, files, left, right, what) = match &mut self.streams {
             Streams::Pairs(pairs) => {
                 let Some((key, l, r)) = pairs.get(index) else {
@@ -291,6 +304,14 @@ impl Reader {
                 let what = format!("{} frame {index}", video.path.display());
                 (video_name(index), None, None, l, r, what)
             }
+            Streams::Bag(bag) => {
+                let Some(f) = bag.frame(index, self.color)? else {
+                    return Ok(None);
+                };
+                bag_stamp = Some(f.stamp_ns);
+                let what = format!("{} frame {index}", bag.path().display());
+                (f.name, None, None, f.left, f.right, what)
+            }
             Streams::Videos(lv, rv) => {
                 let (l, r) = (lv.read(index)?, rv.read(index)?);
                 let (l, r) = match (l, r) {
@@ -307,9 +328,8 @@ impl Reader {
             to_color(right, self.color, &what)?,
         );
         self.check_size(&left, &right, &what, &name)?;
-        let timestamp_ns = stamp_file
-            .as_deref()
-            .and_then(files::timestamp_ns_in_name)
+        let timestamp_ns = bag_stamp
+            .or_else(|| stamp_file.as_deref().and_then(files::timestamp_ns_in_name))
             .or_else(|| self.rate_hz.map(|hz| (index as f64 * 1e9 / hz).round() as u64));
         self.next += self.every;
         Ok(Some(StereoFrame {

@@ -80,7 +80,7 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             bail!("--threads must be at least 1");
         }
     }
-    if args.shard.is_some() && (args.sbs.is_some() || args.max_frames.is_some()) {
+    if args.shard.is_some() && (args.sbs.is_some() || args.bag.is_some() || args.max_frames.is_some()) {
         bail!("--shard splits a batch of image pairs; a video is one input (split it by frames first)");
     }
     if let Some(sbs) = &args.sbs {
@@ -92,8 +92,19 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
         check_output(args, &[("--sbs", sbs.as_path())], &video_writes())?;
         return run_sbs(args, params, params_name, sbs, &layout);
     }
+    if let Some(bag) = &args.bag {
+        let input = super::inputs::bag_input(bag, &args.left_topic, &args.right_topic)?;
+        check_output(args, &[("--bag", bag.as_path())], &video_writes())?;
+        let options = SourceOptions {
+            allow_unpaired: true,
+            ..frame_options(args)
+        };
+        let mut source = StereoSource::open(&input, &options)?;
+        super::inputs::warn_unpaired(source.unpaired());
+        return run_frames(args, params, params_name, &mut source, &bag.display().to_string());
+    }
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
-        bail!("give --left and --right, or --sbs with --layout");
+        bail!("give --left and --right, --sbs with --layout, or --bag with --left-topic and --right-topic");
     };
     // A left and a right video, read in step.
     if let StereoInput::Videos { left, right } = StereoInput::pair(l, r) {
@@ -324,6 +335,7 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
                 &p.left.display().to_string(),
                 &p.right.display().to_string(),
                 &out_dir(p),
+                stereo_cv::files::timestamp_ns_in_name(&p.left),
             )
         })();
         match r {
@@ -411,6 +423,7 @@ fn run_sbs(
             &format!("{name} [left]"),
             &format!("{name} [right]"),
             &args.output,
+            None,
         )?;
         return finish_run(args, &[(name, summary)], 0, false);
     }
@@ -457,6 +470,7 @@ fn run_frames(
                 &format!("{name} frame {index} [left]"),
                 &format!("{name} frame {index} [right]"),
                 &dir,
+                frame.timestamp_ns,
             )
             .with_context(|| format!("{name}: frame {index}"))?;
             done.push((frame_name, summary));
@@ -486,12 +500,12 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
     if many {
         let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.3}"));
         let mut csv = String::from(
-            "name,left,right,density_pct,disparity_min_px,disparity_max_px,depth_min_mm,depth_max_mm,total_ms\n",
+            "name,left,right,density_pct,disparity_min_px,disparity_max_px,depth_min_mm,depth_max_mm,timestamp_ns,total_ms\n",
         );
         for (name, s) in done {
             let total = s.times_ms.get("total").and_then(|v| v.as_f64());
             csv.push_str(&format!(
-                "{},{},{},{:.3},{},{},{},{},{}\n",
+                "{},{},{},{:.3},{},{},{},{},{},{}\n",
                 csv_field(name),
                 csv_field(&s.left),
                 csv_field(&s.right),
@@ -500,6 +514,7 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
                 opt(s.disparity_max_px.map(f64::from)),
                 opt(s.depth_min_mm),
                 opt(s.depth_max_mm),
+                s.timestamp_ns.map_or(String::new(), |t| t.to_string()),
                 opt(total)
             ));
         }
@@ -554,7 +569,10 @@ fn csv_field(text: &str) -> String {
     }
 }
 
-/// Rectify (when configured), match, and write every output of one pair into `dir`.
+/// Rectify (when configured), match, and write every output of one pair into `dir`
+/// (`timestamp_ns`: when the pair was taken, for its summary).
+// The views, their names for messages, where and when: one call site per input kind.
+#[allow(clippy::too_many_arguments)]
 fn process(
     matcher: &mut Matcher,
     setup: &Setup,
@@ -563,6 +581,7 @@ fn process(
     left_name: &str,
     right_name: &str,
     dir: &Path,
+    timestamp_ns: Option<u64>,
 ) -> Result<Summary> {
     let t0 = Instant::now();
     if let Some(size) = setup.size {
@@ -671,6 +690,7 @@ fn process(
         baseline_mm: setup.geometry.as_ref().map(|g| g.baseline_mm),
         ply_points,
         beyond_max_depth_px: beyond,
+        timestamp_ns,
         times_ms,
     };
     output::write_summary(&dir.join("summary.json"), &summary)?;

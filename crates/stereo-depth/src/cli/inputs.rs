@@ -1,10 +1,13 @@
 //! Which image pairs to process: files, globs or folders for `--left` / `--right`, paired by
 //! the toolkit's rule (`stereo_cv::files::pair_files`: equal names without `left`/`right`, or
-//! the number in the name, whichever pairs more; never listing order).
+//! the number in the name, whichever pairs more; never listing order); and the image topics
+//! of a ROS bag for `--bag`.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
+use stereo_cv::files::Unpaired;
+use stereo_cv::source::StereoInput;
 
 /// One left/right pair and the name its outputs go under in a batch (the left file stem).
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +59,37 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
         );
     }
     Ok((pairs, unmatched))
+}
+
+/// `--bag FILE --left-topic T --right-topic T` as a source input.
+pub fn bag_input(bag: &Path, left: &Option<String>, right: &Option<String>) -> Result<StereoInput> {
+    let (Some(left_topic), Some(right_topic)) = (left, right) else {
+        bail!("--bag needs --left-topic and --right-topic (the image topics of the left and right camera)");
+    };
+    Ok(StereoInput::Bag {
+        path: bag.to_path_buf(),
+        left_topic: left_topic.clone(),
+        right_topic: right_topic.clone(),
+    })
+}
+
+/// Warn about the messages of a bag that have no partner (skipped): the first few by name,
+/// then a count.
+pub fn warn_unpaired(unpaired: &[Unpaired]) {
+    const SHOWN: usize = 5;
+    for u in unpaired.iter().take(SHOWN) {
+        eprintln!(
+            "stereo-depth: warning: {}: {}, skipped",
+            u.file.display(),
+            u.reason
+        );
+    }
+    if unpaired.len() > SHOWN {
+        eprintln!(
+            "stereo-depth: warning: {} more messages without a partner, skipped",
+            unpaired.len() - SHOWN
+        );
+    }
 }
 
 #[cfg(test)]

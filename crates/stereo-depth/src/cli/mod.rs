@@ -81,6 +81,16 @@ pub struct ComputeArgs {
     /// Side-by-side layout TOML ([left] and [right] crop tables).
     #[arg(long)]
     pub layout: Option<PathBuf>,
+    /// A ROS 1 .bag or ROS 2 MCAP file: the image topics --left-topic and --right-topic
+    /// (sensor_msgs/Image or CompressedImage), paired by header stamp; outputs per frame.
+    #[arg(long, requires_all = ["left_topic", "right_topic"], conflicts_with_all = ["left", "sbs"], value_parser = video_path())]
+    pub bag: Option<PathBuf>,
+    /// The left image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub left_topic: Option<String>,
+    /// The right image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub right_topic: Option<String>,
     /// Calibration file(s) in any supported format (two for two-file formats); the pair is
     /// rectified first unless --rectified is given.
     #[arg(long, num_args = 1..=2)]

@@ -317,6 +317,11 @@ fn describe_input(input: &StereoInput) -> String {
         StereoInput::Images { left, right } => format!("{left} + {right}"),
         StereoInput::Videos { left, right } => format!("{} + {}", left.display(), right.display()),
         StereoInput::SideBySide { input, .. } => input.clone(),
+        StereoInput::Bag {
+            path,
+            left_topic,
+            right_topic,
+        } => format!("{} ({left_topic} + {right_topic})", path.display()),
     }
 }
 
