@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
-# JSON to docs/bench/, then regenerate the tables of docs/benchmarks.md and the README's
-# figures from it (scripts/bench_report.py).
+# JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
+# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes about 45 min,
+# most of it the four `stereo-depth tune --auto` searches (up to 9 min each).
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
 # installed here when missing; a .venv with the pip wheel adds a second peer.
 set -euo pipefail
@@ -16,4 +17,7 @@ fi
 echo "## stereo-depth"; bash crates/stereo-depth/bench/depth_bench.sh
 echo "## stereo-calib"; /usr/bin/python3 crates/stereo-calib/bench/calib_bench.py
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
+echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
+echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json
+echo "## stereo-depth tune (four searches of up to 9 min each)"; bash crates/stereo-depth/bench/tune_bench.sh
 python3 scripts/bench_report.py

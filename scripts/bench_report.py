@@ -135,6 +135,33 @@ def calib_table(c):
     return "\n".join(lines)
 
 
+def calib_sets_table(c):
+    lines = [
+        f"Run {c['date']} (`crates/stereo-calib/bench/calib_bench.py`; the timings are in "
+        f"[benchmarks.md](benchmarks.md)). Every detected pair that each run keeps is used; the RMS "
+        f"figures are over all corners of those pairs, the rectified row error over the corners of "
+        f"every used pair after rectification. Accuracy does not depend on the thread count: the "
+        f"rows are the 1-thread runs. Baseline in squares where the set's square size is not known "
+        f"(opencv-9x6), else mm.",
+        "",
+        "| set | run | OpenCV | pairs | stereo RMS px | mono RMS L/R px | baseline | fx left px | rect. mean / max dy px |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in c["rows"]:
+        if r["threads"] != 1 or "left_rms_px" not in r:
+            continue
+        who = r["who"] if r["who"] != "stereo-calib" else (
+            "stereo-calib (defaults)" if r["flags"] == "defaults"
+            else "stereo-calib `--fix-intrinsics --subpix-window 11 --keep-outliers`")
+        unit = "sq" if r.get("square_mm") == 1.0 else "mm"
+        mx = r.get("rectified_y_error_max_px")
+        lines.append(
+            f"| {r['set']} | {who} | {r['opencv']} | {r['pairs_used']}/{r['pairs_total']} | {r['rms_px']:.3f} | "
+            f"{r['left_rms_px']:.3f} / {r['right_rms_px']:.3f} | {r['baseline_mm']:.3f} {unit} | {r['fx_left_px']:.2f} | "
+            f"{r['rectified_y_error_mean_px']:.3f} / {'-' if mx is None else f'{mx:.2f}'} |")
+    return "\n".join(lines)
+
+
 def forceps_table(f):
     base = next(r for r in f["rows"] if r["pipeline"].startswith("paper pipeline (as published)"))
     lines = [
@@ -165,6 +192,98 @@ def forceps_table(f):
     return "\n".join(lines)
 
 
+def slam_table(s):
+    lines = [
+        f"Run {s['date']} on {s['cores']} cores (load average {s['load_before']:.1f} before, "
+        f"{s['load_after']:.1f} after); `{s['sequence']}`, {s['frames']} frames, {s['path_m']:.1f} m of path. "
+        f"Every frame counts: the ATE is the {s['ate']}; frames/s is the {s['timing']}, so both sides "
+        f"pay for reading their PNGs; \"in process\" is each program's own clock in its last run "
+        f"(the tool's `summary.json`, the peer's loop), not the best run.",
+        "",
+        "| design | OpenCV | threads | frames | ATE RMSE | % of path | frames/s (whole process, best run) | frames/s (in process, last run) | speed vs peer |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    peer = next(r for r in s["rows"] if r["who"] == "peer")
+    for r in s["rows"]:
+        fip = r.get("frames_per_s_in_process")
+        lines.append(
+            f"| {r['design']} | {r['opencv']} | {r['threads']}: {r['threads_note']} | {r['frames']} | "
+            f"{r['ate_rmse_m']:.3f} m | {r['ate_pct_of_path']:.2f} % | {r['frames_per_s']:.2f} | "
+            f"{'-' if fip is None else f'{fip:.2f}'} | {r['frames_per_s'] / peer['frames_per_s']:.2f}x |")
+    t = s.get("tool_time_ms")
+    if t:
+        stages = ", ".join(f"{k.removesuffix('_ms')} {v / s['frames']:.1f}" for k, v in t.items()
+                           if k.endswith("_ms") and k not in ("total_ms", "per_frame_ms"))
+        lines += ["", f"stereo-slam's time per frame by stage (ms, its last run): {stages}; total {t['per_frame_ms']:.1f}."]
+    return "\n".join(lines)
+
+
+def slam_readme(s):
+    tool = next(r for r in s["rows"] if r["who"] == "tool")
+    peer = next(r for r in s["rows"] if r["who"] == "peer")
+    return (f"On the shared KITTI clip ({s['frames']} frames): ATE {tool['ate_pct_of_path']:.2f} % of the path "
+            f"(the OpenCV Python frame-to-frame design on the same OpenCV {peer['opencv']}: "
+            f"{peer['ate_pct_of_path']:.2f} %) at {s['speed_ratio']:.1f}x its frame rate (whole process, "
+            f"{tool['threads']} threads each).")
+
+
+def tune_tables(t):
+    lines = [
+        f"Run {t['date']} on {t['cores']} cores (load average {t['load_before']:.1f} before the first search, "
+        f"{t['load_after']:.1f} after the last; each row's own load in its last column), OpenCV {t['opencv']}, "
+        f"{t['threads']} threads ({t['threads_note']}). Start `{t['start']}`, time budget "
+        f"{t['budget_s']:.0f} s per search. The error counts {t['pixels']}; \"re-run\" is "
+        f"`stereo-depth --params TUNED.toml` then `stereo-depth eval` on the written file.",
+        "",
+        "| pair | what is minimised | error at start | error tuned | change | re-run: error / density | sets | rounds | time | stop | load before / after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in t["searches"]:
+        what = f"{r['metric']} (`--gt`)" if r["score"] == "gt" else "self-supervised (`--score self`)"
+        m, sec = divmod(r["time_s"], 60)
+        lines.append(
+            f"| {r['pair']} ({r['metric']}) | {what} | {r['error_start_pct']:.2f} % | {r['error_tuned_pct']:.2f} % | "
+            f"{r['error_tuned_pct'] - r['error_start_pct']:+.1f} points | {r['rerun_error_all_pct']:.2f} % / "
+            f"{r['rerun_density_pct']:.1f} % | {r['sets']} | {r['rounds']} | {m} min {sec:02d} s | {r['stop']} | "
+            f"{r['load_before']:.1f} / {r['load_after']:.1f} |")
+    k = t["rank"]
+    lines += [
+        "",
+        f"Rank correlation: {k['rows'][0]['sets']} random `{k['start']}`-space sets (seed {k['seed']}), each scored "
+        f"by the self-supervised score and by the true error over every pixel with ground truth, OpenCV "
+        f"{k['opencv']}, {k['threads']} threads (load average {k['load_before']:.1f} before):",
+        "",
+        "| pair | metric | sets | Spearman | true error of the sets | time |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in k["rows"]:
+        lines.append(f"| {r['pair']} | {r['metric']} | {r['sets']} | {r['spearman']:.3f} | "
+                     f"{r['true_error_min_pct']:.1f} .. {r['true_error_max_pct']:.1f} % | {r['time_s']:.0f} s |")
+    return "\n".join(lines)
+
+
+def tune_readme(t):
+    by = {(r["pair"], r["score"]): r for r in t["searches"]}
+    g, s = by[("middlebury2003-cones", "gt")], by[("middlebury2003-cones", "self")]
+    return (f"From `plain-sgbm` on cones ({g['error_start_pct']:.1f} % bad 1.0 over all pixels) it reaches "
+            f"{g['error_tuned_pct']:.1f} % with ground truth and {s['error_tuned_pct']:.1f} % without.")
+
+
+def synth_table(y):
+    one, many = y["runs"][0], y["runs"][-1]
+    lines = [
+        f"Run {y['date']} on {y['cores']} cores (load average {y['load_before']:.1f} before, "
+        f"{y['load_after']:.1f} after); wall clock in s, best of {one['runs']} renders per scene (the video "
+        f"setup once), rayon threads as in the header; every pixel of both views is rendered.",
+        "",
+        f"| scene | {one['threads']} thread{'s' if one['threads'] > 1 else ''} | {many['threads']} threads |",
+        "|---|---|---|",
+    ]
+    for a, b in zip(one["rows"], many["rows"]):
+        lines.append(f"| {a['scene']} | {a['seconds']:.3f} s | {b['seconds']:.3f} s |")
+    return "\n".join(lines)
+
+
 def main():
     doc = os.path.join(ROOT, "docs", "benchmarks.md")
     readme = os.path.join(ROOT, "README.md")
@@ -177,11 +296,30 @@ def main():
     c = load("calib")
     if c:
         replace_block(doc, "calib", calib_table(c))
+        if "left_rms_px" in c["rows"][0]:
+            replace_block(os.path.join(ROOT, "docs", "stereo-calib.md"), "calib-sets", calib_sets_table(c))
         done.append("calib")
     f = load("forceps")
     if f:
         replace_block(doc, "forceps", forceps_table(f))
         done.append("forceps")
+    s = load("slam")
+    if s:
+        replace_block(doc, "slam", slam_table(s))
+        replace_block(os.path.join(ROOT, "docs", "stereo-slam.md"), "slam", slam_table(s))
+        replace_block(readme, "slam", slam_readme(s))
+        done.append("slam")
+    t = load("tune")
+    if t:
+        replace_block(doc, "tune", tune_tables(t))
+        replace_block(os.path.join(ROOT, "docs", "stereo-depth.md"), "tune", tune_tables(t))
+        replace_block(readme, "tune", tune_readme(t))
+        done.append("tune")
+    y = load("synth")
+    if y:
+        replace_block(doc, "synth", synth_table(y))
+        replace_block(os.path.join(ROOT, "docs", "stereo-synth.md"), "synth", synth_table(y))
+        done.append("synth")
     print("bench_report: tables written for", ", ".join(done) if done else "nothing (no docs/bench/*.json)")
 
 

@@ -75,6 +75,10 @@ def summarise(rows):
         "rms_px": last["rms_px"],
         "baseline_mm": last["baseline_mm"],
         "rectified_y_error_mean_px": last["rectified_y_error_mean_px"],
+        "rectified_y_error_max_px": last.get("rectified_y_error_max_px"),
+        "left_rms_px": last["left_rms_px"],
+        "right_rms_px": last["right_rms_px"],
+        "fx_left_px": last["left"]["fx_px"] if "left" in last else last["fx_px"],
     }
 
 
@@ -95,11 +99,12 @@ def main():
             for label, flags in (("defaults", []), ("peer-equivalent", peer_equivalent)):
                 for threads in (1, CORES):
                     r = tool_runs(d, square, flags, threads, tmp)
-                    r.update(set=name, who="stereo-calib", flags=label, threads=threads, opencv=opencv_tool)
+                    r.update(set=name, who="stereo-calib", flags=label, threads=threads, opencv=opencv_tool,
+                             square_mm=float(square))
                     results.append(r)
             for label, python in pythons:
                 r = peer_runs(python, d, square)
-                r.update(set=name, who="Python peer, " + label, flags="peer", threads=1)
+                r.update(set=name, who="Python peer, " + label, flags="peer", threads=1, square_mm=float(square))
                 results.append(r)
     out = {"benchmark": "calib", "date": datetime.date.today().isoformat(), "cores": CORES,
            "load_before": load, "repeat": REPEAT, "rows": results}

@@ -97,7 +97,8 @@ def main():
     with open(args.output, "w") as out:
         for p in poses:
             out.write(" ".join(f"{v:.9e}" for v in p[:3, :].ravel()) + "\n")
-    print(f"frames {len(lefts)} time_s {elapsed:.3f} fps {len(lefts) / elapsed:.2f}")
+    print(f"frames {len(lefts)} time_s {elapsed:.3f} fps {len(lefts) / elapsed:.2f} "
+          f"opencv {cv2.__version__} threads {cv2.getNumThreads()}")
 
 
 if __name__ == "__main__":

@@ -3,15 +3,19 @@
 # in one go, on the shared KITTI clip: ATE RMSE (SE(3)-aligned, one formula for both:
 # bench/ate.py) and frames/s of the whole run (image reading included) for each.
 #
-#   bash crates/stereo-slam/bench/run_kitti.sh [SEQUENCE_DIR] [RUNS]
+#   bash crates/stereo-slam/bench/run_kitti.sh [SEQUENCE_DIR] [RUNS] [OUT.json]
 #
 # Needs python3-opencv (Debian's, the same OpenCV 4.6 as the tools) and a release build
 # (made here if missing). RUNS (default 3) repeats both and keeps each one's best time.
+# OUT.json (or $BENCH_JSON): also write the figures there (bench/slam_json.py; scripts/bench.sh
+# passes docs/bench/slam.json, from which scripts/bench_report.py makes the docs' tables).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../../.." && pwd)"
 data="${STEREO_DATA:-$root/../shared/data}"
 seq="${1:-$data/sequences/kitti-clip-a}"
 runs="${2:-3}"
+json="${3:-${BENCH_JSON:-}}"
+load_before="$(cut -d' ' -f1 /proc/loadavg)"
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 if ! /usr/bin/python3 -c 'import cv2' 2>/dev/null; then
@@ -32,7 +36,7 @@ for i in $(seq 1 "$runs"); do
     if [ -z "$best_rust" ] || (( $(echo "$t < $best_rust" | bc) )); then best_rust=$t; fi
     s=$(date +%s.%N)
     "$py" "$root/crates/stereo-slam/bench/peer_frame_to_frame.py" --left "$seq/image_l/*.png" \
-        --right "$seq/image_r/*.png" --calib "$seq/calib.txt" -o "$out/python.txt" > /dev/null
+        --right "$seq/image_r/*.png" --calib "$seq/calib.txt" -o "$out/python.txt" > "$out/python.log"
     e=$(date +%s.%N)
     t=$(echo "$e - $s" | bc)
     if [ -z "$best_py" ] || (( $(echo "$t < $best_py" | bc) )); then best_py=$t; fi
@@ -46,3 +50,8 @@ printf "%-44s %-52s %s\n" "design" "ATE" "frames/s"
 printf "%-44s %-52s %s\n" "stereo-slam (default)" "$ate_rust" "$fps_rust"
 printf "%-44s %-52s %s\n" "paper frame-to-frame, OpenCV Python" "$ate_py" "$fps_py"
 echo "speed ratio: $(echo "scale=2; $fps_rust / $fps_py" | bc)x"
+if [ -n "$json" ]; then
+    "$py" "$root/crates/stereo-slam/bench/slam_json.py" "$json" "$seq" "$frames" "$runs" \
+        "$best_rust" "$best_py" "$ate_rust" "$ate_py" "$(pkg-config --modversion opencv4)" \
+        "${RAYON_NUM_THREADS:-$(nproc)}" "$load_before" "$out/python.log" "$out/summary.json"
+fi
