@@ -182,6 +182,21 @@ fn ros1_bag_and_mcap_give_the_images_they_hold_raw_and_compressed() {
         ..SourceOptions::default()
     };
     assert_eq!(read_all(&bag(&m, false), &o).unwrap().len(), 1);
+    // A ROS 2 bag folder: its one .mcap file; with two, the error names them.
+    let folder = dir.path().join("rosbag2_run");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::write(folder.join("metadata.yaml"), "rosbag2_bagfile_information: {}\n").unwrap();
+    std::fs::copy(&m, folder.join("rosbag2_run_0.mcap")).unwrap();
+    check_frames(
+        &read_all(&bag(&folder, true), &SourceOptions::default()).unwrap(),
+        3,
+    );
+    std::fs::copy(&m, folder.join("rosbag2_run_1.mcap")).unwrap();
+    let e = read_all(&bag(&folder, true), &SourceOptions::default()).unwrap_err();
+    assert!(
+        e.contains("holds 2 .mcap files") && e.contains("rosbag2_run_1.mcap"),
+        "{e}"
+    );
 }
 
 #[test]

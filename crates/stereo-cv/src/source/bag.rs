@@ -463,12 +463,14 @@ impl BagStream {
         right_topic: &str,
         keep: impl Fn(usize) -> bool,
     ) -> Result<Self, CvError> {
+        let resolved;
+        let path = if path.is_dir() {
+            resolved = mcap_in_folder(path)?;
+            resolved.as_path()
+        } else {
+            path
+        };
         let err = |m: String| CvError::file(path, m);
-        if path.is_dir() {
-            return Err(err(
-                "is a folder: give the bag file (for a ROS 2 bag folder, the .mcap file in it)".into(),
-            ));
-        }
         if !path.is_file() {
             return Err(err("no such bag file".into()));
         }
@@ -704,6 +706,44 @@ impl BagStream {
             left,
             right,
         }))
+    }
+}
+
+/// The one `.mcap` file of a ROS 2 bag folder (`ros2 bag record` writes `NAME/NAME_0.mcap`
+/// and `metadata.yaml`).
+fn mcap_in_folder(dir: &Path) -> Result<PathBuf, CvError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| CvError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut found: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    let db3 = found.iter().any(|p| p.extension().is_some_and(|e| e == "db3"));
+    found.retain(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap")));
+    found.sort();
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        0 if db3 => Err(CvError::file(
+            dir,
+            "a ROS 2 bag in SQLite (.db3) is not read: record with `--storage mcap` or convert it with `ros2 bag convert` to MCAP",
+        )),
+        0 => Err(CvError::file(
+            dir,
+            "is a folder without an .mcap file: give a ROS 1 .bag or an MCAP file, or a ROS 2 bag folder holding one",
+        )),
+        n => Err(CvError::file(
+            dir,
+            format!(
+                "holds {n} .mcap files (a split recording): give one of them ({})",
+                found
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )),
     }
 }
 
