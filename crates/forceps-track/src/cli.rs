@@ -110,9 +110,8 @@ pub struct Args {
     /// between that point and the centre of --bbox.
     #[arg(long)]
     pub no_tip_offset: bool,
-    /// No progress bar.
-    #[arg(short, long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub verbosity: stereo_cli::Verbosity,
     /// Replace an existing file of a stereo-synth set (its ground truth) with an output.
     /// An input is never replaced.
     #[arg(long)]
@@ -266,7 +265,8 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         smooth: a.smooth,
         max_frames: a.frames,
         fps: a.fps,
-        progress: !a.quiet,
+        // Under -v the per-frame lines take the bar's place.
+        progress: a.verbosity.level() == stereo_cli::Level::Normal,
         tip_offset: !a.no_tip_offset,
     })
 }
@@ -275,9 +275,24 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
 pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
     let s = settings(&args)?;
     check_outputs(&args, &s)?;
+    if stereo_cli::verbose() {
+        let origin = args
+            .track_params
+            .as_ref()
+            .map_or_else(|| "the shipped set".to_owned(), |p| p.display().to_string());
+        let depth = args.params.as_ref().map_or_else(
+            || format!("[matcher] preset '{}'", s.params.matcher.preset),
+            |p| p.display().to_string(),
+        );
+        eprintln!(
+            "forceps-track: parameters ({origin}):\n{}\nforceps-track: depth matcher ({depth}):\n{}",
+            toml::to_string_pretty(&s.params).unwrap_or_default().trim_end(),
+            s.matcher.to_toml_string().trim_end()
+        );
+    }
     let report = run(&s)?;
     let m = &report.summary;
-    eprintln!(
+    stereo_cli::note!(
         "{} frames ({} tracked, {} suspect, {} reacquired, {} lost) at {:.1} frames/s -> {}",
         m.frames,
         m.tracked,

@@ -5,7 +5,12 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // `forceps-track completions SHELL` and `forceps-track man`: for installers.
+    if let Some(code) = stereo_cli::intercept(<forceps_track::cli::Args as clap::CommandFactory>::command) {
+        return code;
+    }
     let args = forceps_track::cli::Args::parse();
+    args.verbosity.install();
     // Ctrl-C ends the run after the frame in progress, with every completed row kept and no
     // temporary file left behind (a second Ctrl-C is not needed: the loop checks per frame).
     if let Err(e) = ctrlc::set_handler(forceps_track::pipeline::request_stop) {

@@ -134,7 +134,8 @@ impl TrackParams {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ParamsError> {
         let params: TrackParams = toml::from_str(text).map_err(|e| ParamsError::Syntax {
             origin: origin.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
+            // An unknown key gets the closest key named ("did you mean ...?").
+            message: stereo_cli::suggest::with_field_hint(e.to_string().trim_end()),
         })?;
         params.validate_as(origin)?;
         Ok(params)

@@ -175,6 +175,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
                 a.push(&left, &row, session.depth.is_metric())?;
             }
             session.timing.output += t.elapsed().as_secs_f64() * 1e3;
+            verbose_row(&row);
             rows.push(row);
             bar.inc(1);
             if s.max_frames.is_some_and(|n| rows.len() >= n) {
@@ -199,6 +200,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         Ok(())
     })();
     bar.finish_and_clear();
+    verbose_times(&session.timing);
     let seconds = started.elapsed().as_secs_f64();
     let mut summary = session.summary(&rows, seconds, s);
     summary.frame_rate_fps = fps;
@@ -284,6 +286,38 @@ fn column_notes(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec<St
             "disparity_px is the raw per-frame tip disparity (no smoothing)".into()
         },
     ]
+}
+
+/// `-v`: one line per frame as it is done.
+fn verbose_row(row: &crate::output::Row) {
+    if !stereo_cli::verbose() {
+        return;
+    }
+    let opt = |v: Option<f64>, unit: &str| v.map_or("-".to_owned(), |x| format!("{x:.2} {unit}"));
+    eprintln!(
+        "frame {}: {}, tip {}, disparity {}, depth {}",
+        row.frame,
+        row.status.map_or("-", |s| s.as_str()),
+        row.tip
+            .map_or("-".to_owned(), |[u, v]| format!("({u:.1}, {v:.1})")),
+        opt(row.disparity_px, "px"),
+        opt(row.depth_mm, "mm"),
+    );
+}
+
+/// `-v`: the time of each stage over the run.
+fn verbose_times(t: &crate::output::Timing) {
+    stereo_cli::verbose!(
+        "forceps-track: {}",
+        stereo_cli::stage_times(&[
+            ("decode", t.decode / 1e3),
+            ("rectify and resize", t.rectify_and_resize / 1e3),
+            ("track", t.track / 1e3),
+            ("disparity", t.disparity / 1e3),
+            ("tip and health", t.tip_and_health / 1e3),
+            ("output", t.output / 1e3),
+        ])
+    );
 }
 
 fn progress_bar(show: bool, len: Option<usize>) -> indicatif::ProgressBar {

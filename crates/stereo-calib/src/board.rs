@@ -255,13 +255,15 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
     let text = svg(&target, args.paper, &lines)?;
     calib_io::atomic::write_atomic(&args.output, text.as_bytes())
         .with_context(|| format!("writing {}", args.output.display()))?;
-    eprintln!(
-        "{}: {name}, {what}, {:.1} x {:.1} mm on {:?}",
-        args.output.display(),
-        target.size_mm.0,
-        target.size_mm.1,
-        args.paper
-    );
+    if !stereo_cli::quiet() {
+        eprintln!(
+            "{}: {name}, {what}, {:.1} x {:.1} mm on {:?}",
+            args.output.display(),
+            target.size_mm.0,
+            target.size_mm.1,
+            args.paper
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -152,7 +152,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("reading {} calibration", in_format.title()))?;
     let stores_rectification = matches!(out_format, Format::OpencvYaml | Format::OpencvXml | Format::Ros);
     let to_save = if calib.rectification.is_none() && stores_rectification {
-        eprintln!(
+        stereo_cli::note!(
             "stereo-calib: note: the input has no rectification; computing it with OpenCV stereoRectify (alpha 0) for the {} output",
             out_format.title()
         );
@@ -176,18 +176,20 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<ExitCode> {
     } else {
         ""
     };
-    println!(
-        "Read {} calibration{pair} from {}: image {}, left fx {:.3} px, right fx {:.3} px, baseline {:.3} mm, rotation {:.3} deg, {}. Wrote {} to {}.",
-        in_format.title(),
-        list(&args.from),
-        rig.left.size,
-        rig.left.intrinsics.fx,
-        rig.right.intrinsics.fx,
-        rig.baseline_mm(),
-        rig.rotation_angle_deg(),
-        if calib.rectification.is_some() { "with rectification" } else { "no rectification" },
-        out_format.title(),
-        list(&written),
-    );
+    if !stereo_cli::quiet() {
+        println!(
+            "Read {} calibration{pair} from {}: image {}, left fx {:.3} px, right fx {:.3} px, baseline {:.3} mm, rotation {:.3} deg, {}. Wrote {} to {}.",
+            in_format.title(),
+            list(&args.from),
+            rig.left.size,
+            rig.left.intrinsics.fx,
+            rig.right.intrinsics.fx,
+            rig.baseline_mm(),
+            rig.rotation_angle_deg(),
+            if calib.rectification.is_some() { "with rectification" } else { "no rectification" },
+            out_format.title(),
+            list(&written),
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -14,6 +14,8 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    verbosity: stereo_cli::Verbosity,
 }
 
 #[derive(Subcommand, Debug)]
@@ -52,13 +54,24 @@ fn main() -> ExitCode {
             Err(_) => ExitCode::FAILURE,
         };
     }
+    // `stereo-calib completions SHELL` and `stereo-calib man`: for installers.
+    if let Some(code) = stereo_cli::intercept(Cli::command) {
+        return code;
+    }
     // `calibrate` is the default: insert it when the first argument is not a subcommand.
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    let first = args.get(1).and_then(|a| a.to_str()).map(str::to_owned);
+    // The first word past -q / -v (global flags, taken before or after the subcommand).
+    let first = args
+        .iter()
+        .skip(1)
+        .find(|a| !a.to_str().is_some_and(stereo_cli::is_verbosity_flag))
+        .and_then(|a| a.to_str())
+        .map(str::to_owned);
     if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
         args.insert(1, "calibrate".into());
     }
     let cli = Cli::parse_from(args);
+    cli.verbosity.install();
     let result = match cli.command {
         Command::Calibrate(a) => stereo_calib::calibrate::cli::run(a),
         Command::Convert(a) => stereo_calib::convert::run(a),

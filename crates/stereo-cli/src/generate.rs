@@ -117,7 +117,8 @@ pub fn write_completions(
 /// from [`write_man_pages`]).
 pub fn write_man(cmd: Command, out: &mut dyn std::io::Write) -> std::io::Result<()> {
     let mut buf = Vec::new();
-    clap_mangen::Man::new(cmd).render(&mut buf)?;
+    // As `generate_to` renders it: no `help` pseudo-subcommand (there is no page for it).
+    clap_mangen::Man::new(cmd.disable_help_subcommand(true)).render(&mut buf)?;
     out.write_all(&buf)?;
     out.flush()
 }

@@ -8,6 +8,8 @@
 //!   man pages generated from the tool's own clap definitions (`scripts/install.sh` installs
 //!   them).
 //! - [`suggest`]: the closest known name to a mistyped one ("did you mean `block_size`?").
+//! - [`selftest`]: the checks each tool's tests run on its binary (versions, completions,
+//!   man pages).
 //!
 //! Pure Rust (clap, indicatif, strsim): no OpenCV.
 //!
@@ -15,11 +17,14 @@
 //! See `docs/conventions.md`.
 
 pub mod generate;
+pub mod selftest;
 pub mod suggest;
 mod verbosity;
 
 pub use generate::intercept;
-pub use verbosity::{level, progress, quiet, set_level, stage_times, verbose, Level, Verbosity};
+pub use verbosity::{
+    is_verbosity_flag, level, progress, quiet, set_level, stage_times, verbose, Level, Verbosity,
+};
 
 /// Print a line on stderr when the run is verbose (`-v`): the parameters used, one line per
 /// pair, frame or view, the time of each stage. Takes `eprintln!`'s arguments.
@@ -27,6 +32,18 @@ pub use verbosity::{level, progress, quiet, set_level, stage_times, verbose, Lev
 macro_rules! verbose {
     ($($arg:tt)*) => {
         if $crate::verbose() {
+            eprintln!($($arg)*);
+        }
+    };
+}
+
+/// Print a line on stderr unless the run is quiet (`-q`): a note on what the tool does
+/// (never a warning or an error: those are printed at every level). Takes `eprintln!`'s
+/// arguments.
+#[macro_export]
+macro_rules! note {
+    ($($arg:tt)*) => {
+        if !$crate::quiet() {
             eprintln!($($arg)*);
         }
     };

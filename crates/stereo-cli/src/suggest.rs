@@ -3,16 +3,23 @@
 /// The candidate closest to `word`, or `None` when none is close. Names are compared
 /// lower-cased with `_` and `-` removed, so OpenCV's camel case and the toolkit's snake case
 /// meet (`blockSze` is one edit from `block_size`); a candidate is close when its edit
-/// distance (Levenshtein) is at most a third of the word's length, and at least 2.
+/// distance (Levenshtein) is at most a third of the word's length, and at least 2; of equally
+/// close ones, the one that starts like the word.
 pub fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     let w = fold(word);
     let limit = (w.chars().count() / 3).max(2);
     candidates
         .into_iter()
-        .map(|c| (strsim::levenshtein(&w, &fold(c)), c))
-        .filter(|(d, _)| *d <= limit)
-        .min_by_key(|(d, _)| *d)
-        .map(|(_, c)| c)
+        .map(|c| {
+            let f = fold(c);
+            // Ties go to the longer common start (`numDisparity`: `num_disparities`, not
+            // `min_disparity`).
+            let prefix = w.chars().zip(f.chars()).take_while(|(a, b)| a == b).count();
+            (strsim::levenshtein(&w, &f), std::cmp::Reverse(prefix), c)
+        })
+        .filter(|(d, _, _)| *d <= limit)
+        .min_by_key(|(d, p, _)| (*d, *p))
+        .map(|(_, _, c)| c)
 }
 
 /// `word` lower-cased, without `_` and `-`.

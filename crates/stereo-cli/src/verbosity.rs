@@ -55,6 +55,12 @@ impl Verbosity {
     }
 }
 
+/// True for `-q`, `--quiet`, `-v` and `--verbose`: a tool that inserts its default
+/// subcommand looks past them for the first word (`stereo-depth -q --left ...`).
+pub fn is_verbosity_flag(arg: &str) -> bool {
+    matches!(arg, "-q" | "--quiet" | "-v" | "--verbose")
+}
+
 static LEVEL: AtomicU8 = AtomicU8::new(1);
 
 /// Set the process-wide level (the default is [`Level::Normal`]).

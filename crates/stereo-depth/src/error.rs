@@ -11,6 +11,14 @@ pub enum DepthError {
     /// A parameter file is not valid TOML or has an unknown key / wrong type.
     #[error("{origin}: {message}")]
     ParamsSyntax { origin: String, message: String },
+    /// A parameter file or `--set` names a key that is neither the toolkit's nor OpenCV's;
+    /// `hint` names the closest key (": did you mean `block_size`?").
+    #[error("unknown key `{key}` in {origin}{hint}")]
+    UnknownKey {
+        origin: String,
+        key: String,
+        hint: String,
+    },
     /// A parameter has a value outside its allowed range.
     #[error("{origin}: `{key}` = {value} is not allowed: {rule}")]
     ParamValue {

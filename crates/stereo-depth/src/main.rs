@@ -5,7 +5,12 @@ use std::process::ExitCode;
 use stereo_depth::cli::{self, Command};
 
 fn main() -> ExitCode {
+    // `stereo-depth completions SHELL` and `stereo-depth man`: for installers.
+    if let Some(code) = stereo_cli::intercept(<cli::Cli as clap::CommandFactory>::command) {
+        return code;
+    }
     let cli = cli::parse();
+    cli.verbosity.install();
     let result = match &cli.command {
         Command::Compute(a) => cli::run_compute(a),
         Command::Eval(a) => cli::run_eval(a),

@@ -2,7 +2,11 @@
 //! validation that names the key, the value and the rule.
 //!
 //! Every key is documented in `docs/stereo-depth.md`. Presets ship in `configs/` and are
-//! compiled into the crate, so `DepthParams::preset("kitti")` works from any folder.
+//! compiled into the crate, so `DepthParams::preset("kitti")` works from any folder. Files
+//! and `--set` also take OpenCV's names of the keys (`blockSize`, `P1`, `lambda`: see
+//! [`names`]); an unknown key is reported with the closest one.
+
+pub mod names;
 
 use std::path::Path;
 
@@ -247,8 +251,9 @@ impl DepthParams {
             message,
         };
         let mut value: toml::Table = toml::from_str(text).map_err(|e| syntax(e.to_string()))?;
+        names::normalise(&mut value, origin)?;
         for ov in overrides {
-            apply_override(&mut value, ov).map_err(|m| syntax(format!("override '{ov}': {m}")))?;
+            apply_override(&mut value, ov)?;
         }
         let params: DepthParams = toml::Value::Table(value)
             .try_into()
@@ -537,30 +542,40 @@ pub fn preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|(n, _)| *n).collect()
 }
 
-/// Apply one `table.key=value` override to a parsed TOML table.
-fn apply_override(root: &mut toml::Table, ov: &str) -> Result<(), String> {
-    let (key, raw) = ov
-        .split_once('=')
-        .ok_or_else(|| "expected table.key=value".to_owned())?;
+/// Apply one `key=value` override to a parsed (and [`names::normalise`]d) TOML table. The
+/// key is `table.key` or a bare key, in the toolkit's names or OpenCV's
+/// ([`names::resolve_key`]).
+fn apply_override(root: &mut toml::Table, ov: &str) -> Result<(), DepthError> {
+    let origin = format!("override '{ov}'");
+    let syntax = |message: String| DepthError::ParamsSyntax {
+        origin: origin.clone(),
+        message,
+    };
+    let (key, raw) = ov.split_once('=').ok_or_else(|| {
+        syntax("expected key=value (table.key=value or an OpenCV name: blockSize=7)".to_owned())
+    })?;
     let key = key.trim();
     let raw = raw.trim();
+    if key.is_empty() {
+        return Err(syntax("empty key".to_owned()));
+    }
     let parsed: toml::Table = toml::from_str(&format!("v = {raw}"))
         .or_else(|_| toml::from_str(&format!("v = \"{raw}\"")))
-        .map_err(|e| format!("value is not TOML: {e}"))?;
-    let value = parsed.get("v").cloned().ok_or_else(|| "empty value".to_owned())?;
-    let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts
-        .pop()
-        .filter(|s| !s.is_empty())
-        .ok_or_else(|| "empty key".to_owned())?;
-    let mut table = root;
-    for part in parts {
-        table = table
-            .entry(part.to_owned())
+        .map_err(|e| syntax(format!("value is not TOML: {e}")))?;
+    let value = parsed
+        .get("v")
+        .cloned()
+        .ok_or_else(|| syntax("empty value".to_owned()))?;
+    let (table, last) = names::resolve_key(key, &origin)?;
+    let value = names::normalise_value(last, value);
+    let table = match table {
+        None => root,
+        Some(t) => root
+            .entry(t.to_owned())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .ok_or_else(|| format!("`{part}` is not a table"))?;
-    }
+            .ok_or_else(|| syntax(format!("`{t}` is not a table")))?,
+    };
     table.insert(last.to_owned(), value);
     Ok(())
 }

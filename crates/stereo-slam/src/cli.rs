@@ -81,9 +81,8 @@ pub struct Args {
     /// Stop after this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
-    /// No progress bar.
-    #[arg(long, short = 'q')]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub verbosity: stereo_cli::Verbosity,
 }
 
 /// Version of `summary.json`'s layout.
@@ -193,7 +192,8 @@ pub fn options(args: &Args) -> Result<RunOptions, SlamError> {
         fps: args.fps,
         params,
         max_frames: args.max_frames,
-        progress: !args.quiet,
+        // Under -v the per-frame lines take the bar's place.
+        progress: args.verbosity.level() == stereo_cli::Level::Normal,
     })
 }
 
@@ -220,6 +220,15 @@ pub fn run_args(args: &Args) -> Result<Summary, SlamError> {
     {
         ensure_parent(p)?;
     }
+    stereo_cli::verbose!(
+        "stereo-slam: parameters ({}):\n{}",
+        args.config
+            .as_ref()
+            .map_or_else(|| "the defaults".to_owned(), |p| p.display().to_string()),
+        toml::to_string_pretty(&opts.params)
+            .unwrap_or_default()
+            .trim_end()
+    );
     let result = run(&opts)?;
     write_outputs(args, &opts, &result)
 }

@@ -4,9 +4,34 @@ use clap::Parser;
 use stereo_slam::cli::{run_args, Args};
 
 fn main() -> ExitCode {
+    // `stereo-slam completions SHELL` and `stereo-slam man`: for installers.
+    if let Some(code) = stereo_cli::intercept(<Args as clap::CommandFactory>::command) {
+        return code;
+    }
     let args = Args::parse();
+    args.verbosity.install();
     match run_args(&args) {
         Ok(s) => {
+            if stereo_cli::verbose() {
+                let t = &s.time_ms;
+                let st = &t.stages;
+                eprintln!(
+                    "stereo-slam: {}",
+                    stereo_cli::stage_times(&[
+                        ("read", t.read_ms / 1e3),
+                        ("rectify", t.rectify_ms / 1e3),
+                        ("features", st.features_ms / 1e3),
+                        ("stereo", st.stereo_ms / 1e3),
+                        ("tracking", st.tracking_ms / 1e3),
+                        ("mapping", st.mapping_ms / 1e3),
+                        ("offset", st.offset_ms / 1e3),
+                        ("total", t.total_ms / 1e3),
+                    ])
+                );
+            }
+            if stereo_cli::quiet() {
+                return ExitCode::SUCCESS;
+            }
             let lost = if s.frames_lost.is_empty() {
                 String::new()
             } else {

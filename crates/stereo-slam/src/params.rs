@@ -192,7 +192,9 @@ impl SlamParams {
     /// Read a TOML file over the defaults.
     pub fn load(path: &Path) -> Result<Self, SlamError> {
         let text = std::fs::read_to_string(path).map_err(|e| SlamError::file(path, e.to_string()))?;
-        let p: SlamParams = toml::from_str(&text).map_err(|e| SlamError::file(path, e.to_string()))?;
+        // An unknown key gets the closest key named ("did you mean ...?").
+        let p: SlamParams = toml::from_str(&text)
+            .map_err(|e| SlamError::file(path, stereo_cli::suggest::with_field_hint(&e.to_string())))?;
         p.validate()?;
         Ok(p)
     }
@@ -357,6 +359,9 @@ mod tests {
     #[test]
     fn unknown_keys_and_bad_values_are_refused_by_name() {
         assert!(toml::from_str::<SlamParams>("[tracking]\nmin_inlier = 3\n").is_err());
+        let e = toml::from_str::<SlamParams>("[tracking]\nmin_inlier = 3\n").unwrap_err();
+        let hinted = stereo_cli::suggest::with_field_hint(&e.to_string());
+        assert!(hinted.ends_with("did you mean `min_inliers`?"), "{hinted}");
         let p: SlamParams = toml::from_str("[tracking]\nmin_inliers = 3\n").expect("parses");
         let e = p.validate().expect_err("too few").to_string();
         assert!(e.contains("min_inliers"), "{e}");

@@ -46,6 +46,7 @@ fn flush(
     *estimate = Some(e);
     for p in pending.drain(..) {
         let report = trk.process_measured(p.index, &p.measured)?;
+        verbose_frame(&p.name, &report);
         frames.push(FrameRecord {
             name: p.name,
             timestamp_s: p.timestamp_s,
@@ -53,6 +54,20 @@ fn flush(
         });
     }
     Ok(())
+}
+
+/// `-v`: one line per frame as it is tracked.
+fn verbose_frame(name: &str, r: &crate::tracker::FrameReport) {
+    stereo_cli::verbose!(
+        "frame {} ({name}): {:?}, {} features, {} with depth, {} matches, {} inliers{}",
+        r.index,
+        r.status,
+        r.features,
+        r.stereo_points,
+        r.matches,
+        r.inliers,
+        if r.keyframe { ", keyframe" } else { "" }
+    );
 }
 
 /// What to run on.
@@ -243,6 +258,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
             if report.status == crate::tracker::FrameStatus::Lost {
                 bar.set_message(format!("lost at {}", frame.name));
             }
+            verbose_frame(&frame.name, &report);
             frames.push(FrameRecord {
                 name: frame.name.clone(),
                 timestamp_s,

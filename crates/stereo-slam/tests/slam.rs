@@ -134,7 +134,10 @@ fn cli_writes_trajectory_map_pictures_and_summary() {
         depth: None,
         features: None,
         max_frames: Some(12),
-        quiet: true,
+        verbosity: stereo_cli::Verbosity {
+            quiet: true,
+            verbose: false,
+        },
     };
     let s = run_args(&args).expect("run");
     assert_eq!(s.frames, 12);

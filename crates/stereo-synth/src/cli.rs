@@ -18,6 +18,8 @@ use crate::video::{write_video, VideoScene};
 pub struct Args {
     #[command(subcommand)]
     pub kind: Kind,
+    #[command(flatten)]
+    pub verbosity: stereo_cli::Verbosity,
 }
 
 /// Options every kind takes.
@@ -242,6 +244,14 @@ fn check_out(common: &Common, writes: &[&str], inputs: &[(&str, Option<&Path>)])
     Ok(())
 }
 
+/// `-v`: the scene parameters used (as the `scene.toml` the render writes).
+fn verbose_scene<T: serde::Serialize>(scene: &T) {
+    stereo_cli::verbose!(
+        "stereo-synth: scene:\n{}",
+        toml::to_string_pretty(scene).unwrap_or_default().trim_end()
+    );
+}
+
 /// Run one command.
 pub fn run(args: Args) -> Result<()> {
     match args.kind {
@@ -273,6 +283,7 @@ pub fn run(args: Args) -> Result<()> {
             s.unrectified |= unrectified;
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            verbose_scene(&s);
             check_out(
                 &common,
                 &[
@@ -296,7 +307,7 @@ pub fn run(args: Args) -> Result<()> {
                 None => render_pair(&s, common.seed)?,
             };
             write_pair(&common.out, &s, &pair)?;
-            eprintln!("pair written to {}", common.out.display());
+            stereo_cli::note!("pair written to {}", common.out.display());
         }
         Kind::Chessboard {
             common,
@@ -325,6 +336,7 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.supersample, supersample);
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            verbose_scene(&s);
             check_out(
                 &common,
                 &[
@@ -339,7 +351,7 @@ pub fn run(args: Args) -> Result<()> {
             crate::render::ensure_dir(&common.out)?;
             let set_ = render_chessboard(&s, common.seed)?;
             write_chessboard(&common.out, &set_)?;
-            eprintln!(
+            stereo_cli::note!(
                 "{} chessboard views written to {}",
                 set_.views.len(),
                 common.out.display()
@@ -374,6 +386,7 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.finish, finish);
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            verbose_scene(&s);
             check_out(
                 &common,
                 &[
@@ -389,7 +402,7 @@ pub fn run(args: Args) -> Result<()> {
             )?;
             crate::render::ensure_dir(&common.out)?;
             let truth = write_video(&common.out, &s, common.seed)?;
-            eprintln!("{} frames written to {}", truth.len(), common.out.display());
+            stereo_cli::note!("{} frames written to {}", truth.len(), common.out.display());
         }
         Kind::Sequence {
             common,
@@ -418,6 +431,7 @@ pub fn run(args: Args) -> Result<()> {
             s.write_depth |= depth;
             apply_sensor(&mut s.sensor, &common);
             s.check()?;
+            verbose_scene(&s);
             check_out(
                 &common,
                 &[
@@ -435,7 +449,7 @@ pub fn run(args: Args) -> Result<()> {
             )?;
             crate::render::ensure_dir(&common.out)?;
             let poses = write_sequence(&common.out, &s, common.seed)?;
-            eprintln!("{} frames written to {}", poses.len(), common.out.display());
+            stereo_cli::note!("{} frames written to {}", poses.len(), common.out.display());
         }
     }
     Ok(())

@@ -315,7 +315,7 @@ pub fn ensure_dir(dir: &Path) -> Result<(), SynthError> {
     Ok(())
 }
 
-/// Progress bar on stderr (hidden when stderr is not a terminal).
+/// Progress bar on stderr (hidden when stderr is not a terminal, and under `-q` or `-v`).
 pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(len);
     if let Ok(style) =
@@ -327,7 +327,7 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
     if !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    bar
+    stereo_cli::progress(bar)
 }
 
 #[cfg(test)]

@@ -87,9 +87,6 @@ pub struct CalibrateArgs {
     /// written. An input file itself is never replaced.
     #[arg(long)]
     pub force: bool,
-    /// Do not print the summary.
-    #[arg(short, long)]
-    pub quiet: bool,
 }
 
 /// clap's parser for `--left`, `--right` and `--sbs` (glob patterns or folders): UTF-8, or
@@ -334,6 +331,44 @@ pub fn check_outputs(args: &CalibrateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `-v` (on stderr): the settings used, one line per pair (used, with its RMS and the
+/// detectors that found the target, or rejected, with the reason), the time of each stage.
+fn verbose_report(args: &CalibrateArgs, r: &super::report::Report) {
+    if !stereo_cli::verbose() {
+        return;
+    }
+    let settings = serde_json::json!({
+        "board": r.board,
+        "detector": r.detector,
+        "subpix_window_px": r.subpix_window_px,
+        "distortion_model": r.distortion_model,
+        "alpha": r.alpha,
+        "min_pairs": args.min_pairs,
+        "reject_outliers": !args.keep_outliers,
+        "refine_intrinsics": !args.fix_intrinsics,
+        "detect_budget_s": args.detect_budget_s,
+    });
+    eprintln!("stereo-calib: settings: {settings}");
+    for v in &r.per_view {
+        eprintln!(
+            "pair {}: used, RMS left {:.3} px, right {:.3} px ({} / {})",
+            v.pair, v.left_rms_px, v.right_rms_px, v.left_detector, v.right_detector
+        );
+    }
+    for v in &r.rejected {
+        eprintln!("pair {}: rejected: {}", v.pair, v.reason);
+    }
+    let t = &r.timing;
+    eprintln!(
+        "stereo-calib: {}",
+        stereo_cli::stage_times(&[
+            ("detection", t.detection_s),
+            ("calibration", t.calibration_s),
+            ("total", t.total_s),
+        ])
+    );
+}
+
 /// Run `stereo-calib calibrate`.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let settings = settings(&args)?;
@@ -341,7 +376,8 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
     let outcome = pipeline::calibrate(&settings)?;
     let r = &outcome.report;
     if r.rms_px > MEANINGLESS_RMS_PX && !args.force {
-        if !args.quiet {
+        verbose_report(&args, r);
+        if !stereo_cli::quiet() {
             let _ = write!(std::io::stdout().lock(), "{}", r.summary());
         }
         bail!(
@@ -353,7 +389,8 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let written = write_outputs(&args, &outcome)?;
-    if !args.quiet {
+    verbose_report(&args, &outcome.report);
+    if !stereo_cli::quiet() {
         // A closed stdout (e.g. `| head`) must not turn into a panic: the files are written.
         let mut out = std::io::stdout().lock();
         let _ = write!(out, "{}", outcome.report.summary());

@@ -165,7 +165,7 @@ fn progress(len: usize) -> ProgressBar {
     {
         pb.set_style(style);
     }
-    pb
+    stereo_cli::progress(pb)
 }
 
 fn run_detection(

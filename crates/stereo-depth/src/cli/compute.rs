@@ -135,7 +135,7 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
             )?;
             std::fs::create_dir_all(&args.output)
                 .with_context(|| format!("creating {}", args.output.display()))?;
-            if !args.quiet {
+            if !stereo_cli::quiet() {
                 println!(
                     "stereo-depth: shard {}/{}: no pairs (the batch has fewer pairs than shards)",
                     shard.index, shard.count
@@ -287,6 +287,11 @@ fn make_setup(
     if setup.rectified_out && setup.rectify.is_none() {
         bail!("--rectified-out writes the views this run rectifies: it needs --calib without --rectified");
     }
+    stereo_cli::verbose!(
+        "stereo-depth: parameters ({}):\n{}",
+        setup.params_name,
+        indent(&setup.params.to_toml_string())
+    );
     // The exact parameter set used, next to the outputs.
     stereo_cv::io::write_atomic(
         &args.output.join("params.toml"),
@@ -301,7 +306,7 @@ fn progress(n: u64) -> ProgressBar {
     {
         pb.set_style(style);
     }
-    pb
+    stereo_cli::progress(pb)
 }
 
 /// `summary`, or `summary-K-of-N` for a shard.
@@ -340,6 +345,7 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
         })();
         match r {
             Ok(summary) => {
+                verbose_pair(&p.name, &summary);
                 if let Ok(mut d) = done.lock() {
                     d.push((p.name.clone(), summary));
                 }
@@ -473,6 +479,7 @@ fn run_frames(
                 frame.timestamp_ns,
             )
             .with_context(|| format!("{name}: frame {index}"))?;
+            verbose_pair(&frame_name, &summary);
             done.push((frame_name, summary));
         }
         frames += 1;
@@ -538,7 +545,8 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
             format!("{text}\n").as_bytes(),
         )?;
     }
-    if !args.quiet && !done.is_empty() {
+    verbose_times(done);
+    if !stereo_cli::quiet() && !done.is_empty() {
         let depth = match (depth_min, depth_max) {
             (Some(a), Some(b)) => format!(", depth {a:.0}-{b:.0} mm"),
             _ => String::new(),
@@ -558,6 +566,85 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
         );
     }
     Ok(())
+}
+
+/// `-v`: one line per pair or frame as it is done (density, ranges, the time of each stage).
+fn verbose_pair(name: &str, s: &Summary) {
+    if !stereo_cli::verbose() {
+        return;
+    }
+    let range = |lo: Option<f64>, hi: Option<f64>, unit: &str| match (lo, hi) {
+        (Some(a), Some(b)) => format!(", {a:.1}..{b:.1} {unit}"),
+        _ => String::new(),
+    };
+    let times: Vec<String> = stages_ms(s)
+        .into_iter()
+        .map(|(k, ms)| format!("{k} {ms:.1}"))
+        .collect();
+    eprintln!(
+        "{name}: {:.1} % dense{}{}; ms: {}",
+        s.density_pct,
+        range(
+            s.disparity_min_px.map(f64::from),
+            s.disparity_max_px.map(f64::from),
+            "px"
+        ),
+        range(s.depth_min_mm, s.depth_max_mm, "mm"),
+        times.join(", ")
+    );
+}
+
+/// The stages of `times_ms` in the order they run, ms (a nested stage by its `total`).
+fn stages_ms(s: &Summary) -> Vec<(&str, f64)> {
+    let mut keys: Vec<&str> = ["rectify", "match", "write", "total"]
+        .into_iter()
+        .filter(|k| s.times_ms.contains_key(*k))
+        .collect();
+    let rest: Vec<&str> = s
+        .times_ms
+        .keys()
+        .map(String::as_str)
+        .filter(|k| !keys.contains(k))
+        .collect();
+    keys.extend(rest);
+    keys.into_iter()
+        .filter_map(|k| {
+            let v = &s.times_ms[k];
+            v.as_f64()
+                .or_else(|| v.get("total").and_then(serde_json::Value::as_f64))
+                .map(|ms| (k, ms))
+        })
+        .collect()
+}
+
+/// `-v`: the time of each stage, summed over the pairs of the run.
+fn verbose_times(done: &[(String, Summary)]) {
+    if !stereo_cli::verbose() || done.is_empty() {
+        return;
+    }
+    let mut stages: Vec<(String, f64)> = Vec::new();
+    for (_, s) in done {
+        for (k, ms) in stages_ms(s) {
+            match stages.iter_mut().find(|(n, _)| n == k) {
+                Some(st) => st.1 += ms / 1000.0,
+                None => stages.push((k.to_owned(), ms / 1000.0)),
+            }
+        }
+    }
+    let named: Vec<(&str, f64)> = stages.iter().map(|(n, s)| (n.as_str(), *s)).collect();
+    eprintln!(
+        "stereo-depth: {} over {} pair(s)",
+        stereo_cli::stage_times(&named),
+        done.len()
+    );
+}
+
+/// `text` with every line indented by two spaces.
+fn indent(text: &str) -> String {
+    text.lines()
+        .map(|l| format!("  {l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// A CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).

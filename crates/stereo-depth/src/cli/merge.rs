@@ -15,9 +15,6 @@ pub struct MergeArgs {
     /// The output folder the shards wrote into (the same -o for every shard).
     #[arg(short = 'o', long)]
     pub output: PathBuf,
-    /// Print nothing on success.
-    #[arg(short, long)]
-    pub quiet: bool,
 }
 
 /// `summary-K-of-N.json` -> (K, N).
@@ -123,7 +120,7 @@ pub fn run(args: &MergeArgs) -> Result<()> {
     stereo_cv::io::write_atomic(&dir.join("summary.csv"), csv.as_bytes())?;
     let text = serde_json::to_string_pretty(&json)?;
     stereo_cv::io::write_atomic(&dir.join("summary.json"), format!("{text}\n").as_bytes())?;
-    if !args.quiet {
+    if !stereo_cli::quiet() {
         println!(
             "stereo-depth merge: {count} shards, {} pairs ({failed} failed) -> {} (summary.csv, summary.json)",
             json["pairs"],

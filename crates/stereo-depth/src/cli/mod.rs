@@ -26,6 +26,8 @@ pub use tune::{run as run_tune, TuneArgs};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    #[command(flatten)]
+    pub verbosity: stereo_cli::Verbosity,
 }
 
 #[derive(Subcommand, Debug)]
@@ -153,9 +155,6 @@ pub struct ComputeArgs {
     /// Also write the rectified views (rectified_left.png, rectified_right.png) of each pair.
     #[arg(long)]
     pub rectified_out: bool,
-    /// Print nothing on success (errors and warnings still go to stderr).
-    #[arg(short, long)]
-    pub quiet: bool,
     /// Worker threads for a batch (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -238,7 +237,13 @@ pub struct EvalArgs {
 /// Parse the process arguments, inserting `compute` when no subcommand is named.
 pub fn parse() -> Cli {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    let first = args.get(1).and_then(|a| a.to_str()).map(str::to_owned);
+    // The first word past -q / -v (global flags, taken before or after the subcommand).
+    let first = args
+        .iter()
+        .skip(1)
+        .find(|a| !a.to_str().is_some_and(stereo_cli::is_verbosity_flag))
+        .and_then(|a| a.to_str())
+        .map(str::to_owned);
     if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
         args.insert(1, "compute".into());
     }

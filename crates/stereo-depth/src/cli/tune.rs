@@ -426,7 +426,7 @@ fn run_auto(
         budget: (args.budget_s > 0.0).then(|| std::time::Duration::from_secs_f64(args.budget_s)),
     };
     let metric = metric_name(objective);
-    eprintln!(
+    stereo_cli::note!(
         "tune: {} frame(s) of {input_name}, {} dimensions, minimising the {metric}",
         frames.len(),
         space.dims.len()
@@ -437,6 +437,7 @@ fn run_auto(
     {
         pb.set_style(s);
     }
+    let pb = stereo_cli::progress(pb);
     let result = coordinate_descent(
         &space,
         base,
@@ -448,7 +449,12 @@ fn run_auto(
                 pb.set_length(planned as u64);
                 pb.set_prefix(round.to_string());
             }
-            SearchEvent::Evaluated { best, .. } => {
+            SearchEvent::Evaluated {
+                evaluations,
+                score,
+                best,
+            } => {
+                stereo_cli::verbose!("tune: set {evaluations}: {metric} {score:.3} (best {best:.3})");
                 pb.inc(1);
                 pb.set_message(format!("{best:.3}"));
             }
@@ -459,7 +465,7 @@ fn run_auto(
                 changes,
             } => {
                 pb.suspend(|| {
-                    eprintln!(
+                    stereo_cli::note!(
                         "tune: round {round}: best {metric} {best:.3} after {evaluations} sets{}",
                         if changes.is_empty() {
                             " (no change)".to_owned()
@@ -479,7 +485,7 @@ fn run_auto(
         Stop::Evaluations => format!("stopped after --max-evals {}", args.max_evals),
         Stop::Budget => format!("stopped by the time budget --budget-s {}", args.budget_s),
     };
-    eprintln!("tune: {why}");
+    stereo_cli::note!("tune: {why}");
     let mut best = result.best.clone();
     let final_scores = score_frames(frames, &best, objective)?;
     let start_scores = score_frames(frames, base, objective)?;
@@ -505,7 +511,7 @@ fn run_auto(
             "Error against ground truth (reported, not used by the search): {} {a:.2} % -> {b:.2} %.",
             rule_name(rule)
         );
-        eprintln!("tune: {line}");
+        stereo_cli::note!("tune: {line}");
         header.push(line);
     }
     best.description = format!(
@@ -513,7 +519,7 @@ fn run_auto(
         result.best_score, result.start_score, base.description
     );
     write_tuned(out, &best, &header)?;
-    eprintln!(
+    stereo_cli::note!(
         "tune: {metric} {:.3} -> {:.3}; density {:.1} %; {:.1} ms per frame; wrote {}",
         result.start_score,
         result.best_score,
@@ -549,7 +555,7 @@ fn run_segments(args: &TuneArgs, base: &DepthParams, input: &StereoInput) -> Res
         bail!("{}: no frame could be read", describe_input(input));
     }
     let segs = segments::split(&brightness, args.segment_threshold, args.segment_min_frames);
-    eprintln!(
+    stereo_cli::note!(
         "tune: {} frames, {} lighting segment(s)",
         brightness.len(),
         segs.len()
@@ -570,7 +576,7 @@ fn run_segments(args: &TuneArgs, base: &DepthParams, input: &StereoInput) -> Res
         let frames = read_frames(args, input, Some(&keep))?;
         let out = dir.join(format!("{stem}-seg{:02}.toml", k + 1));
         let (first, last) = (index_of[s.start], index_of[s.end - 1]);
-        eprintln!(
+        stereo_cli::note!(
             "tune: segment {} (frames {first}..={last}, mean grey {:.1})",
             k + 1,
             s.mean_grey
@@ -588,7 +594,7 @@ fn run_segments(args: &TuneArgs, base: &DepthParams, input: &StereoInput) -> Res
     }
     let path = dir.join(format!("{stem}-segments.json"));
     stereo_cv::io::write_atomic(&path, serde_json::to_string_pretty(&report)?.as_bytes())?;
-    eprintln!("tune: wrote {}", path.display());
+    stereo_cli::note!("tune: wrote {}", path.display());
     Ok(())
 }
 
