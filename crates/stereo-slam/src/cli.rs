@@ -41,6 +41,16 @@ pub struct Args {
     /// Layout TOML of the side-by-side input.
     #[arg(long)]
     pub layout: Option<PathBuf>,
+    /// A ROS 1 .bag or ROS 2 MCAP file: the image topics --left-topic and --right-topic,
+    /// paired by header stamp (the stamps are the trajectory's timestamps).
+    #[arg(long, conflicts_with_all = ["left", "right", "sbs"], requires_all = ["left_topic", "right_topic"])]
+    pub bag: Option<PathBuf>,
+    /// The left image topic of --bag (sensor_msgs/Image or CompressedImage).
+    #[arg(long, requires = "bag")]
+    pub left_topic: Option<String>,
+    /// The right image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub right_topic: Option<String>,
     /// Calibration: KITTI calib.txt, EuRoC sensor.yaml (give two), ROS, OpenCV YAML/XML or
     /// native TOML. Unrectified input is rectified.
     #[arg(long, required = true, num_args = 1..=2)]
@@ -147,6 +157,21 @@ pub struct TimeSummary {
     pub per_frame_ms: f64,
 }
 
+/// `--bag FILE --left-topic T --right-topic T` as a source input.
+fn bag_input(args: &Args) -> Result<StereoInput, SlamError> {
+    match (&args.bag, &args.left_topic, &args.right_topic) {
+        (Some(path), Some(l), Some(r)) => Ok(StereoInput::Bag {
+            path: path.clone(),
+            left_topic: l.clone(),
+            right_topic: r.clone(),
+        }),
+        _ => Err(SlamError::input(
+            "--bag",
+            "needs --left-topic T and --right-topic T",
+        )),
+    }
+}
+
 /// Build the run options from the arguments.
 pub fn options(args: &Args) -> Result<RunOptions, SlamError> {
     let mut params = match &args.config {
@@ -165,6 +190,7 @@ pub fn options(args: &Args) -> Result<RunOptions, SlamError> {
     }
     params.validate()?;
     let input = match (&args.left, &args.right, &args.sbs) {
+        _ if args.bag.is_some() => bag_input(args)?,
         (Some(l), Some(r), None) => StereoInput::pair(l, r),
         (None, None, Some(s)) => {
             let layout_path = args
