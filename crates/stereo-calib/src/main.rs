@@ -40,6 +40,8 @@ const SUBCOMMANDS: &[&str] = &[
 ];
 
 fn main() -> ExitCode {
+    // A child that checks a video for concealed damage runs here and exits.
+    stereo_cv::source::decode_check_entry();
     // The detection worker that `calibrate` starts for its time budget (not a user command).
     if std::env::args_os()
         .nth(1)

@@ -5,6 +5,8 @@ use std::process::ExitCode;
 use stereo_depth::cli::{self, Command};
 
 fn main() -> ExitCode {
+    // A child that checks a video for concealed damage runs here and exits.
+    stereo_cv::source::decode_check_entry();
     // `stereo-depth completions SHELL` and `stereo-depth man`: for installers.
     if let Some(code) = stereo_cli::intercept(<cli::Cli as clap::CommandFactory>::command) {
         return code;

@@ -362,6 +362,60 @@ fn bit_flipped_video(dir: &Path) -> PathBuf {
     flipped
 }
 
+/// Issue 10, item 10: damage that the decoder conceals (4 bytes flipped in the middle of a
+/// 20-frame MP4: every frame still decodes, FFmpeg repairs the macroblocks and only its own
+/// log says so) was taken as data without a word. The run completes, warns naming the file
+/// and the damaged frames, and `summary.json` lists the warning; the undamaged video gives
+/// no warning.
+#[test]
+fn issue_10_concealed_video_damage_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = stereo_synth::video::VideoScene {
+        frames: 20,
+        scale: 0.25,
+        supersample: 1,
+        ..Default::default()
+    };
+    stereo_synth::video::write_video(dir.path(), &scene, 1).unwrap();
+    let mut bytes = std::fs::read(dir.path().join("video.mp4")).unwrap();
+    let middle = bytes.len() / 2;
+    for b in &mut bytes[middle..middle + 4] {
+        *b ^= 0x5A;
+    }
+    let damaged = dir.path().join("damaged.mp4");
+    std::fs::write(&damaged, bytes).unwrap();
+    let run = |video: &Path, out: &str| {
+        tool()
+            .arg("--sbs")
+            .arg(video)
+            .arg("--layout")
+            .arg(dir.path().join("layout.toml"))
+            .arg("--calib")
+            .arg(dir.path().join("calib.toml"))
+            .args(["--preset", "fast", "-o"])
+            .arg(dir.path().join(out))
+            .output()
+            .unwrap()
+    };
+    let out = run(&damaged, "damaged");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("stereo-depth: warning: ") && err.contains("damaged.mp4: the video is damaged"),
+        "{err}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("damaged/summary.json")).unwrap()).unwrap();
+    let warnings = summary["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{summary}");
+    assert!(warnings[0].as_str().unwrap().contains("frame(s)"), "{summary}");
+
+    let out = run(&dir.path().join("video.mp4"), "clean");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("warning"), "{err}");
+}
+
 /// Issue 10, item 10: a bit-flipped MP4 was taken as data. The frames that decode are
 /// computed; the frame the decoder cannot read ends the run with an error naming the file
 /// and the frame count the file announces.

@@ -4,6 +4,8 @@ use clap::Parser;
 use stereo_slam::cli::{run_args, Args};
 
 fn main() -> ExitCode {
+    // A child that checks a video for concealed damage runs here and exits.
+    stereo_cv::source::decode_check_entry();
     // `stereo-slam completions SHELL` and `stereo-slam man`: for installers.
     if let Some(code) = stereo_cli::intercept(<Args as clap::CommandFactory>::command) {
         return code;

@@ -183,7 +183,12 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
         let next = source.next_frame();
         let frame = match next {
             Ok(Some(f)) => f,
-            Ok(None) => break,
+            Ok(None) => {
+                for w in source.warnings() {
+                    bar.suspend(|| eprintln!("stereo-slam: warning: {w}"));
+                }
+                break;
+            }
             Err(e) => return Err(SlamError::input(format!("frame {}", frames.len()), e.to_string())),
         };
         read_ms += t_read.elapsed().as_secs_f64() * 1000.0;

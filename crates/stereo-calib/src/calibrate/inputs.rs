@@ -143,8 +143,8 @@ fn video_frames(input: &StereoInput, video: &Path, every: usize) -> Result<Vec<P
         other => input_error(other),
     };
     let mut out = Vec::new();
-    for frame in StereoSource::open(input, &options).map_err(layout_error)? {
-        let frame = frame.map_err(layout_error)?;
+    let mut source = StereoSource::open(input, &options).map_err(layout_error)?;
+    while let Some(frame) = source.next_frame().map_err(layout_error)? {
         out.push(PairInput {
             name: frame.name,
             source: ViewSource::SbsFrame {
@@ -160,6 +160,9 @@ fn video_frames(input: &StereoInput, video: &Path, every: usize) -> Result<Vec<P
             pattern: video.display().to_string(),
             message: "the video has no readable frame".into(),
         });
+    }
+    for w in source.warnings() {
+        eprintln!("stereo-calib: warning: {w}");
     }
     Ok(out)
 }

@@ -42,6 +42,8 @@
 //! - Unpaired image files are an error listing them by name, unless
 //!   [`SourceOptions::allow_unpaired`], where [`StereoSource::unpaired`] lists them for a
 //!   warning.
+//! - Damage that a video's decoder conceals (frames that decode, repaired) is reported by
+//!   [`StereoSource::warnings`] in programs that call [`decode_check_entry`].
 //! - Frames are decoded ahead on a thread ([`SourceOptions::read_ahead`] frames at most, a
 //!   bounded channel); `read_ahead = 0` decodes on the caller's thread.
 //!
@@ -59,10 +61,12 @@
 
 mod ahead;
 mod bag;
+mod check;
 mod reader;
 mod rosmsg;
 
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use camera_model::{ImageSize, SbsLayout};
 use opencv::core::Mat;
@@ -70,6 +74,7 @@ use opencv::core::Mat;
 use crate::files::Unpaired;
 use crate::CvError;
 
+pub use check::decode_check_entry;
 pub use reader::split_side_by_side;
 
 /// Where the frames come from (see the module doc).
@@ -185,6 +190,7 @@ pub struct StereoSource {
     unpaired: Vec<Unpaired>,
     frames: Frames,
     failed: bool,
+    warnings: Arc<Mutex<Vec<String>>>,
 }
 
 #[derive(Debug)]
@@ -207,7 +213,8 @@ impl StereoSource {
                 "frame rate: must be a positive number of frames/s, got {f}"
             )));
         }
-        let mut reader = reader::Reader::open(input, options)?;
+        let warnings = Arc::new(Mutex::new(Vec::new()));
+        let mut reader = reader::Reader::open(input, options, Arc::clone(&warnings))?;
         let fps = options.frame_rate_hz.or(reader.video_fps());
         let announced = reader.announced_len();
         let unpaired = reader.unpaired().to_vec();
@@ -225,7 +232,15 @@ impl StereoSource {
             unpaired,
             frames,
             failed: false,
+            warnings,
         })
+    }
+
+    /// Warnings about the input, each naming its file: today, damage that a video's decoder
+    /// concealed (see [`decode_check_entry`]). Complete once [`StereoSource::next_frame`]
+    /// has returned `Ok(None)` or the last of [`SourceOptions::max_frames`] frames.
+    pub fn warnings(&self) -> Vec<String> {
+        self.warnings.lock().map(|w| w.clone()).unwrap_or_default()
     }
 
     /// The frame rate used for timestamps: [`SourceOptions::frame_rate_hz`], else the video's

@@ -1,6 +1,7 @@
 //! Decoding of the inputs of [`super::StereoSource`], on whichever thread owns the reader.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use camera_model::{ImageSize, SbsLayout};
 use opencv::core::{Mat, CV_8U};
@@ -9,6 +10,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use opencv::videoio;
 
+use super::check::DecodeCheck;
 use super::{is_video_path, Color, SourceOptions, StereoFrame, StereoInput};
 use crate::error::{CvContext, CvError};
 use crate::files::{self, Unpaired};
@@ -30,10 +32,13 @@ struct Video {
     path: PathBuf,
     cap: videoio::VideoCapture,
     announced: Option<usize>,
+    /// The concealed-damage check running beside the reading ([`super::check`]).
+    check: Option<DecodeCheck>,
 }
 
 impl Video {
-    fn open(path: &Path) -> Result<Self, CvError> {
+    /// Open `path`; `frames`: how many frames will be read at most (for the damage check).
+    fn open(path: &Path, frames: Option<usize>) -> Result<Self, CvError> {
         if path.is_dir() {
             return Err(CvError::file(path, "is a folder, not a video"));
         }
@@ -56,7 +61,17 @@ impl Video {
             path: path.to_path_buf(),
             cap,
             announced,
+            check: DecodeCheck::start(path, frames),
         })
+    }
+
+    /// Wait for the damage check, if one runs, and add its warning to `warnings`.
+    fn finish_check(&mut self, warnings: &Mutex<Vec<String>>) {
+        if let Some(w) = self.check.take().and_then(DecodeCheck::finish) {
+            if let Ok(mut list) = warnings.lock() {
+                list.push(w);
+            }
+        }
     }
 
     fn fps(&self) -> Option<f64> {
@@ -126,11 +141,23 @@ pub(super) struct Reader {
     next: usize,
     yielded: usize,
     done: bool,
+    /// Warnings about the input (concealed video damage), shared with the source.
+    warnings: Arc<Mutex<Vec<String>>>,
 }
 
 impl Reader {
-    pub(super) fn open(input: &StereoInput, o: &SourceOptions) -> Result<Self, CvError> {
+    pub(super) fn open(
+        input: &StereoInput,
+        o: &SourceOptions,
+        warnings: Arc<Mutex<Vec<String>>>,
+    ) -> Result<Self, CvError> {
         let mut unpaired = Vec::new();
+        // Frames of a video that will be decoded at most: the last kept one and those before.
+        let frames = o.max_frames.map(|n| {
+            n.saturating_sub(1)
+                .saturating_mul(o.every.max(1))
+                .saturating_add(1)
+        });
         let streams = match input {
             StereoInput::Images { left, right } => {
                 let pairing = files::pair_specs(left, right)?;
@@ -146,7 +173,9 @@ impl Reader {
                 unpaired = pairing.unpaired;
                 Streams::Pairs(pairing.pairs)
             }
-            StereoInput::Videos { left, right } => Streams::Videos(Video::open(left)?, Video::open(right)?),
+            StereoInput::Videos { left, right } => {
+                Streams::Videos(Video::open(left, frames)?, Video::open(right, frames)?)
+            }
             StereoInput::Bag {
                 path,
                 left_topic,
@@ -161,7 +190,7 @@ impl Reader {
                     .check_shape()
                     .map_err(|m| CvError::Invalid(format!("layout: {m}")))?;
                 if is_video_path(Path::new(input)) {
-                    Streams::SbsVideo(Video::open(Path::new(input))?, *layout)
+                    Streams::SbsVideo(Video::open(Path::new(input), frames)?, *layout)
                 } else {
                     Streams::SbsImages(files::expand(input, None)?, *layout)
                 }
@@ -182,6 +211,7 @@ impl Reader {
             next: 0,
             yielded: 0,
             done: false,
+            warnings,
         })
     }
 
@@ -220,7 +250,22 @@ impl Reader {
             Ok(Some(_)) => self.yielded += 1,
             _ => self.done = true,
         }
+        if matches!(frame, Ok(None)) || (frame.is_ok() && self.yielded >= self.max_frames) {
+            self.finish_checks();
+        }
         frame
+    }
+
+    /// The input was read as far as it will be: wait for the damage checks.
+    fn finish_checks(&mut self) {
+        match &mut self.streams {
+            Streams::SbsVideo(v, _) => v.finish_check(&self.warnings),
+            Streams::Videos(l, r) => {
+                l.finish_check(&self.warnings);
+                r.finish_check(&self.warnings);
+            }
+            Streams::Pairs(_) | Streams::SbsImages(..) | Streams::Bag(_) => {}
+        }
     }
 
     /// Pass over the frames `every` leaves out, before the frame at `self.next`.

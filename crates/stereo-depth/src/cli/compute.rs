@@ -141,7 +141,7 @@ pub fn run(args: &ComputeArgs) -> Result<()> {
                     shard.index, shard.count
                 );
             }
-            return finish_run(args, &[], 0, true);
+            return finish_run(args, &[], 0, true, &[]);
         }
     }
     let images: Vec<(&str, &Path)> = pairs
@@ -392,7 +392,7 @@ fn run_batch(args: &ComputeArgs, setup: &Setup, pairs: &[PairPaths]) -> Result<(
     let failures = failures.into_inner().unwrap_or_default();
     let mut done = done.into_inner().unwrap_or_default();
     done.sort_by(|a, b| a.0.cmp(&b.0));
-    finish_run(args, &done, failures.len(), batch)?;
+    finish_run(args, &done, failures.len(), batch, &[])?;
     if !failures.is_empty() {
         for f in &failures {
             eprintln!("stereo-depth: error: {f}");
@@ -431,7 +431,7 @@ fn run_sbs(
             &args.output,
             None,
         )?;
-        return finish_run(args, &[(name, summary)], 0, false);
+        return finish_run(args, &[(name, summary)], 0, false, &[]);
     }
     run_frames(args, params, params_name, &mut source, &name)
 }
@@ -489,7 +489,11 @@ fn run_frames(
     if frames == 0 {
         bail!("{name}: no frame could be read");
     }
-    finish_run(args, &done, 0, true)
+    let warnings = source.warnings();
+    for w in &warnings {
+        eprintln!("stereo-depth: warning: {w}");
+    }
+    finish_run(args, &done, 0, true, &warnings)
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -499,8 +503,15 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// The end of a run: for a batch or a video, `summary.json` and `summary.csv` in `-o` with
-/// one row per pair; and, unless `--quiet`, one line saying what was done and where.
-fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, many: bool) -> Result<()> {
+/// one row per pair (and the input's `warnings`); and, unless `--quiet`, one line saying
+/// what was done and where.
+fn finish_run(
+    args: &ComputeArgs,
+    done: &[(String, Summary)],
+    failed: usize,
+    many: bool,
+    warnings: &[String],
+) -> Result<()> {
     let density = median(done.iter().map(|(_, s)| s.density_pct).collect());
     let depth_min = done.iter().filter_map(|(_, s)| s.depth_min_mm).reduce(f64::min);
     let depth_max = done.iter().filter_map(|(_, s)| s.depth_max_mm).reduce(f64::max);
@@ -537,6 +548,7 @@ fn finish_run(args: &ComputeArgs, done: &[(String, Summary)], failed: usize, man
             "density_median_pct": density,
             "depth_min_mm": depth_min,
             "depth_max_mm": depth_max,
+            "warnings": warnings,
             "rows": done.iter().map(|(name, s)| serde_json::json!({"name": name, "summary": s})).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&json)?;
