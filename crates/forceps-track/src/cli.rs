@@ -80,6 +80,12 @@ pub struct Args {
     /// Baseline of the rig, mm.
     #[arg(long, value_name = "B", requires = "focal_px")]
     pub baseline_mm: Option<f64>,
+    /// Without --calib, take the views as rectified without checking: by default feature
+    /// matches of the first frame measure their row alignment and, when rows disagree by
+    /// more than 1 px, a rectification is estimated from them (findFundamentalMat and
+    /// stereoRectifyUncalibrated).
+    #[arg(long)]
+    pub no_rectify_estimate: bool,
     /// 2D tracker.
     #[arg(long, value_enum, default_value = "csrt")]
     pub tracker: TrackerKind,
@@ -258,6 +264,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
             )
         },
         annotated: a.annotated.clone(),
+        estimate_rectification: !a.no_rectify_estimate,
         depth,
         tracker: a.tracker,
         matcher,

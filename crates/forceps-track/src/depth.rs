@@ -103,11 +103,46 @@ impl DepthModel {
 #[derive(Debug)]
 pub struct Rectifier {
     inner: Option<stereo_cv::rectify::Rectifier>,
+    /// Without a calibration: the rectification estimated from the views, if they needed one.
+    estimated: Option<stereo_cv::rectify::RectifyMaps>,
+    /// What the alignment check found (`None`: not checked).
+    check: Option<stereo_cv::uncalibrated::Estimate>,
 }
+
+/// Rows of the left and right views that disagree by more than this (median over feature
+/// matches) are not aligned: the usual bar for a good rectification.
+pub const ROW_TOLERANCE_PX: f64 = 1.0;
 
 impl Rectifier {
     pub fn identity() -> Self {
-        Self { inner: None }
+        Self {
+            inner: None,
+            estimated: None,
+            check: None,
+        }
+    }
+
+    /// No calibration: measure the row alignment of `left`/`right` (raw views of the first
+    /// frame) and rectify by homographies estimated from them when rows disagree by more than
+    /// [`ROW_TOLERANCE_PX`]; views that are not aligned and cannot be rectified are an error.
+    pub fn estimated_from(left: &Mat, right: &Mat, what: &str) -> Result<Self, TrackError> {
+        let check =
+            stereo_cv::uncalibrated::estimate(&[(left, right)], ROW_TOLERANCE_PX).map_err(|e| match e {
+                stereo_cv::CvError::Invalid(m) => TrackError::invalid(what, m),
+                other => other.into(),
+            })?;
+        let estimated = check.maps(stereo_cv::mat::mat_size(left))?;
+        Ok(Self {
+            inner: None,
+            estimated,
+            check: Some(check),
+        })
+    }
+
+    /// What the alignment check found, for the summary (`None` with a calibration, or when
+    /// the check was turned off).
+    pub fn estimate(&self) -> Option<&stereo_cv::uncalibrated::Estimate> {
+        self.check.as_ref()
     }
 
     /// The rectifier and the depth model of a calibration for views of size `view`; `what`
@@ -124,29 +159,39 @@ impl Rectifier {
         let model = DepthModel::Calibrated {
             rectification: Box::new(inner.rectification().clone()),
         };
-        Ok((Self { inner: Some(inner) }, model))
+        Ok((
+            Self {
+                inner: Some(inner),
+                estimated: None,
+                check: None,
+            },
+            model,
+        ))
     }
 
-    /// True when images are remapped (the calibration is not of a rectified pair).
+    /// True when images are remapped (a calibration not of a rectified pair, or an estimated
+    /// rectification).
     pub fn remaps(&self) -> bool {
-        self.inner.as_ref().is_some_and(|r| r.remaps())
+        self.inner.as_ref().is_some_and(|r| r.remaps()) || self.estimated.is_some()
     }
 
     /// The rectified left view.
     pub fn left<'a>(&self, raw: &'a Mat) -> Result<Cow<'a, Mat>, TrackError> {
-        match &self.inner {
-            None => Ok(Cow::Borrowed(raw)),
-            Some(r) => Ok(r.left(raw)?),
+        match (&self.inner, &self.estimated) {
+            (Some(r), _) => Ok(r.left(raw)?),
+            (None, Some(m)) => Ok(Cow::Owned(m.rectify_left(raw)?)),
+            (None, None) => Ok(Cow::Borrowed(raw)),
         }
     }
 
     /// Only the `rect` part of the rectified right view (remapping just those pixels).
     pub fn right_part(&self, raw: &Mat, rect: Rect) -> Result<Mat, TrackError> {
-        match &self.inner {
-            None => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
+        match (&self.inner, &self.estimated) {
+            (Some(r), _) => Ok(r.right_part(raw, rect)?),
+            (None, Some(m)) => Ok(m.rectify_right_part(raw, rect)?),
+            (None, None) => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
                 format!("right strip {rect:?}")
             }),
-            Some(r) => Ok(r.right_part(raw, rect)?),
         }
     }
 }

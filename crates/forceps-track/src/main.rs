@@ -5,6 +5,8 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // A child that checks a video for concealed damage runs here and exits.
+    stereo_cv::source::decode_check_entry();
     // `forceps-track completions SHELL` and `forceps-track man`: for installers.
     if let Some(code) = stereo_cli::intercept(<forceps_track::cli::Args as clap::CommandFactory>::command) {
         return code;

@@ -183,6 +183,8 @@ pub struct Summary {
     /// What the CSV's columns mean in this run (coordinates, depth model, tracker, matcher,
     /// frame rate, smoothing), one sentence each.
     pub notes: Vec<String>,
+    /// Warnings about the input, each naming its file (damage the video decoder concealed).
+    pub warnings: Vec<String>,
     pub csv: String,
     /// The TUM trajectory file (`--tum`), when written.
     pub tum: Option<String>,

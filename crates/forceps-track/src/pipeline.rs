@@ -14,7 +14,7 @@ use crate::health::Status;
 use crate::output::{CsvWriter, Row, Summary};
 use crate::session::Session;
 use crate::settings::{DepthSource, InitialBox, Settings};
-use crate::source::{mat_size, FrameSource};
+use crate::source::{mat_size, FrameSource, StereoFrame};
 
 /// Set (by the binary's Ctrl-C handler, [`request_stop`]) to end the run after the frame in
 /// progress: the rows computed so far are kept and every output is finished, as for an
@@ -73,7 +73,7 @@ impl From<PartialRun> for RunError {
 /// (no CSV written); later ones are [`RunError::Partial`] with the CSV renamed into place.
 pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let started = Instant::now();
-    let mut source = FrameSource::open(&s.source)?;
+    let mut source = FrameSource::open(&s.source, s.max_frames)?;
     let t = Instant::now();
     let first = source
         .next_frame()?
@@ -88,10 +88,10 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
             focal_px,
             baseline_mm,
         } => (
-            Rectifier::identity(),
+            uncalibrated(s, &first)?,
             DepthModel::focal_baseline(*focal_px, *baseline_mm, view)?,
         ),
-        DepthSource::None => (Rectifier::identity(), DepthModel::Relative),
+        DepthSource::None => (uncalibrated(s, &first)?, DepthModel::Relative),
     };
     let initial = match s.initial_box {
         InitialBox::Given(b) => b,
@@ -205,6 +205,12 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let mut summary = session.summary(&rows, seconds, s);
     summary.frame_rate_fps = fps;
     summary.notes = notes;
+    if result.is_ok() {
+        summary.warnings = source.warnings();
+        for w in &summary.warnings {
+            eprintln!("forceps-track: warning: {w}");
+        }
+    }
     // Written whether or not the run failed, like the CSV: the rows computed so far.
     let tum_written = match &s.tum {
         Some(p) => {
@@ -252,6 +258,15 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
             Ok(RunReport { summary, rows })
         }
     }
+}
+
+/// The rectifier without a calibration: the views' alignment checked on the first frame
+/// and a rectification estimated when they need one, unless `--no-rectify-estimate`.
+fn uncalibrated(s: &Settings, first: &StereoFrame) -> Result<Rectifier, TrackError> {
+    if !s.estimate_rectification {
+        return Ok(Rectifier::identity());
+    }
+    Rectifier::estimated_from(&first.left, &first.right, "input (first frame, no --calib)")
 }
 
 fn partial(rows: &[Row], s: &Settings, error: TrackError) -> PartialRun {

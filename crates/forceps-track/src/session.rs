@@ -543,7 +543,12 @@ impl<'a> Session<'a> {
                 (crate::settings::DepthSource::Calibration { .. }, false) => {
                     "calibration (already rectified: not remapped)".into()
                 }
-                _ => "none (the views are taken as rectified)".into(),
+                _ => match self.rectifier.estimate() {
+                    Some(e) => e.describe(),
+                    None => {
+                        "none (the views are taken as rectified, unchecked: --no-rectify-estimate)".into()
+                    }
+                },
             },
             smoothing: s
                 .smooth
@@ -552,6 +557,7 @@ impl<'a> Session<'a> {
             tum: None,
             frame_rate_fps: None,
             notes: Vec::new(),
+            warnings: Vec::new(),
             error: None,
             parallel_measurements: self.parallel_hits,
             timing_ms_per_frame: Timing {

@@ -48,6 +48,9 @@ pub struct Settings {
     pub plot: Option<PathBuf>,
     pub annotated: Option<PathBuf>,
     pub depth: DepthSource,
+    /// Without a calibration: check the views' row alignment and estimate a rectification
+    /// when they are not aligned (`--no-rectify-estimate` turns it off).
+    pub estimate_rectification: bool,
     pub tracker: TrackerKind,
     /// The depth matcher's parameter set (`--params`, or the preset named by
     /// `params.matcher`).

@@ -43,9 +43,11 @@ pub struct FrameSource {
 }
 
 impl FrameSource {
-    pub fn open(spec: &SourceSpec) -> Result<Self, TrackError> {
+    /// Open `spec`, to read `max_frames` frames at most (`None`: all).
+    pub fn open(spec: &SourceSpec, max_frames: Option<usize>) -> Result<Self, TrackError> {
         let options = SourceOptions {
             read_ahead: 0,
+            max_frames,
             ..SourceOptions::default()
         };
         Ok(Self {
@@ -87,5 +89,11 @@ impl Prefetch {
     /// The next frame, `None` at the end; a decoder that dies is an error, not an end.
     pub fn next_frame(&mut self) -> Result<Option<StereoFrame>, TrackError> {
         Ok(self.source.next_frame()?)
+    }
+
+    /// Warnings about the input (damage the video decoder concealed), complete once the
+    /// input was read to its end or to the last frame asked for.
+    pub fn warnings(&self) -> Vec<String> {
+        self.source.warnings()
     }
 }

@@ -25,6 +25,7 @@ pub mod outputs;
 pub mod rectify;
 pub mod source;
 pub mod testdata;
+pub mod uncalibrated;
 
 pub use error::{CvContext, CvError};
 

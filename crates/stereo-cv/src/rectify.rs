@@ -8,7 +8,7 @@ use std::borrow::Cow;
 use camera_model::{Calibration, ImageSize, PixelRect, Rectification, StereoRig};
 use nalgebra::{Matrix3, Matrix3x4, Matrix4};
 use opencv::calib3d;
-use opencv::core::{Mat, Rect, Size, CV_32FC1};
+use opencv::core::{Mat, Rect, Size, ToInputArray, CV_32FC1};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -173,9 +173,17 @@ impl RectifyMaps {
     pub fn rectify_right(&self, image: &Mat) -> Result<Mat, CvError> {
         remap(image, &self.right_x, &self.right_y)
     }
+
+    /// Only the `rect` part of the rectified right image, remapping just those pixels (equal
+    /// to the same part of [`RectifyMaps::rectify_right`]).
+    pub fn rectify_right_part(&self, image: &Mat, rect: Rect) -> Result<Mat, CvError> {
+        let mx = Mat::roi(&self.right_x, rect).cv_context(|| format!("right map x {rect:?}"))?;
+        let my = Mat::roi(&self.right_y, rect).cv_context(|| format!("right map y {rect:?}"))?;
+        remap(image, &mx, &my)
+    }
 }
 
-fn remap(image: &Mat, mx: &Mat, my: &Mat) -> Result<Mat, CvError> {
+fn remap(image: &Mat, mx: &impl ToInputArray, my: &impl ToInputArray) -> Result<Mat, CvError> {
     let mut out = Mat::default();
     imgproc::remap(
         image,
@@ -339,22 +347,7 @@ impl Rectifier {
             None => Mat::roi(raw, rect)
                 .and_then(|m| m.try_clone())
                 .cv_context(|| format!("right strip {rect:?}")),
-            Some(m) => {
-                let mx = Mat::roi(&m.right_x, rect).cv_context(|| format!("right map x {rect:?}"))?;
-                let my = Mat::roi(&m.right_y, rect).cv_context(|| format!("right map y {rect:?}"))?;
-                let mut out = Mat::default();
-                imgproc::remap(
-                    raw,
-                    &mut out,
-                    &mx,
-                    &my,
-                    imgproc::INTER_LINEAR,
-                    opencv::core::BORDER_CONSTANT,
-                    Default::default(),
-                )
-                .cv_context(|| format!("remapping the right strip {rect:?}"))?;
-                Ok(out)
-            }
+            Some(m) => m.rectify_right_part(raw, rect),
         }
     }
 }
