@@ -12,6 +12,13 @@
 //!   by half the in-row spacing, the circle centres at `((2j + i mod 2) s, i s)` with
 //!   `s = --square-mm` (OpenCV's `calib3d` sample convention).
 //!
+//! - `charuco`: a chessboard of `(cols + 1) x (rows + 1)` squares (`--size` counts inner
+//!   corners, as for the chessboard) with an ArUco marker of `--dict` in every white square,
+//!   `--marker-ratio` of the square side, ids from 0 in OpenCV's order (the layout of
+//!   `cv::aruco::CharucoBoard::create(cols + 1, rows + 1, square, marker, dictionary)`, taken
+//!   from OpenCV itself: `stereo_cv::charuco`). The marker bits are the dictionary's, one
+//!   black or white cell each inside a one-cell black border.
+//!
 //! Circle diameters are 0.4 of the centre spacing for `circles` and 0.8 of `s` for
 //! `acircles` (whose nearest neighbours are `s * sqrt 2` apart), as in OpenCV's
 //! `gen_pattern.py`.
@@ -21,6 +28,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context as _};
+
+use stereo_cv::charuco::{self, CharucoSpec, Dictionary};
 
 use crate::calibrate::Target;
 
@@ -46,7 +55,8 @@ impl Paper {
 #[derive(clap::Args, Debug)]
 #[command(after_help = "Examples:\n  \
     stereo-calib board --kind chessboard --size 9x6 --square-mm 25 -o board.svg\n  \
-    stereo-calib board --kind acircles --size 4x11 --square-mm 20 --paper letter -o acircles.svg\n\
+    stereo-calib board --kind acircles --size 4x11 --square-mm 20 --paper letter -o acircles.svg\n  \
+    stereo-calib board --kind charuco --size 9x6 --square-mm 25 --dict DICT_5X5_100 -o charuco.svg\n\
     Print at 100 % (no \"fit to page\") and measure the 100 mm bar and one square before calibrating.")]
 pub struct BoardArgs {
     /// Target kind.
@@ -58,6 +68,12 @@ pub struct BoardArgs {
     /// Square side (chessboard) or centre spacing (circle grids), millimetres.
     #[arg(long)]
     pub square_mm: f64,
+    /// ChArUco: the ArUco dictionary of the markers (OpenCV's name: DICT_5X5_100, or 5x5_100).
+    #[arg(long, default_value_t = Dictionary::DEFAULT, value_parser = str::parse::<Dictionary>)]
+    pub dict: Dictionary,
+    /// ChArUco: marker side as a fraction of the square side.
+    #[arg(long, default_value_t = charuco::DEFAULT_MARKER_RATIO)]
+    pub marker_ratio: f64,
     /// Sheet size; the target is turned sideways when it fits only that way.
     #[arg(long, value_enum, default_value_t = Paper::A4)]
     pub paper: Paper,
@@ -68,8 +84,11 @@ pub struct BoardArgs {
 
 /// Margin kept free on every side of the sheet, mm (most printers cannot print the edge).
 pub const MARGIN_MM: f64 = 7.0;
-/// Height of the text block under the target, mm.
+/// Height of the text block under the target, mm (at least: four more per line above three).
 const TEXT_MM: f64 = 17.0;
+/// Smallest printed marker cell, mm: a laser printer renders finer cells, but a camera at a
+/// working distance does not resolve them.
+pub const MIN_CELL_MM: f64 = 0.5;
 
 /// A target laid out in millimetres, origin at its top-left corner.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +99,9 @@ pub struct Layout {
     pub squares: Vec<(f64, f64, f64)>,
     /// Black circles: centre and radius, mm.
     pub circles: Vec<(f64, f64, f64)>,
+    /// Black rectangles (marker cells, a row's run of black cells each): top-left corner,
+    /// width and height, mm.
+    pub rects: Vec<(f64, f64, f64, f64)>,
 }
 
 /// Lay out the pattern of `kind` with `cols x rows` (as `--size` counts) and spacing `s`.
@@ -88,9 +110,11 @@ pub fn layout(kind: Target, cols: u32, rows: u32, s: f64) -> Layout {
         size_mm: (0.0, 0.0),
         squares: Vec::new(),
         circles: Vec::new(),
+        rects: Vec::new(),
     };
     match kind {
-        Target::Chessboard => {
+        // Without markers: the ChArUco sheet is laid out by `charuco_layout`.
+        Target::Chessboard | Target::Charuco => {
             // (cols + 1) x (rows + 1) squares; the top-left one black, as OpenCV draws it.
             for r in 0..=rows {
                 for c in 0..=cols {
@@ -125,23 +149,69 @@ pub fn layout(kind: Target, cols: u32, rows: u32, s: f64) -> Layout {
     t
 }
 
+/// Lay out a ChArUco board: the black squares, then each marker's black cells (border
+/// included) as one rectangle per run of black cells in a row.
+pub fn charuco_layout(spec: &CharucoSpec) -> anyhow::Result<Layout> {
+    let board = spec.layout().context("laying out the ChArUco board")?;
+    let s = spec.square_mm;
+    let (sx, sy) = spec.squares();
+    let mut t = Layout {
+        size_mm: spec.size_mm(),
+        squares: Vec::new(),
+        circles: Vec::new(),
+        rects: Vec::new(),
+    };
+    for j in 0..sy {
+        for i in 0..sx {
+            if board.square_is_black(i, j) {
+                t.squares.push((f64::from(i) * s, f64::from(j) * s, s));
+            }
+        }
+    }
+    for m in &board.markers {
+        let cell = m.cell_mm();
+        for row in 0..m.cells {
+            let mut col = 0;
+            while col < m.cells {
+                if !m.black[row * m.cells + col] {
+                    col += 1;
+                    continue;
+                }
+                let start = col;
+                while col < m.cells && m.black[row * m.cells + col] {
+                    col += 1;
+                }
+                t.rects.push((
+                    m.x_mm + start as f64 * cell,
+                    m.y_mm + row as f64 * cell,
+                    (col - start) as f64 * cell,
+                    cell,
+                ));
+            }
+        }
+    }
+    Ok(t)
+}
+
 /// The SVG text of a sheet with `target` centred, its description under it.
 pub fn svg(target: &Layout, paper: Paper, lines: &[String]) -> anyhow::Result<String> {
     let (pw, ph) = paper.size_mm();
     let (tw, th) = target.size_mm;
-    let fits = |w: f64, h: f64| w + 2.0 * MARGIN_MM <= pw && h + 2.0 * MARGIN_MM + TEXT_MM <= ph;
+    // Four millimetres per line of text, and the scale bar.
+    let text_mm = TEXT_MM.max(4.0 * lines.len() as f64 + 5.0);
+    let fits = |w: f64, h: f64| w + 2.0 * MARGIN_MM <= pw && h + 2.0 * MARGIN_MM + text_mm <= ph;
     // Portrait sheet, or landscape when the target only fits that way.
     let (w, h) = if fits(tw, th) {
         (pw, ph)
-    } else if tw + 2.0 * MARGIN_MM <= ph && th + 2.0 * MARGIN_MM + TEXT_MM <= pw {
+    } else if tw + 2.0 * MARGIN_MM <= ph && th + 2.0 * MARGIN_MM + text_mm <= pw {
         (ph, pw)
     } else {
         bail!(
-            "the target is {tw:.1} x {th:.1} mm, larger than a {pw} x {ph} mm sheet with {MARGIN_MM} mm margins and {TEXT_MM} mm of text; use a smaller --square-mm or --size"
+            "the target is {tw:.1} x {th:.1} mm, larger than a {pw} x {ph} mm sheet with {MARGIN_MM} mm margins and {text_mm} mm of text; use a smaller --square-mm or --size"
         );
     };
     let x0 = (w - tw) / 2.0;
-    let y0 = MARGIN_MM + ((h - 2.0 * MARGIN_MM - TEXT_MM) - th) / 2.0;
+    let y0 = MARGIN_MM + ((h - 2.0 * MARGIN_MM - text_mm) - th) / 2.0;
     let mut s = String::new();
     let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
@@ -162,9 +232,15 @@ pub fn svg(target: &Layout, paper: Paper, lines: &[String]) -> anyhow::Result<St
     for &(x, y, r) in &target.circles {
         let _ = writeln!(s, r#"<circle cx="{x:.4}" cy="{y:.4}" r="{r:.4}"/>"#);
     }
+    for &(x, y, rw, rh) in &target.rects {
+        let _ = writeln!(
+            s,
+            r#"<rect x="{x:.4}" y="{y:.4}" width="{rw:.4}" height="{rh:.4}"/>"#
+        );
+    }
     let _ = writeln!(s, "</g>");
     // The description and a 100 mm bar to check the print scale.
-    let ty = h - MARGIN_MM - TEXT_MM + 3.5;
+    let ty = h - MARGIN_MM - text_mm + 3.5;
     let _ = writeln!(
         s,
         r#"<g id="label" font-family="sans-serif" font-size="3.5" fill="black">"#
@@ -209,7 +285,7 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let min = match args.kind {
-        Target::Chessboard => 2,
+        Target::Chessboard | Target::Charuco => 2,
         Target::Circles | Target::Acircles => 3,
     };
     if cols < min || rows < min {
@@ -218,7 +294,21 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
             args.kind
         );
     }
-    let target = layout(args.kind, cols, rows, args.square_mm);
+    let spec = CharucoSpec::new(cols, rows, args.square_mm, args.marker_ratio, args.dict);
+    let target = if args.kind == Target::Charuco {
+        spec.check()
+            .map_err(|e| anyhow::anyhow!("invalid setting --size/--marker-ratio/--dict: {e}"))?;
+        let cell = spec.marker_mm / f64::from(spec.dictionary.marker_bits() + 2);
+        if cell < MIN_CELL_MM {
+            bail!(
+                "invalid setting --square-mm: the {} markers' cells would be {cell:.2} mm, under {MIN_CELL_MM} mm; use larger squares, a larger --marker-ratio or a dictionary with fewer bits",
+                spec.dictionary
+            );
+        }
+        charuco_layout(&spec)?
+    } else {
+        layout(args.kind, cols, rows, args.square_mm)
+    };
     let s = args.square_mm;
     let (name, what, detector) = match args.kind {
         Target::Chessboard => (
@@ -243,8 +333,25 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
             ),
             format!("findCirclesGrid(patternSize=({cols}, {rows}), CALIB_CB_ASYMMETRIC_GRID), s = {s} mm"),
         ),
+        Target::Charuco => (
+            "ChArUco board",
+            format!(
+                "{cols}x{rows} inner corners ({}x{} squares), squares {s} mm, markers {} mm ({} x square), {}, marker ids 0-{}",
+                cols + 1,
+                rows + 1,
+                spec.marker_mm,
+                spec.marker_ratio(),
+                spec.dictionary,
+                spec.marker_count() - 1
+            ),
+            format!(
+                "stereo-calib --target charuco --board {cols}x{rows} --square-mm {s} --marker-ratio {} --dict {}",
+                spec.marker_ratio(),
+                spec.dictionary
+            ),
+        ),
     };
-    let lines = vec![
+    let mut lines = vec![
         format!("{name}: {what}; pattern {:.1} x {:.1} mm", target.size_mm.0, target.size_mm.1),
         format!("detect with: {detector}"),
         format!(
@@ -252,6 +359,18 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
             env!("CARGO_PKG_VERSION")
         ),
     ];
+    if args.kind == Target::Charuco {
+        lines.insert(
+            2,
+            format!(
+                "OpenCV: cv::aruco::CharucoBoard::create({}, {}, {s}, {}, getPredefinedDictionary({})), lengths in mm",
+                cols + 1,
+                rows + 1,
+                spec.marker_mm,
+                spec.dictionary
+            ),
+        );
+    }
     let text = svg(&target, args.paper, &lines)?;
     calib_io::atomic::write_atomic(&args.output, text.as_bytes())
         .with_context(|| format!("writing {}", args.output.display()))?;

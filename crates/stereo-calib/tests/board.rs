@@ -67,11 +67,12 @@ fn rasterise(svg: &str) -> Mat {
             "rect" => {
                 let (x, y) = (px(nums[0] + f(&n, "x")), px(nums[1] + f(&n, "y")));
                 let (rw, rh) = (px(f(&n, "width")), px(f(&n, "height")));
+                // Round the corners, not the sizes: touching rectangles stay touching.
                 let r = opencv::core::Rect::new(
                     x.round() as i32,
                     y.round() as i32,
-                    rw.round() as i32,
-                    rh.round() as i32,
+                    ((x + rw).round() - x.round()) as i32,
+                    ((y + rh).round() - y.round()) as i32,
                 );
                 imgproc::rectangle(&mut img, r, Scalar::all(0.0), -1, imgproc::LINE_8, 0).unwrap();
             }
@@ -170,6 +171,71 @@ fn circle_grids_are_found_by_find_circles_grid() {
     }
 }
 
+/// Issue 14: the ChArUco sheet is found by OpenCV's own ChArUco detector (markers, then the
+/// corners between them), every corner with its id, at true scale: the distance across the
+/// whole board measures true to 0.1 mm.
+#[test]
+fn the_charuco_sheet_is_found_with_every_corner_at_true_scale() {
+    use opencv::aruco;
+    let dir = tempfile::tempdir().unwrap();
+    let (svg, o) = board(
+        dir.path(),
+        &[
+            "--kind",
+            "charuco",
+            "--size",
+            "9x6",
+            "--square-mm",
+            "20",
+            "--dict",
+            "DICT_5X5_100",
+            "--marker-ratio",
+            "0.75",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for stated in [
+        "10x7 squares",
+        "squares 20 mm, markers 15 mm",
+        "DICT_5X5_100",
+        "--target charuco --board 9x6 --square-mm 20 --marker-ratio 0.75 --dict DICT_5X5_100",
+        "CharucoBoard::create(10, 7, 20, 15,",
+    ] {
+        assert!(svg.contains(stated), "the sheet must state '{stated}'");
+    }
+    let img = rasterise(&svg);
+    // OpenCV's detector with OpenCV's board, not the toolkit's wrapper.
+    let dict = aruco::get_predefined_dictionary_i32(5).unwrap();
+    let cv_board = aruco::CharucoBoard::create(10, 7, 20.0, 15.0, &dict).unwrap();
+    let (mut marker_corners, mut marker_ids) = (Vector::<Mat>::new(), Vector::<i32>::new());
+    aruco::detect_markers_def(&img, &dict, &mut marker_corners, &mut marker_ids).unwrap();
+    assert_eq!(marker_ids.len(), 35, "every marker decodes");
+    let (mut corners, mut ids) = (Vector::<Point2f>::new(), Vector::<i32>::new());
+    aruco::interpolate_corners_charuco_def(
+        &marker_corners,
+        &marker_ids,
+        &img,
+        &cv_board,
+        &mut corners,
+        &mut ids,
+    )
+    .unwrap();
+    assert_eq!(ids.len(), 54, "every corner is found");
+    let at = |id: i32| corners.get(ids.iter().position(|i| i == id).unwrap()).unwrap();
+    let dist_mm =
+        |a: Point2f, b: Point2f| (((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt() as f64) / PX_PER_MM;
+    // Corners 0 and 8 span a row (8 squares), 0 and 45 a column (5 squares).
+    let (row, col) = (dist_mm(at(0), at(8)), dist_mm(at(0), at(45)));
+    assert!(
+        (row - 160.0).abs() < 0.1,
+        "a row of the board measures {row} mm, not 160"
+    );
+    assert!(
+        (col - 100.0).abs() < 0.1,
+        "a column of the board measures {col} mm, not 100"
+    );
+}
+
 #[test]
 fn bad_board_arguments_are_named() {
     let dir = tempfile::tempdir().unwrap();
@@ -183,6 +249,19 @@ fn bad_board_arguments_are_named() {
         (
             vec!["--kind", "circles", "--size", "2x2", "--square-mm", "20"],
             "at least 3",
+        ),
+        (
+            vec![
+                "--kind",
+                "charuco",
+                "--size",
+                "14x14",
+                "--square-mm",
+                "10",
+                "--dict",
+                "4x4_50",
+            ],
+            "112 markers",
         ),
     ] {
         let (_, o) = board(dir.path(), &args);

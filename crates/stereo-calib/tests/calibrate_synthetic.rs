@@ -180,10 +180,8 @@ fn circle_grid_sets_recover_the_rig() {
             write_chessboard(dir.path(), &set).unwrap();
             let mut settings = settings(dir.path());
             settings.board = Board {
-                cols,
-                rows,
-                square_mm: s,
                 target,
+                ..Board::chessboard(cols, rows, s)
             };
             let out = calibrate(&settings).unwrap();
             let what = format!("{target:?} seed {seed}");

@@ -11,11 +11,15 @@
 //! videos or a side-by-side video, decoded ahead on a thread) and [`files`] (expanding globs
 //! and folders, and the one left/right pairing rule).
 //!
+//! ChArUco boards (the layout the printed sheet, the renderer and the detector share, and
+//! the marker + corner detection) are in [`charuco`].
+//!
 //! # Conventions
 //! See `docs/conventions.md`. OpenCV's `Mat::at_2d(row, col)` takes the row first while
 //! `Point { x, y }` takes the column first: pixel access goes through [`mat::pixel`] helpers
 //! that always take `(u, v)` = (column, row).
 
+pub mod charuco;
 pub mod color;
 mod error;
 pub mod files;

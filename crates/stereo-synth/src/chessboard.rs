@@ -13,6 +13,15 @@
 //! `findCirclesGrid` (and of `stereo-calib board`): `circles`, centre `(c, r)` at
 //! `(c s, r s)`, diameter 0.4 s; `acircles`, centre `(c, r)` at `((2c + r mod 2) s, r s)`,
 //! diameter 0.8 s (`s = square_mm`). `corners.csv` then holds the true circle centres.
+//!
+//! `charuco` draws a ChArUco board of `(cols + 1) x (rows + 1)` squares with the markers of
+//! `dictionary` (`marker_ratio` of the square side), laid out as OpenCV's
+//! `CharucoBoard::create` and `stereo-calib board` do (`stereo_cv::charuco`). Its board frame
+//! is the print frame of that module: origin at the top-left corner of the checkered area as
+//! printed, `x` right, `y` down (`z` away from a camera facing the printed side, as above);
+//! inner corner `(c, r)` is OpenCV's ChArUco corner `r * cols + c`, and `corners.csv` lists
+//! the corners by that id. `cut_views_pct` makes that share of the views cut by an image
+//! border (at least one inner corner outside the left or the right image), the others whole.
 
 use std::path::Path;
 
@@ -24,6 +33,8 @@ use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use stereo_cv::charuco::{CharucoLayout, CharucoSpec, Dictionary};
 
 use crate::geom::{rotation, Ray, Shape};
 use crate::render::{ensure_dir, progress, render, write_png, RayTable, Sensor};
@@ -63,6 +74,9 @@ pub enum Pattern {
     Circles,
     /// OpenCV's asymmetric circle grid; points are the centres.
     Acircles,
+    /// A ChArUco board (a chessboard with ArUco markers in its white squares); points are
+    /// the inner corners.
+    Charuco,
 }
 
 /// Parameters of a chessboard calibration set.
@@ -74,8 +88,12 @@ pub struct ChessboardScene {
     /// Inner corners per column (along the board's y axis).
     pub rows: u32,
     pub square_mm: f64,
-    /// Squares or circles.
+    /// Squares, circles or a ChArUco board.
     pub pattern: Pattern,
+    /// ChArUco: marker side as a fraction of the square side.
+    pub marker_ratio: f64,
+    /// ChArUco: OpenCV's name of the ArUco dictionary (`DICT_5X5_100`).
+    pub dictionary: String,
     /// Width of the white border around the checkered area, in squares.
     pub margin_squares: f64,
     pub views: usize,
@@ -95,6 +113,10 @@ pub struct ChessboardScene {
     /// Keep views where part of the board lies outside an image (default: reject and draw
     /// another pose).
     pub keep_partial: bool,
+    /// Share of the views (%) whose board is cut by an image border, spread evenly over the
+    /// set; the others show the whole board. Implies `keep_partial`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cut_views_pct: Option<f64>,
     /// Samples per pixel side.
     pub supersample: usize,
     pub sensor: Sensor,
@@ -107,6 +129,8 @@ impl Default for ChessboardScene {
             rows: 6,
             square_mm: 25.0,
             pattern: Pattern::Chessboard,
+            marker_ratio: stereo_cv::charuco::DEFAULT_MARKER_RATIO,
+            dictionary: stereo_cv::charuco::Dictionary::DEFAULT.to_string(),
             margin_squares: 1.0,
             views: 15,
             width: 640,
@@ -131,6 +155,7 @@ impl Default for ChessboardScene {
             max_distance_mm: 700.0,
             max_tilt_deg: 45.0,
             keep_partial: false,
+            cut_views_pct: None,
             supersample: 4,
             sensor: Sensor::default(),
         }
@@ -182,6 +207,19 @@ impl ChessboardScene {
                 format!("must be in 0..=70, got {}", self.max_tilt_deg),
             ));
         }
+        if self.pattern == Pattern::Charuco {
+            self.charuco_spec()?
+                .check()
+                .map_err(|m| SynthError::param("cols/rows/square_mm/marker_ratio/dictionary", m))?;
+        }
+        if let Some(p) = self.cut_views_pct {
+            if !(0.0..=100.0).contains(&p) {
+                return Err(SynthError::param(
+                    "cut_views_pct",
+                    format!("must be in 0..=100, got {p}"),
+                ));
+            }
+        }
         if !(1..=8).contains(&self.supersample) {
             return Err(SynthError::param(
                 "supersample",
@@ -203,34 +241,60 @@ impl ChessboardScene {
         })
     }
 
+    /// The ChArUco board these parameters describe.
+    pub fn charuco_spec(&self) -> Result<CharucoSpec, SynthError> {
+        let dictionary: Dictionary = self
+            .dictionary
+            .parse()
+            .map_err(|m| SynthError::param("dictionary", m))?;
+        Ok(CharucoSpec::new(
+            self.cols,
+            self.rows,
+            self.square_mm,
+            self.marker_ratio,
+            dictionary,
+        ))
+    }
+
     /// Board-frame positions of the inner corners (or circle centres), in OpenCV's order
-    /// (row by row).
-    pub fn object_points(&self) -> Vec<Point3<f64>> {
-        (0..self.rows)
+    /// (row by row; ChArUco: by corner id).
+    pub fn object_points(&self) -> Result<Vec<Point3<f64>>, SynthError> {
+        if self.pattern == Pattern::Charuco {
+            let layout = self.charuco_spec()?.layout()?;
+            return Ok(layout
+                .corners_mm
+                .iter()
+                .map(|&(x, y)| Point3::new(x, y, 0.0))
+                .collect());
+        }
+        Ok((0..self.rows)
             .flat_map(|r| (0..self.cols).map(move |c| self.point(c, r)))
-            .collect()
+            .collect())
     }
 
     /// Board-frame position of point `(c, r)`.
     fn point(&self, c: u32, r: u32) -> Point3<f64> {
         let s = self.square_mm;
         let x = match self.pattern {
-            Pattern::Chessboard | Pattern::Circles => f64::from(c) * s,
+            Pattern::Chessboard | Pattern::Circles | Pattern::Charuco => f64::from(c) * s,
             Pattern::Acircles => f64::from(2 * c + r % 2) * s,
         };
         Point3::new(x, f64::from(r) * s, 0.0)
     }
 
     /// Whether board-frame `(x, y)` (inside the patterned area) is black.
-    fn is_black(&self, x: f64, y: f64, checker: &[f64; 4]) -> bool {
+    fn is_black(&self, x: f64, y: f64, checker: &[f64; 4], charuco: Option<&CharucoLayout>) -> bool {
         let s = self.square_mm;
+        if let Some(layout) = charuco {
+            return layout.is_black(x, y);
+        }
         match self.pattern {
             Pattern::Chessboard => {
                 let i = ((x - checker[0]) / s).floor() as i64;
                 let j = ((y - checker[1]) / s).floor() as i64;
                 (i + j) % 2 == 0
             }
-            Pattern::Circles | Pattern::Acircles => {
+            Pattern::Circles | Pattern::Acircles | Pattern::Charuco => {
                 let radius = if self.pattern == Pattern::Circles {
                     0.2 * s
                 } else {
@@ -268,8 +332,14 @@ impl ChessboardScene {
         let width = match self.pattern {
             Pattern::Chessboard | Pattern::Circles => f64::from(self.cols) * s,
             Pattern::Acircles => f64::from(2 * self.cols) * s,
+            // The print frame starts at the checkered area's corner.
+            Pattern::Charuco => f64::from(self.cols + 1) * s,
         };
-        let checker = [-s, -s, width, f64::from(self.rows) * s];
+        let checker = if self.pattern == Pattern::Charuco {
+            [0.0, 0.0, width, f64::from(self.rows + 1) * s]
+        } else {
+            [-s, -s, width, f64::from(self.rows) * s]
+        };
         let m = self.margin_squares * s;
         (
             checker,
@@ -292,6 +362,8 @@ pub struct BoardView {
     pub corners_right: Vec<Option<Point2<f64>>>,
     /// True when part of the board (margin included) leaves an image.
     pub partial: bool,
+    /// True when an inner corner lies outside the left or the right image.
+    pub cut: bool,
 }
 
 /// A rendered calibration set and its truth.
@@ -334,13 +406,29 @@ fn outline(ext: &[f64; 4], per_side: usize) -> Vec<Point3<f64>> {
     pts
 }
 
-/// Draw a board pose; returns it with whether it is partial, or `None` when it must be
-/// rejected.
+/// What a drawn pose must show.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Want {
+    /// The whole board and its margin in both images.
+    Whole,
+    /// Anything with a corner in each image (`keep_partial`).
+    Any,
+    /// An inner corner outside an image, and at least a third of the corners inside both.
+    Cut,
+}
+
+/// Share of the inner corners a cut view keeps inside both images.
+const CUT_MIN_INSIDE: f64 = 1.0 / 3.0;
+
+/// Draw a board pose; returns it with whether it is partial and whether it is cut, or
+/// `None` when it must be rejected.
 fn draw_pose(
     s: &ChessboardScene,
     rig: &StereoRig,
+    points: &[Point3<f64>],
+    want: Want,
     rng: &mut ChaCha8Rng,
-) -> Option<(Matrix3<f64>, Vector3<f64>, bool)> {
+) -> Option<(Matrix3<f64>, Vector3<f64>, bool, bool)> {
     let (checker, margin) = s.extents();
     let tilt = s.max_tilt_deg.to_radians();
     let dir = rng.gen_range(0.0..std::f64::consts::TAU);
@@ -349,7 +437,7 @@ fn draw_pose(
         * rotation(&Vector3::z(), rng.gen_range(-20.0f64..20.0).to_radians());
     let z = rng.gen_range(s.min_distance_mm..s.max_distance_mm);
     let k = &rig.left.intrinsics;
-    let spread = if s.keep_partial { 0.65 } else { 0.4 };
+    let spread = if want == Want::Whole { 0.4 } else { 0.65 };
     let u = k.cx + rng.gen_range(-spread..spread) * f64::from(s.width);
     let v = k.cy + rng.gen_range(-spread..spread) * f64::from(s.height);
     let centre_cam = Vector3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
@@ -365,9 +453,10 @@ fn draw_pose(
         pts.iter().map(|p| Point3::from(r * p.coords + t)).collect()
     };
     let boundary_left = to_left(&boundary);
-    let corners_left = to_left(&s.object_points());
+    let corners_left = to_left(points);
     let mut partial = false;
     let mut any_corner = true;
+    let mut inside_both = vec![true; points.len()];
     for right in [false, true] {
         let cam = if right { &rig.right } else { &rig.left };
         let to_cam = |p: &Point3<f64>| if right { rig.left_to_right(p) } else { *p };
@@ -377,12 +466,20 @@ fn draw_pose(
         }
         partial |= project_all(cam, &cam_pts, 2.0).iter().any(Option::is_none);
         let corners: Vec<Point3<f64>> = corners_left.iter().map(to_cam).collect();
-        any_corner &= project_all(cam, &corners, 2.0).iter().any(Option::is_some);
+        let seen = project_all(cam, &corners, 2.0);
+        any_corner &= seen.iter().any(Option::is_some);
+        for (inside, p) in inside_both.iter_mut().zip(&seen) {
+            *inside &= p.is_some();
+        }
     }
-    if partial && !s.keep_partial {
-        return None;
-    }
-    any_corner.then_some((r, t, partial))
+    let inside = inside_both.iter().filter(|&&b| b).count();
+    let cut = inside < points.len();
+    let keep = match want {
+        Want::Whole => !partial,
+        Want::Any => true,
+        Want::Cut => cut && inside as f64 >= CUT_MIN_INSIDE * points.len() as f64,
+    };
+    (keep && any_corner).then_some((r, t, partial, cut))
 }
 
 const WHITE: f32 = 0.92;
@@ -401,6 +498,11 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
     bar.inc(1);
     bar.set_message("views");
     let (checker, margin) = s.extents();
+    let charuco = match s.pattern {
+        Pattern::Charuco => Some(s.charuco_spec()?.layout()?),
+        _ => None,
+    };
+    let obj = s.object_points()?;
     let phase: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
     let wall = Shape::Plane {
         point: Vector3::new(0.0, 0.0, 3.0 * s.max_distance_mm),
@@ -410,14 +512,28 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
     let mut views = Vec::with_capacity(s.views);
     const ATTEMPTS: usize = 5000;
     for index in 0..s.views {
+        let want = match s.cut_views_pct {
+            // Views 0, 1, ... are cut where the running count of cut views steps up.
+            Some(pct) => {
+                let cut_before = (index as f64 * pct / 100.0).floor();
+                let cut_after = ((index + 1) as f64 * pct / 100.0).floor();
+                if cut_after > cut_before {
+                    Want::Cut
+                } else {
+                    Want::Whole
+                }
+            }
+            None if s.keep_partial => Want::Any,
+            None => Want::Whole,
+        };
         let mut pose = None;
         for _ in 0..ATTEMPTS {
-            pose = draw_pose(s, &rig, &mut rng);
+            pose = draw_pose(s, &rig, &obj, want, &mut rng);
             if pose.is_some() {
                 break;
             }
         }
-        let (r, t, partial) = pose.ok_or_else(|| SynthError::Placement {
+        let (r, t, partial, cut) = pose.ok_or_else(|| SynthError::Placement {
             what: format!("board view {}", index + 1),
             attempts: ATTEMPTS,
             hint: "the board does not fit in both images at these distances; raise min_distance_mm or use keep_partial"
@@ -435,7 +551,7 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
                     let in_checker =
                         p.x >= checker[0] && p.x < checker[2] && p.y >= checker[1] && p.y < checker[3];
                     let albedo = if in_checker {
-                        if s.is_black(p.x, p.y, &checker) {
+                        if s.is_black(p.x, p.y, &checker, charuco.as_ref()) {
                             BLACK
                         } else {
                             WHITE
@@ -466,7 +582,6 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
         let view_seed = seed.wrapping_mul(1000).wrapping_add(index as u64);
         let left = grey(render(&left_view, &left_rays, shade).to_bgr8(&s.sensor, view_seed ^ 0x1EF7)?)?;
         let right = grey(render(&right_view, &right_rays, shade).to_bgr8(&s.sensor, view_seed ^ 0x6A17)?)?;
-        let obj = s.object_points();
         let in_left: Vec<Point3<f64>> = obj.iter().map(|p| Point3::from(r * p.coords + t)).collect();
         let in_right: Vec<Point3<f64>> = in_left.iter().map(|p| rig.left_to_right(p)).collect();
         views.push(BoardView {
@@ -477,6 +592,7 @@ pub fn render_chessboard(s: &ChessboardScene, seed: u64) -> Result<ChessboardSet
             corners_left: project_all(&rig.left, &in_left, 0.0),
             corners_right: project_all(&rig.right, &in_right, 0.0),
             partial,
+            cut,
         });
         bar.inc(1);
     }
@@ -512,7 +628,7 @@ pub fn write_chessboard(dir: &Path, set: &ChessboardSet) -> Result<(), SynthErro
     };
     stereo_cv::io::write_atomic(&dir.join("truth.toml"), cal.to_toml_string().as_bytes())?;
     write_truth_yml(&dir.join("truth.yml"), set)?;
-    let mut csv = String::from("view,file_left,file_right,rx,ry,rz,tx_mm,ty_mm,tz_mm,partial\n");
+    let mut csv = String::from("view,file_left,file_right,rx,ry,rz,tx_mm,ty_mm,tz_mm,partial,cut\n");
     let mut corners = String::from("view,corner,col,row,u_left,v_left,u_right,v_right\n");
     let fmt = |p: &Option<Point2<f64>>| {
         p.map_or((String::new(), String::new()), |q| {
@@ -523,7 +639,7 @@ pub fn write_chessboard(dir: &Path, set: &ChessboardSet) -> Result<(), SynthErro
         let rv = rvec(&v.r_left_board);
         let t = v.t_left_board_mm;
         csv.push_str(&format!(
-            "{n},left_{n:0digits$}.png,right_{n:0digits$}.png,{:.12},{:.12},{:.12},{:.9},{:.9},{:.9},{}\n",
+            "{n},left_{n:0digits$}.png,right_{n:0digits$}.png,{:.12},{:.12},{:.12},{:.9},{:.9},{:.9},{},{}\n",
             rv.x,
             rv.y,
             rv.z,
@@ -531,6 +647,7 @@ pub fn write_chessboard(dir: &Path, set: &ChessboardSet) -> Result<(), SynthErro
             t.y,
             t.z,
             u8::from(v.partial),
+            u8::from(v.cut),
             n = i + 1
         ));
         for (k, (l, r)) in v.corners_left.iter().zip(&v.corners_right).enumerate() {

@@ -99,10 +99,21 @@ pub enum Kind {
         /// Square size, mm (the centre spacing of a circle grid).
         #[arg(long)]
         square_mm: Option<f64>,
-        /// What is printed on the board: chessboard, circles (symmetric grid) or acircles
-        /// (OpenCV's asymmetric grid); --cols/--rows then count circles.
+        /// What is printed on the board: chessboard, circles (symmetric grid), acircles
+        /// (OpenCV's asymmetric grid; --cols/--rows then count circles) or charuco (ArUco
+        /// markers in the white squares; --cols/--rows count inner corners).
         #[arg(long, value_enum)]
         pattern: Option<crate::chessboard::Pattern>,
+        /// ChArUco: marker side as a fraction of the square side (default 0.6).
+        #[arg(long)]
+        marker_ratio: Option<f64>,
+        /// ChArUco: OpenCV's name of the ArUco dictionary (default DICT_5X5_100).
+        #[arg(long)]
+        dict: Option<String>,
+        /// Share of the views (%) whose board is cut by an image border, spread over the
+        /// set; the others show the whole board.
+        #[arg(long)]
+        cut_views_pct: Option<f64>,
         /// Number of views (stereo pairs).
         #[arg(long)]
         views: Option<usize>,
@@ -315,6 +326,9 @@ pub fn run(args: Args) -> Result<()> {
             rows,
             square_mm,
             pattern,
+            marker_ratio,
+            dict,
+            cut_views_pct,
             views,
             size,
             keep_partial,
@@ -326,6 +340,11 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.rows, rows);
             set(&mut s.square_mm, square_mm);
             set(&mut s.pattern, pattern);
+            set(&mut s.marker_ratio, marker_ratio);
+            set(&mut s.dictionary, dict);
+            if cut_views_pct.is_some() {
+                s.cut_views_pct = cut_views_pct;
+            }
             set(&mut s.views, views);
             if let Some((w, h)) = size {
                 s.width = w;

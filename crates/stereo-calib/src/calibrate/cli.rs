@@ -18,6 +18,7 @@ use super::solve::{DistortionModel, SolveOptions};
 use super::worker::Budget;
 use calib_io::filestorage::Dialect;
 use calib_io::{opencv_yaml, ros};
+use stereo_cv::charuco::{self, Dictionary};
 
 /// Arguments of `stereo-calib calibrate`.
 #[derive(clap::Args, Debug)]
@@ -36,11 +37,21 @@ pub struct CalibrateArgs {
     /// grids the spacing s (see --target).
     #[arg(long)]
     pub square_mm: f64,
-    /// Calibration target: chessboard, circles (symmetric grid, centres s apart) or acircles
-    /// (OpenCV's asymmetric grid, centre (c, r) at ((2c + r mod 2) s, r s)), as
-    /// `stereo-calib board` prints them. --detector applies to chessboards only.
+    /// Calibration target: chessboard, circles (symmetric grid, centres s apart), acircles
+    /// (OpenCV's asymmetric grid, centre (c, r) at ((2c + r mod 2) s, r s)) or charuco (a
+    /// chessboard with ArUco markers in its white squares, --board counting inner corners as
+    /// for a chessboard; found when partly hidden or cut by the border), as `stereo-calib
+    /// board` prints them. --detector applies to chessboards only.
     #[arg(long, value_enum, default_value_t = Target::Chessboard)]
     pub target: Target,
+    /// ChArUco: the ArUco dictionary of the markers, OpenCV's name (DICT_5X5_100, or
+    /// 5x5_100; DICT_4X4_50 ... DICT_7X7_1000, DICT_ARUCO_ORIGINAL).
+    #[arg(long, default_value_t = Dictionary::DEFAULT, value_parser = str::parse::<Dictionary>)]
+    pub dict: Dictionary,
+    /// ChArUco: marker side as a fraction of the square side (OpenCV's markerLength /
+    /// squareLength).
+    #[arg(long, default_value_t = charuco::DEFAULT_MARKER_RATIO)]
+    pub marker_ratio: f64,
     /// Corner detector: auto (classic, SB as fallback), classic, or sb.
     #[arg(long, value_enum, default_value_t = Detector::Auto)]
     pub detector: Detector,
@@ -155,6 +166,12 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             args.square_mm
         );
     }
+    if args.target == Target::Charuco {
+        Board::charuco(cols, rows, args.square_mm, args.marker_ratio, args.dict)
+            .charuco_spec()
+            .check()
+            .map_err(|m| anyhow::anyhow!("--board/--marker-ratio/--dict: {m}"))?;
+    }
     if !(args.alpha.is_finite() && (args.alpha == -1.0 || (0.0..=1.0).contains(&args.alpha))) {
         bail!("--alpha must be -1 or between 0 and 1, got {}", args.alpha);
     }
@@ -207,6 +224,8 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             rows,
             square_mm: args.square_mm,
             target: args.target,
+            marker_ratio: args.marker_ratio,
+            dictionary: args.dict,
         },
         detector: args.detector,
         subpix_window: if args.subpix_window == 0 {

@@ -29,6 +29,8 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use stereo_cv::CvContext;
 
+use stereo_cv::charuco::{self, CharucoSpec, Dictionary};
+
 use super::error::CalibError;
 use super::worker::{Outcome, Pool};
 
@@ -44,6 +46,10 @@ pub enum Target {
     /// OpenCV's asymmetric circle grid: `rows` rows of `cols` circles, centre `(c, r)` at
     /// `((2c + r mod 2) s, r s)` with `s = square_mm`.
     Acircles,
+    /// A ChArUco board (OpenCV contrib's aruco): a chessboard of `cols x rows` inner corners
+    /// with ArUco markers in its white squares, found when partly hidden or cut by the image
+    /// border; each view calibrates with the corners it shows.
+    Charuco,
 }
 
 /// The calibration target: points per row and column, their spacing, and what is printed.
@@ -57,6 +63,10 @@ pub struct Board {
     /// translations come out in it).
     pub square_mm: f64,
     pub target: Target,
+    /// ChArUco only: marker side as a fraction of the square side.
+    pub marker_ratio: f64,
+    /// ChArUco only: the ArUco dictionary of the markers.
+    pub dictionary: Dictionary,
 }
 
 /// The smallest chessboard square findChessboardCorners can see, px: it drops quads under
@@ -69,6 +79,8 @@ impl Board {
     /// instead of letting every detector search each view for it.
     pub fn check_fits(&self, size: camera_model::ImageSize) -> Result<(), CalibError> {
         let across = match self.target {
+            // Seen in parts: any image size can show some of it.
+            Target::Charuco => return Ok(()),
             Target::Chessboard | Target::Circles => self.cols + 1,
             Target::Acircles => 2 * self.cols + 1,
         };
@@ -132,17 +144,49 @@ impl Board {
             rows,
             square_mm,
             target: Target::Chessboard,
+            marker_ratio: charuco::DEFAULT_MARKER_RATIO,
+            dictionary: Dictionary::DEFAULT,
         }
     }
 
+    /// A ChArUco board of `cols x rows` inner corners (`(cols + 1) x (rows + 1)` squares).
+    pub const fn charuco(
+        cols: u32,
+        rows: u32,
+        square_mm: f64,
+        marker_ratio: f64,
+        dictionary: Dictionary,
+    ) -> Self {
+        Board {
+            cols,
+            rows,
+            square_mm,
+            target: Target::Charuco,
+            marker_ratio,
+            dictionary,
+        }
+    }
+
+    /// The ChArUco description of this board (meaningful for [`Target::Charuco`]).
+    pub fn charuco_spec(&self) -> CharucoSpec {
+        CharucoSpec::new(
+            self.cols,
+            self.rows,
+            self.square_mm,
+            self.marker_ratio,
+            self.dictionary,
+        )
+    }
+
     /// Board points (corners or circle centres) in the board frame (z = 0), row by row, in
-    /// millimetres, as OpenCV's detectors order them.
+    /// millimetres, as OpenCV's detectors order them. (A ChArUco view has its own subset:
+    /// [`stereo_cv::charuco::CharucoLayout::object_points`].)
     pub fn object_points(&self) -> Vector<opencv::core::Point3f> {
         let mut v = Vector::new();
         for r in 0..self.rows {
             for c in 0..self.cols {
                 let x = match self.target {
-                    Target::Chessboard | Target::Circles => c,
+                    Target::Chessboard | Target::Circles | Target::Charuco => c,
                     Target::Acircles => 2 * c + r % 2,
                 };
                 v.push(opencv::core::Point3f::new(
@@ -194,8 +238,11 @@ enum Prep {
 /// A board found in one image.
 #[derive(Debug, Clone)]
 pub struct Found {
-    /// `rows * cols` corners, row by row, in pixels of the full image.
+    /// `rows * cols` corners, row by row, in pixels of the full image; for a ChArUco board
+    /// the corners found, in the order of `ids`.
     pub corners: Vector<Point2f>,
+    /// ChArUco only: the id of each corner (ascending); `None` for whole-board targets.
+    pub ids: Option<Vec<i32>>,
     /// Which attempt found it, e.g. `classic`, `sb+equalised`, `classic+scale 2`.
     pub method: String,
 }
@@ -210,6 +257,7 @@ pub type Detection = Result<Found, String>;
 fn attempts(board: &Board, detector: Detector, scale: f64) -> Vec<(Method, Prep)> {
     let methods: &[Method] = match (board.target, detector) {
         (Target::Circles, _) => &[Method::Circles],
+        (Target::Charuco, _) => &[],
         (Target::Acircles, _) => &[Method::Acircles],
         (Target::Chessboard, Detector::Auto) => &[Method::Classic, Method::Sb],
         (Target::Chessboard, Detector::Classic) => &[Method::Classic],
@@ -420,6 +468,9 @@ pub fn detect(
     window: SubPixWindow,
     pool: Option<&Pool>,
 ) -> Result<Detection, CalibError> {
+    if board.target == Target::Charuco {
+        return detect_charuco(grey, board);
+    }
     let scale = second_scale(grey.size().cv_context(|| "image size".into())?);
     let mut equalised: Option<Mat> = None;
     let mut scaled: Option<Mat> = None;
@@ -489,6 +540,7 @@ pub fn detect(
         }
         return Ok(Ok(Found {
             corners,
+            ids: None,
             method: name,
         }));
     }
@@ -496,6 +548,115 @@ pub fn detect(
         "no {board} board found (tried {})",
         tried.join(", ")
     )))
+}
+
+/// Fewest ChArUco corners a view must show (in one image, and in both images of a pair).
+pub const MIN_CHARUCO_CORNERS: usize = 6;
+
+/// ChArUco: markers, then the corners between them, on the image as is and, when that shows
+/// fewer than [`MIN_CHARUCO_CORNERS`], after contrast equalisation (the attempt with more
+/// corners is kept). Marker detection is bounded in time: it runs in this process.
+fn detect_charuco(grey: &Mat, board: &Board) -> Result<Detection, CalibError> {
+    let spec = board.charuco_spec();
+    let mut tried = Vec::new();
+    let mut best: Option<(charuco::CharucoDetection, &str)> = None;
+    for name in ["charuco", "charuco+equalised"] {
+        let found = if name == "charuco" {
+            charuco::detect(grey, &spec)?
+        } else {
+            charuco::detect(&equalise(grey)?, &spec)?
+        };
+        tried.push(format!(
+            "{name}: {} markers, {} corners",
+            found.markers,
+            found.ids.len()
+        ));
+        if best.as_ref().is_none_or(|(b, _)| found.ids.len() > b.ids.len()) {
+            best = Some((found, name));
+        }
+        if best
+            .as_ref()
+            .is_some_and(|(b, _)| b.ids.len() >= MIN_CHARUCO_CORNERS)
+        {
+            break;
+        }
+    }
+    Ok(match best {
+        Some((d, name)) if d.ids.len() >= MIN_CHARUCO_CORNERS => Ok(Found {
+            corners: d.corners,
+            ids: Some(d.ids),
+            method: name.to_owned(),
+        }),
+        _ => Err(format!(
+            "fewer than {MIN_CHARUCO_CORNERS} ChArUco corners of the {board} board ({}) found ({})",
+            spec.dictionary,
+            tried.join(", ")
+        )),
+    })
+}
+
+/// Ids (ascending), left corners and right corners of the ChArUco corners seen in both images.
+pub type CommonCorners = (Vec<i32>, Vector<Point2f>, Vector<Point2f>);
+
+/// The ChArUco corners seen in both images of a pair: left and right corners of the common
+/// ids, and those ids (ascending). `Err` says why the pair cannot be used: fewer than
+/// [`MIN_CHARUCO_CORNERS`] common corners, or fewer than two of them off the grid line that
+/// holds most of them (a row, column or diagonal: no homography, so no pose, from them).
+pub fn common_charuco(left: &Found, right: &Found, board: &Board) -> Result<CommonCorners, String> {
+    let (Some(li), Some(ri)) = (&left.ids, &right.ids) else {
+        return Err("no ChArUco corner ids".into());
+    };
+    let right_of: std::collections::HashMap<i32, Point2f> =
+        ri.iter().copied().zip(right.corners.iter()).collect();
+    let (mut ids, mut l, mut r) = (Vec::new(), Vector::new(), Vector::new());
+    for (&id, p) in li.iter().zip(left.corners.iter()) {
+        if let Some(&q) = right_of.get(&id) {
+            ids.push(id);
+            l.push(p);
+            r.push(q);
+        }
+    }
+    if ids.len() < MIN_CHARUCO_CORNERS {
+        return Err(format!(
+            "{} ChArUco corners seen in both images ({} left, {} right), fewer than {MIN_CHARUCO_CORNERS}",
+            ids.len(),
+            li.len(),
+            ri.len()
+        ));
+    }
+    let grid: Vec<(i64, i64)> = ids
+        .iter()
+        .map(|&id| {
+            (
+                i64::from(id) % i64::from(board.cols),
+                i64::from(id) / i64::from(board.cols),
+            )
+        })
+        .collect();
+    let on_line = most_on_one_line(&grid);
+    if on_line + 2 > grid.len() {
+        return Err(format!(
+            "the {} ChArUco corners seen in both images lie on one line of the board ({on_line} of them): they fix no pose",
+            grid.len()
+        ));
+    }
+    Ok((ids, l, r))
+}
+
+/// The largest number of grid points on one straight line.
+fn most_on_one_line(points: &[(i64, i64)]) -> usize {
+    let mut best = points.len().min(2);
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let n = points
+                .iter()
+                .filter(|p| (p.0 - a.0) * dy - (p.1 - a.1) * dx == 0)
+                .count();
+            best = best.max(n);
+        }
+    }
+    best
 }
 
 /// Put the right corners in the same order as the left ones: a chessboard with one even and
@@ -519,6 +680,10 @@ pub fn match_order(left: &Vector<Point2f>, right: &Vector<Point2f>) -> Vector<Po
 /// Quick check of other board sizes on one image, for the "no board anywhere" message: the
 /// usual mistake is to count squares instead of inner corners.
 pub fn guess_board_size(grey: &Mat, board: &Board, pool: Option<&Pool>) -> Option<(u32, u32)> {
+    if board.target == Target::Charuco {
+        // Any part of a ChArUco board is found: another size is not the usual mistake.
+        return None;
+    }
     let candidates = [
         (board.cols.saturating_sub(1), board.rows.saturating_sub(1)),
         (board.rows, board.cols),
@@ -550,6 +715,17 @@ mod tests {
         assert!(Board::parse_size("9").is_err());
         assert!(Board::parse_size("1x6").is_err());
         assert!(Board::parse_size("ax6").is_err());
+    }
+
+    #[test]
+    fn charuco_corners_on_one_line_fix_no_pose() {
+        let row: Vec<(i64, i64)> = (0..8).map(|c| (c, 2)).collect();
+        assert_eq!(most_on_one_line(&row), 8);
+        let mut diag: Vec<(i64, i64)> = (0..6).map(|i| (i, i)).collect();
+        diag.push((0, 3));
+        assert_eq!(most_on_one_line(&diag), 6);
+        let block: Vec<(i64, i64)> = (0..3).flat_map(|r| (0..3).map(move |c| (c, r))).collect();
+        assert_eq!(most_on_one_line(&block), 3);
     }
 
     #[test]

@@ -11,7 +11,7 @@ use opencv::imgcodecs;
 use rayon::prelude::*;
 use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
 
-use super::detect::{self, Board, Detection, Detector, SubPixWindow};
+use super::detect::{self, Board, Detection, Detector, SubPixWindow, Target};
 use super::error::CalibError;
 use super::inputs::{self, mat_size, PairInput, Unpaired};
 use super::preview;
@@ -235,7 +235,14 @@ fn no_board_error(detected: &[Detected], board: &Board, pool: Option<&Pool>) -> 
             )
         })
         .unwrap_or_else(|| {
-            ". Check --board (inner corners, one less than the squares per side), focus and lighting".into()
+            if board.target == Target::Charuco {
+                format!(
+                    ". Check --dict ({} here; the printed sheet states it), --board (inner corners, one less than the squares per side), focus and lighting",
+                    board.dictionary
+                )
+            } else {
+                ". Check --board (inner corners, one less than the squares per side), focus and lighting".into()
+            }
         });
     // Views whose search was stopped by the time budget: say so, with the attempts of the
     // first one (usually a board running out of the view).
@@ -302,17 +309,41 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
     let mut pairs = Vec::new();
     let mut methods = std::collections::HashMap::new();
     let mut sources = std::collections::HashMap::new();
+    let board = &settings.board;
+    let whole_board = board.object_points();
+    let charuco = match board.target {
+        Target::Charuco => Some(board.charuco_spec().layout()?),
+        _ => None,
+    };
     for d in detected {
-        match (&d.left, &d.right) {
-            (Ok(l), Ok(r)) => {
+        match (&d.left, &d.right, &charuco) {
+            (Ok(l), Ok(r), Some(layout)) => match detect::common_charuco(l, r, board) {
+                Ok((ids, left, right)) => {
+                    methods.insert(d.input.name.clone(), (l.method.clone(), r.method.clone()));
+                    pairs.push(PairCorners {
+                        name: d.input.name.clone(),
+                        left,
+                        right,
+                        object: layout.object_points(&ids)?,
+                        ids: Some(ids),
+                    });
+                }
+                Err(why) => rejected.push(Rejected {
+                    pair: d.input.name.clone(),
+                    reason: why,
+                }),
+            },
+            (Ok(l), Ok(r), None) => {
                 methods.insert(d.input.name.clone(), (l.method.clone(), r.method.clone()));
                 pairs.push(PairCorners {
                     name: d.input.name.clone(),
                     left: l.corners.clone(),
                     right: detect::match_order(&l.corners, &r.corners),
+                    object: whole_board.clone(),
+                    ids: None,
                 });
             }
-            (l, r) => {
+            (l, r, _) => {
                 let mut why = Vec::new();
                 let (lf, rf) = d.input.files();
                 if let Err(e) = l {
@@ -343,8 +374,7 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
     }
 
     let t1 = Instant::now();
-    let object_points = settings.board.object_points();
-    let sol = solve::solve(pairs, &object_points, size, &settings.solve)?;
+    let sol = solve::solve(pairs, size, &settings.solve)?;
     for d in &sol.dropped {
         rejected.push(Rejected {
             pair: d.name.clone(),
@@ -411,7 +441,7 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
             let title = format!("pair {}", p.name);
             previews.push((
                 format!("corners_{}.png", p.name),
-                preview::corners_pair(&l, &r, &p.left, &p.right, &settings.board, &title)?,
+                preview::corners_pair(&l, &r, p, &settings.board, &title)?,
             ));
             previews.push((
                 format!("rectified_{}.png", p.name),
@@ -438,12 +468,7 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
         tool: "stereo-calib",
         version: env!("CARGO_PKG_VERSION"),
         schema: super::report::REPORT_SCHEMA,
-        board: BoardReport {
-            target: b.target,
-            cols: b.cols,
-            rows: b.rows,
-            square_mm: b.square_mm,
-        },
+        board: BoardReport::new(b),
         image_width: size.width,
         image_height: size.height,
         detector: settings.detector,

@@ -10,6 +10,7 @@ use stereo_cv::CvContext;
 use super::detect::Board;
 use super::error::CalibError;
 use super::quality::{Coverage, COVERAGE_GRID};
+use super::solve::PairCorners;
 
 /// Spacing of the horizontal lines on rectified previews, pixels.
 pub const LINE_SPACING_PX: i32 = 32;
@@ -53,21 +54,34 @@ fn label(image: &mut Mat, text: &str, at: Point) -> Result<(), CalibError> {
     Ok(())
 }
 
-/// Left and right colour images with the detected corners drawn, side by side.
+/// Left and right colour images with the detected corners drawn, side by side: the
+/// whole-board pattern, or the ChArUco corners used (those seen in both images) with their
+/// ids.
 pub fn corners_pair(
     left: &Mat,
     right: &Mat,
-    left_corners: &Vector<Point2f>,
-    right_corners: &Vector<Point2f>,
+    pair: &PairCorners,
     board: &Board,
     title: &str,
 ) -> Result<Mat, CalibError> {
     let mut l = to_bgr(left)?;
     let mut r = to_bgr(right)?;
-    calib3d::draw_chessboard_corners(&mut l, board.pattern(), left_corners, true)
-        .cv_context(|| "drawChessboardCorners".into())?;
-    calib3d::draw_chessboard_corners(&mut r, board.pattern(), right_corners, true)
-        .cv_context(|| "drawChessboardCorners".into())?;
+    for (image, corners) in [(&mut l, &pair.left), (&mut r, &pair.right)] {
+        match &pair.ids {
+            Some(ids) => {
+                let ids: Vector<i32> = ids.iter().copied().collect();
+                opencv::aruco::draw_detected_corners_charuco(
+                    image,
+                    corners,
+                    &ids,
+                    Scalar::new(0.0, 0.0, 255.0, 0.0),
+                )
+                .cv_context(|| "drawDetectedCornersCharuco".into())?;
+            }
+            None => calib3d::draw_chessboard_corners(image, board.pattern(), corners, true)
+                .cv_context(|| "drawChessboardCorners".into())?,
+        }
+    }
     let mut out = hconcat(&l, &r)?;
     label(&mut out, title, Point::new(8, 22))?;
     Ok(out)

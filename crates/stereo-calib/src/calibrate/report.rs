@@ -77,11 +77,31 @@ impl CameraReport {
 /// Board description in the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct BoardReport {
-    /// `chessboard`, `circles` or `acircles`.
+    /// `chessboard`, `circles`, `acircles` or `charuco`.
     pub target: super::detect::Target,
     pub cols: u32,
     pub rows: u32,
     pub square_mm: f64,
+    /// ChArUco only: marker side, mm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub marker_mm: Option<f64>,
+    /// ChArUco only: OpenCV's name of the ArUco dictionary (`DICT_5X5_100`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dictionary: Option<String>,
+}
+
+impl BoardReport {
+    pub fn new(b: &super::detect::Board) -> Self {
+        let charuco = b.target == super::detect::Target::Charuco;
+        BoardReport {
+            target: b.target,
+            cols: b.cols,
+            rows: b.rows,
+            square_mm: b.square_mm,
+            marker_mm: charuco.then(|| b.charuco_spec().marker_mm),
+            dictionary: charuco.then(|| b.dictionary.to_string()),
+        }
+    }
 }
 
 /// Wall-clock time of the stages, seconds.
@@ -155,10 +175,11 @@ impl Report {
                 super::detect::Target::Chessboard => "inner corners",
                 super::detect::Target::Circles => "circles",
                 super::detect::Target::Acircles => "circles (asymmetric grid)",
+                super::detect::Target::Charuco => "inner corners, ChArUco",
             },
             b.square_mm,
             match b.target {
-                super::detect::Target::Chessboard => "squares",
+                super::detect::Target::Chessboard | super::detect::Target::Charuco => "squares",
                 _ => "spacing",
             },
             self.image_width,

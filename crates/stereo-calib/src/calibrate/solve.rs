@@ -37,12 +37,17 @@ pub const MONO_EPS: f64 = 1e-6;
 pub const STEREO_MAX_ITER: i32 = 30;
 pub const STEREO_EPS: f64 = 1e-6;
 
-/// Corners of one used pair.
+/// Corners of one used pair, and the board points they show (the whole board, or the
+/// ChArUco corners seen in both images).
 #[derive(Debug, Clone)]
 pub struct PairCorners {
     pub name: String,
     pub left: Vector<Point2f>,
     pub right: Vector<Point2f>,
+    /// Board-frame points (mm, z = 0) of the corners, in their order.
+    pub object: Vector<Point3f>,
+    /// ChArUco only: the corner ids, in their order.
+    pub ids: Option<Vec<i32>>,
 }
 
 /// One calibrated camera and how well it fits.
@@ -206,11 +211,10 @@ pub fn calibrate_mono(
 /// Calibrate both cameras, then the rig (`stereoCalibrateExtended`).
 pub fn calibrate_stereo(
     pairs: &[PairCorners],
-    object_points: &Vector<Point3f>,
     size: ImageSize,
     opts: &SolveOptions,
 ) -> Result<StereoFit, CalibError> {
-    let object: Vector<Vector<Point3f>> = pairs.iter().map(|_| object_points.clone()).collect();
+    let object: Vector<Vector<Point3f>> = pairs.iter().map(|p| p.object.clone()).collect();
     let img_l: Vector<Vector<Point2f>> = pairs.iter().map(|p| p.left.clone()).collect();
     let img_r: Vector<Vector<Point2f>> = pairs.iter().map(|p| p.right.clone()).collect();
     // The two cameras are independent: one core each.
@@ -371,15 +375,10 @@ pub fn outliers(per_view_px: &[(f64, f64)], min_pairs: usize, round: usize) -> V
 }
 
 /// Calibrate, apply the outlier rule, recalibrate (see the module docs).
-pub fn solve(
-    pairs: Vec<PairCorners>,
-    object_points: &Vector<Point3f>,
-    size: ImageSize,
-    opts: &SolveOptions,
-) -> Result<Solution, CalibError> {
+pub fn solve(pairs: Vec<PairCorners>, size: ImageSize, opts: &SolveOptions) -> Result<Solution, CalibError> {
     let mut used = pairs;
     let mut dropped = Vec::new();
-    let mut fit = calibrate_stereo(&used, object_points, size, opts)?;
+    let mut fit = calibrate_stereo(&used, size, opts)?;
     let rounds = if opts.reject_outliers {
         OUTLIER_MAX_ROUNDS
     } else {
@@ -401,7 +400,7 @@ pub fn solve(
         for i in drop_idx.into_iter().rev() {
             used.remove(i);
         }
-        fit = calibrate_stereo(&used, object_points, size, opts)?;
+        fit = calibrate_stereo(&used, size, opts)?;
     }
     Ok(Solution { fit, used, dropped })
 }
