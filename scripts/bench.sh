@@ -17,6 +17,7 @@ fi
 echo "## stereo-depth"; bash crates/stereo-depth/bench/depth_bench.sh
 echo "## stereo-calib"; /usr/bin/python3 crates/stereo-calib/bench/calib_bench.py
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
+echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json
 echo "## stereo-depth tune (four searches of up to 9 min each)"; bash crates/stereo-depth/bench/tune_bench.sh

@@ -284,6 +284,43 @@ def synth_table(y):
     return "\n".join(lines)
 
 
+def uncalibrated_table(u):
+    """forceps-track without calibration on misaligned rigs (crates/forceps-track/bench/uncalibrated_sweep.py)."""
+    import statistics
+
+    runs = u["runs"]
+    seeds = sorted({r["seed"] for r in runs})
+    lines = [
+        f"Run {u['date']} ({'load average ' + format(u['load_before'], '.1f') + ' before' if u.get('load_before') is not None else 'load not recorded'}), {u['frames']} frames per video at scale "
+        f"{u['scale']} of 2600x1000, seeds {seeds[0]}-{seeds[-1]} per kind; each seed draws the right view's "
+        "misalignment (roll up to 2 degrees, vertical shift up to 10 px at full size, zoom up to 1 %); true focal "
+        "length and baseline, no calibration; tip within 10 px at full size; depth error = median relative error "
+        "of the tip depth. `aligned`: the rendered video; `estimated`: the misaligned video, rectification "
+        "estimated from it (default); `unchecked`: the misaligned video with `--no-rectify-estimate`.",
+        "",
+        "| kind | run | tip within 10 px, median / worst seed | depth error, median / worst seed | row error before -> after, worst |",
+        "|---|---|---|---|---|",
+    ]
+    for kind in dict.fromkeys(r["kind"] for r in runs):
+        rs = [r for r in runs if r["kind"] == kind]
+        for n in ("aligned", "estimated", "unchecked"):
+            ok = [r[n] for r in rs if "error" not in r[n]]
+            failed = len(rs) - len(ok)
+            if not ok:
+                lines.append(f"| {kind} | {n} | all {failed} runs failed | | |")
+                continue
+            tips = [x["tip10"] for x in ok]
+            deps = [x["depth"] for x in ok]
+            rows = [(x["before_px"], x["after_px"]) for x in ok if x.get("after_px") is not None]
+            row = f"{max(b for b, _ in rows):.2f} -> {max(a for _, a in rows):.2f} px" if rows else "-"
+            note = f" ({failed} failed)" if failed else ""
+            lines.append(
+                f"| {kind} | {n}{note} | {100 * statistics.median(tips):.0f} / {100 * min(tips):.0f} % | "
+                f"{100 * statistics.median(deps):.1f} / {100 * max(deps):.1f} % | {row} |"
+            )
+    return "\n".join(lines)
+
+
 def main():
     doc = os.path.join(ROOT, "docs", "benchmarks.md")
     readme = os.path.join(ROOT, "README.md")
@@ -320,6 +357,10 @@ def main():
         replace_block(doc, "synth", synth_table(y))
         replace_block(os.path.join(ROOT, "docs", "stereo-synth.md"), "synth", synth_table(y))
         done.append("synth")
+    u = load("uncalibrated")
+    if u:
+        replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))
+        done.append("uncalibrated")
     print("bench_report: tables written for", ", ".join(done) if done else "nothing (no docs/bench/*.json)")
 
 
