@@ -119,7 +119,9 @@ fn invalid_parameters_name_key_value_and_rule() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("my.toml") && e.contains("median_sise") && e.contains("unknown field"),
+        e.contains("my.toml")
+            && e.contains("unknown key `post.median_sise`")
+            && e.contains("did you mean `median_size`?"),
         "{e}"
     );
     assert!(matches!(
