@@ -272,3 +272,74 @@ fn two_videos_on_the_command_line_are_read_as_videos() {
         b"not a video"
     );
 }
+
+#[path = "../../stereo-cv/tests/support/ros_writer.rs"]
+mod ros_writer;
+
+/// Issue 14: the calibration pairs recorded as two compressed image topics of a ROS 1 bag
+/// (the JPEG files' own bytes, the right camera 3 ms after the left) calibrate as the files
+/// do; `--bag` with an unknown topic lists the bag's topics.
+#[test]
+fn a_ros_bag_calibrates_as_its_images_do() {
+    use ros_writer::{compressed_msg, write_ros1_bag, BagMsg, Ser};
+    let Some(src) = require("calib/webcam-9x6-24mm") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let pairs = dir.path().join("pairs");
+    std::fs::create_dir_all(&pairs).unwrap();
+    pairs_dir(&src, &pairs);
+    let mut msgs = Vec::new();
+    for (i, n) in PAIRS.enumerate() {
+        let t = 1_700_000_000_000_000_000 + i as u64 * 100_000_000;
+        for (side, delay) in [("left", 0), ("right", 3_000_000)] {
+            let jpeg = std::fs::read(src.join(format!("{side}{n}.jpg"))).unwrap();
+            msgs.push(BagMsg {
+                topic: format!("/cam/{side}/image_raw/compressed"),
+                type_name: "sensor_msgs/CompressedImage".into(),
+                log_time_ns: t + delay,
+                data: compressed_msg(Ser::Ros1, t + delay, "jpeg", &jpeg),
+            });
+        }
+    }
+    let bag = dir.path().join("calib.bag");
+    write_ros1_bag(&bag, &msgs, 1 << 20);
+
+    let a = calibrate(&settings(Source::Pairs {
+        left: pairs.join("left*.jpg").display().to_string(),
+        right: pairs.join("right*.jpg").display().to_string(),
+    }))
+    .unwrap()
+    .report;
+    let b = calibrate(&settings(Source::Bag {
+        bag: bag.clone(),
+        left_topic: "/cam/left/image_raw/compressed".into(),
+        right_topic: "/cam/right/image_raw/compressed".into(),
+        every: 1,
+    }))
+    .unwrap()
+    .report;
+    assert_eq!(b.pairs_used, a.pairs_used);
+    let rel = (b.baseline_mm - a.baseline_mm).abs() / a.baseline_mm;
+    assert!(rel < SBS_REL_TOL, "{} vs {}", b.baseline_mm, a.baseline_mm);
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+        .arg("--bag")
+        .arg(&bag)
+        .args([
+            "--left-topic",
+            "/cam/left",
+            "--right-topic",
+            "/cam/right/image_raw/compressed",
+        ])
+        .args(["--board", "9x6", "--square-mm", "24.23", "-o"])
+        .arg(dir.path().join("calib.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("/cam/left/image_raw/compressed") && err.contains("calib.bag"),
+        "{err}"
+    );
+}

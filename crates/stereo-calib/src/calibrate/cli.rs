@@ -132,7 +132,17 @@ pub struct InputArgs {
     /// Side-by-side layout file (TOML with [left] and [right] crop rectangles).
     #[arg(long)]
     pub layout: Option<PathBuf>,
-    /// Use every N-th frame of --sbs-video, or of --left/--right videos.
+    /// A ROS 1 .bag or ROS 2 MCAP file: the image topics --left-topic and --right-topic
+    /// (sensor_msgs/Image or CompressedImage), paired by header stamp; see --every.
+    #[arg(long, requires_all = ["left_topic", "right_topic"], conflicts_with_all = ["left", "right", "sbs", "sbs_video"], value_parser = video_path())]
+    pub bag: Option<PathBuf>,
+    /// The left image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub left_topic: Option<String>,
+    /// The right image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub right_topic: Option<String>,
+    /// Use every N-th frame of --sbs-video, of --left/--right videos, or of --bag.
     #[arg(long, default_value_t = 1)]
     pub every: usize,
 }
@@ -187,6 +197,21 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
         &args.input.sbs,
         &args.input.sbs_video,
     ) {
+        _ if args.input.bag.is_some() => match (
+            &args.input.bag,
+            &args.input.left_topic,
+            &args.input.right_topic,
+        ) {
+            (Some(bag), Some(l), Some(r)) => Source::Bag {
+                bag: bag.clone(),
+                left_topic: l.clone(),
+                right_topic: r.clone(),
+                every: args.input.every,
+            },
+            _ => bail!(
+                "--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"
+            ),
+        },
         (Some(l), Some(r), None, None) => match stereo_cv::source::StereoInput::pair(l, r) {
             stereo_cv::source::StereoInput::Videos { left, right } => Source::Videos {
                 left,
@@ -207,7 +232,9 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             layout: layout()?,
             every: args.input.every,
         },
-        _ => bail!("give the views as --left and --right, or --sbs, or --sbs-video (exactly one of them)"),
+        _ => bail!(
+            "give the views as --left and --right, or --sbs, or --sbs-video, or --bag (exactly one of them)"
+        ),
     };
     if args.output.output.is_none()
         && args.output.opencv_yaml.is_none()
@@ -330,6 +357,7 @@ pub fn check_outputs(args: &CalibrateArgs) -> anyhow::Result<()> {
         }
     }
     inputs.extend(args.input.sbs_video.iter().map(|p| Input::new("--sbs-video", p)));
+    inputs.extend(args.input.bag.iter().map(|p| Input::new("--bag", p)));
     inputs.extend(args.input.layout.iter().map(|p| Input::new("--layout", p)));
     let o = &args.output;
     let mut outs = Vec::new();

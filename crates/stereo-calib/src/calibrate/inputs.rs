@@ -113,7 +113,24 @@ pub fn sbs_video_frames(
         input: video.display().to_string(),
         layout: *layout,
     };
-    video_frames(&input, video, every)
+    Ok(video_frames(&input, video, every)?.0)
+}
+
+/// Every `every`-th stereo pair of two image topics of a ROS 1 `.bag` or ROS 2 MCAP file,
+/// paired by header stamp (`stereo_cv::source`); messages without a partner are returned to
+/// be named in a warning, as unpaired image files are.
+pub fn bag_frames(
+    bag: &Path,
+    left_topic: &str,
+    right_topic: &str,
+    every: usize,
+) -> Result<(Vec<PairInput>, Vec<Unpaired>), CalibError> {
+    let input = StereoInput::Bag {
+        path: bag.to_path_buf(),
+        left_topic: left_topic.to_string(),
+        right_topic: right_topic.to_string(),
+    };
+    video_frames(&input, bag, every)
 }
 
 /// Every `every`-th frame pair of a left and a right video, read in step. Videos of
@@ -123,16 +140,21 @@ pub fn two_video_frames(left: &Path, right: &Path, every: usize) -> Result<Vec<P
         left: left.to_path_buf(),
         right: right.to_path_buf(),
     };
-    video_frames(&input, left, every)
+    Ok(video_frames(&input, left, every)?.0)
 }
 
 /// `video` names the views in messages (`VIDEO#frameN`).
-fn video_frames(input: &StereoInput, video: &Path, every: usize) -> Result<Vec<PairInput>, CalibError> {
+fn video_frames(
+    input: &StereoInput,
+    video: &Path,
+    every: usize,
+) -> Result<(Vec<PairInput>, Vec<Unpaired>), CalibError> {
     if every == 0 {
         return Err(CalibError::setting("--every", "must be at least 1"));
     }
     let options = SourceOptions {
         every,
+        allow_unpaired: true,
         ..SourceOptions::default()
     };
     let layout_error = |e: CvError| match e {
@@ -164,7 +186,7 @@ fn video_frames(input: &StereoInput, video: &Path, every: usize) -> Result<Vec<P
     for w in source.warnings() {
         eprintln!("stereo-calib: warning: {w}");
     }
-    Ok(out)
+    Ok((out, source.unpaired().to_vec()))
 }
 
 fn split_sbs(frame: &Mat, layout: &SbsLayout, what: &Path) -> Result<(Mat, Mat), CalibError> {

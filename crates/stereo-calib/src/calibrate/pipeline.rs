@@ -39,6 +39,13 @@ pub enum Source {
         layout: PathBuf,
         every: usize,
     },
+    /// Every `every`-th stereo pair of two image topics of a ROS 1 `.bag` or ROS 2 MCAP file.
+    Bag {
+        bag: PathBuf,
+        left_topic: String,
+        right_topic: String,
+        every: usize,
+    },
 }
 
 /// Validated settings of one calibration.
@@ -148,6 +155,12 @@ fn load_inputs(source: &Source) -> Result<(Vec<PairInput>, Vec<Unpaired>), Calib
         Source::Videos { left, right, every } => {
             Ok((inputs::two_video_frames(left, right, *every)?, Vec::new()))
         }
+        Source::Bag {
+            bag,
+            left_topic,
+            right_topic,
+            every,
+        } => inputs::bag_frames(bag, left_topic, right_topic, *every),
     }
 }
 
