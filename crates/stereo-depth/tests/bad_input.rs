@@ -341,10 +341,9 @@ fn issue_10_a_jpeg_cut_to_a_third_is_refused() {
     assert!(!dir.path().join("cut").join("disparity.pfm").exists());
 }
 
-/// A 20-frame side-by-side MP4 from stereo-synth in `dir` (with its `layout.toml` and
-/// `calib.toml`), and a copy `flipped.mp4` with every 7th byte of its middle 80 % flipped:
-/// OpenCV's decoder gives up after a frame or two.
-fn bit_flipped_video(dir: &Path) -> PathBuf {
+/// A 20-frame side-by-side MP4 from stereo-synth, `dir/video.mp4`, with its `layout.toml`
+/// and `calib.toml`.
+fn synth_video(dir: &Path) -> PathBuf {
     let scene = stereo_synth::video::VideoScene {
         frames: 20,
         scale: 0.25,
@@ -352,7 +351,13 @@ fn bit_flipped_video(dir: &Path) -> PathBuf {
         ..Default::default()
     };
     stereo_synth::video::write_video(dir, &scene, 1).unwrap();
-    let mut bytes = std::fs::read(dir.join("video.mp4")).unwrap();
+    dir.join("video.mp4")
+}
+
+/// [`synth_video`] and a copy `flipped.mp4` with every 7th byte of its middle 80 % flipped:
+/// OpenCV's decoder gives up after a frame or two.
+fn bit_flipped_video(dir: &Path) -> PathBuf {
+    let mut bytes = std::fs::read(synth_video(dir)).unwrap();
     let n = bytes.len();
     for i in (n / 10..n * 9 / 10).step_by(7) {
         bytes[i] ^= 0x5A;
@@ -370,14 +375,7 @@ fn bit_flipped_video(dir: &Path) -> PathBuf {
 #[test]
 fn issue_10_concealed_video_damage_is_a_warning() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = stereo_synth::video::VideoScene {
-        frames: 20,
-        scale: 0.25,
-        supersample: 1,
-        ..Default::default()
-    };
-    stereo_synth::video::write_video(dir.path(), &scene, 1).unwrap();
-    let mut bytes = std::fs::read(dir.path().join("video.mp4")).unwrap();
+    let mut bytes = std::fs::read(synth_video(dir.path())).unwrap();
     let middle = bytes.len() / 2;
     for b in &mut bytes[middle..middle + 4] {
         *b ^= 0x5A;
