@@ -197,21 +197,19 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
         &args.input.sbs,
         &args.input.sbs_video,
     ) {
-        _ if args.input.bag.is_some() => match (
-            &args.input.bag,
-            &args.input.left_topic,
-            &args.input.right_topic,
-        ) {
-            (Some(bag), Some(l), Some(r)) => Source::Bag {
-                bag: bag.clone(),
-                left_topic: l.clone(),
-                right_topic: r.clone(),
-                every: args.input.every,
-            },
-            _ => bail!(
+        _ if args.input.bag.is_some() => {
+            match (&args.input.bag, &args.input.left_topic, &args.input.right_topic) {
+                (Some(bag), Some(l), Some(r)) => Source::Bag {
+                    bag: bag.clone(),
+                    left_topic: l.clone(),
+                    right_topic: r.clone(),
+                    every: args.input.every,
+                },
+                _ => bail!(
                 "--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"
             ),
-        },
+            }
+        }
         (Some(l), Some(r), None, None) => match stereo_cv::source::StereoInput::pair(l, r) {
             stereo_cv::source::StereoInput::Videos { left, right } => Source::Videos {
                 left,
