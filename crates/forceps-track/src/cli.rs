@@ -45,6 +45,16 @@ pub struct Args {
     /// Right video, or folder of right images.
     #[arg(long, value_name = "PATH", requires = "left", value_parser = video_path())]
     pub right: Option<PathBuf>,
+    /// A ROS 1 .bag or ROS 2 MCAP recording (a dVRK bag, say): the image topics --left-topic
+    /// and --right-topic (sensor_msgs/Image or CompressedImage), paired by header stamp.
+    #[arg(long, value_name = "FILE", requires_all = ["left_topic", "right_topic"], conflicts_with_all = ["video", "left", "right"], value_parser = video_path())]
+    pub bag: Option<PathBuf>,
+    /// The left image topic of --bag.
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    pub left_topic: Option<String>,
+    /// The right image topic of --bag.
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    pub right_topic: Option<String>,
     /// Box around the instrument's tip in left-view pixels (after the crop, rectified when
     /// --calib is given). Without it the box is drawn on the first frame (needs a display).
     #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
@@ -134,6 +144,7 @@ fn check_outputs(a: &Args, s: &Settings) -> anyhow::Result<()> {
         ("--video", &a.video),
         ("--left", &a.left),
         ("--right", &a.right),
+        ("--bag", &a.bag),
         ("--layout", &a.layout),
         ("--params", &a.params),
         ("--track-params", &a.track_params),
@@ -178,6 +189,14 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
 /// Validate the arguments into settings (no frame is read yet).
 pub fn settings(a: &Args) -> anyhow::Result<Settings> {
     let source = match (&a.video, &a.left, &a.right) {
+        _ if a.bag.is_some() => match (&a.bag, &a.left_topic, &a.right_topic) {
+            (Some(bag), Some(l), Some(r)) => SourceSpec::Bag {
+                bag: bag.clone(),
+                left_topic: l.clone(),
+                right_topic: r.clone(),
+            },
+            _ => bail!("--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"),
+        },
         (Some(video), None, None) => {
             let base = match &a.layout {
                 Some(p) => Some(SbsLayout::load(p)?),
@@ -205,7 +224,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
                 right: right.clone(),
             }
         }
-        _ => bail!("give the input: --video FILE (side-by-side) or --left PATH --right PATH"),
+        _ => bail!("give the input: --video FILE (side-by-side), --left PATH --right PATH, or --bag FILE with --left-topic and --right-topic"),
     };
     let depth = match (a.calib.first(), a.focal_px, a.baseline_mm) {
         (Some(p), _, _) => DepthSource::Calibration {

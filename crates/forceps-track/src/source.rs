@@ -22,6 +22,12 @@ pub enum SourceSpec {
     SideBySide { video: PathBuf, layout: SbsLayout },
     /// Two videos or two image folders (a folder is read as an image sequence).
     Pair { left: PathBuf, right: PathBuf },
+    /// Two image topics of a ROS 1 `.bag` or ROS 2 MCAP file, paired by header stamp.
+    Bag {
+        bag: PathBuf,
+        left_topic: String,
+        right_topic: String,
+    },
 }
 
 impl SourceSpec {
@@ -32,6 +38,15 @@ impl SourceSpec {
                 layout: *layout,
             },
             SourceSpec::Pair { left, right } => StereoInput::pair(left, right),
+            SourceSpec::Bag {
+                bag,
+                left_topic,
+                right_topic,
+            } => StereoInput::Bag {
+                path: bag.clone(),
+                left_topic: left_topic.clone(),
+                right_topic: right_topic.clone(),
+            },
         }
     }
 }
@@ -45,14 +60,26 @@ pub struct FrameSource {
 impl FrameSource {
     /// Open `spec`, to read `max_frames` frames at most (`None`: all).
     pub fn open(spec: &SourceSpec, max_frames: Option<usize>) -> Result<Self, TrackError> {
+        // A bag's message without a partner (a dropped frame) is skipped with a warning, not
+        // an error: the rest of the recording is still worth tracking.
+        let bag = matches!(spec, SourceSpec::Bag { .. });
         let options = SourceOptions {
             read_ahead: 0,
             max_frames,
+            allow_unpaired: bag,
             ..SourceOptions::default()
         };
-        Ok(Self {
-            source: StereoSource::open(&spec.input(), &options)?,
-        })
+        let source = StereoSource::open(&spec.input(), &options)?;
+        let unpaired = source.unpaired();
+        if let Some(first) = unpaired.first() {
+            eprintln!(
+                "forceps-track: warning: {} message(s) without a partner skipped, first {}: {}",
+                unpaired.len(),
+                first.file.display(),
+                first.reason
+            );
+        }
+        Ok(Self { source })
     }
 
     /// Frames per second of the video (`None` for image sequences).
