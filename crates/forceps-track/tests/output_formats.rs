@@ -53,10 +53,9 @@ fn csv_is_plain_json_has_the_notes_and_tum_is_the_tip_in_metres() {
         .as_f64()
         .expect("the video's frame rate in the summary");
     assert!(fps > 0.0);
-    assert_eq!(
-        summary["rectification"],
-        "none (the views are taken as rectified)"
-    );
+    // Without --calib the views' row alignment is checked (they are aligned here).
+    let how = summary["rectification"].as_str().unwrap();
+    assert!(how.starts_with("none: the views are row-aligned"), "{how}");
     for r in &rows {
         let c = r
             .f("tip_confidence")
