@@ -239,3 +239,69 @@ fn an_unknown_topic_lists_the_topics_and_a_truncated_bag_is_a_clear_error() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--left-topic"), "{}", stderr(&o));
 }
+
+/// `stereo-depth tune --auto --bag`: a short seeded search on the MCAP file's raw topics ends
+/// at the parameter set the same search finds on the images they hold.
+#[test]
+fn tune_on_a_bag_finds_what_it_finds_on_the_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let images = dir.path().join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    let mcap = dir.path().join("stereo.mcap");
+    write_mcap(&mcap, &scene(&images, Ser::Cdr, 0), false);
+    let search = [
+        "--auto",
+        "--rectified",
+        "--score",
+        "self",
+        "--frames",
+        "3",
+        "--max-evals",
+        "6",
+        "--budget-s",
+        "0",
+        "-q",
+    ];
+    let tuned = |input: &[&std::ffi::OsStr], name: &str| -> String {
+        let out = dir.path().join(name);
+        let o = tool()
+            .arg("tune")
+            .args(input)
+            .args(search)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        // The set itself, without the header comments that name the input and the time.
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with("description"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let (l, r) = (images.join("*_left.png"), images.join("*_right.png"));
+    let from_images = tuned(
+        &[
+            "--left".as_ref(),
+            l.as_os_str(),
+            "--right".as_ref(),
+            r.as_os_str(),
+        ],
+        "images.toml",
+    );
+    let from_bag = tuned(
+        &[
+            "--bag".as_ref(),
+            mcap.as_os_str(),
+            "--left-topic".as_ref(),
+            "/stereo/left/image_raw".as_ref(),
+            "--right-topic".as_ref(),
+            "/stereo/right/image_raw".as_ref(),
+        ],
+        "bag.toml",
+    );
+    assert!(from_images.contains("num_disparities"), "{from_images}");
+    assert_eq!(from_bag, from_images);
+}

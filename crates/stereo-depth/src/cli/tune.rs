@@ -41,6 +41,16 @@ pub struct TuneArgs {
     /// Side-by-side layout TOML.
     #[arg(long)]
     pub layout: Option<PathBuf>,
+    /// A ROS 1 .bag or ROS 2 MCAP file: the image topics --left-topic and --right-topic,
+    /// paired by header stamp (as stereo-depth --bag).
+    #[arg(long, requires_all = ["left_topic", "right_topic"], conflicts_with_all = ["left", "sbs"], value_parser = super::video_path())]
+    pub bag: Option<PathBuf>,
+    /// The left image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub left_topic: Option<String>,
+    /// The right image topic of --bag.
+    #[arg(long, requires = "bag")]
+    pub right_topic: Option<String>,
     /// Calibration file(s) in any supported format; the frames are rectified first unless
     /// --rectified is given.
     #[arg(long, num_args = 1..=2)]
@@ -181,6 +191,9 @@ fn start_params(args: &TuneArgs) -> Result<DepthParams> {
 }
 
 fn input_of(args: &TuneArgs) -> Result<StereoInput> {
+    if let Some(bag) = &args.bag {
+        return super::inputs::bag_input(bag, &args.left_topic, &args.right_topic);
+    }
     if let Some(sbs) = &args.sbs {
         let layout_path = args
             .layout
@@ -192,7 +205,7 @@ fn input_of(args: &TuneArgs) -> Result<StereoInput> {
         });
     }
     let (Some(l), Some(r)) = (&args.left, &args.right) else {
-        bail!("give --left and --right, or --sbs with --layout");
+        bail!("give --left and --right, --sbs with --layout, or --bag with --left-topic and --right-topic");
     };
     Ok(StereoInput::pair(l, r))
 }
@@ -210,6 +223,8 @@ fn source_options(args: &TuneArgs) -> SourceOptions {
     SourceOptions {
         every: args.every,
         max_frames: args.max_frames,
+        // A bag's message without a partner is skipped: tuning needs a sample, not every frame.
+        allow_unpaired: args.bag.is_some(),
         ..SourceOptions::default()
     }
 }
