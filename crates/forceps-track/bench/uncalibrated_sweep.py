@@ -13,8 +13,8 @@ the tilted one taken as it is (--no-rectify-estimate). Figures per run:
   depth   median relative error of depth_mm against the true tip depth
   before / after   the row errors track.json reports (px), and which rectification was used
 
-Prints one line per video and, per kind, the median and the worst seed (Markdown), and
-writes everything as JSON (--json).
+Prints one line per video and writes everything as JSON (--json); scripts/bench_report.py
+makes the table (per kind, median and worst seed) from that JSON.
 
 Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
   /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py [--seeds 5] [--frames 30]
@@ -152,26 +152,6 @@ def main():
             e = r["estimated"]
             print(f"{kind} seed {seed} {r['misalignment']}: " + "; ".join(cells)
                   + (f"; rows {e.get('before_px')} -> {e.get('after_px')} px ({e.get('rectification')})" if "error" not in e else ""), flush=True)
-    print()
-    print("| kind | run | tip within 10 px, median / worst seed | depth error, median / worst seed | row error after, worst |")
-    print("|---|---|---|---|---|")
-    for kind in args.kinds.split(","):
-        rs = [r for r in results if r["kind"] == kind]
-        for n in ("aligned", "estimated", "unchecked"):
-            ok = [r[n] for r in rs if "error" not in r[n]]
-            failed = len(rs) - len(ok)
-            if not ok:
-                print(f"| {kind} | {n} | all {failed} failed | | |")
-                continue
-            tips = [x["tip10"] for x in ok]
-            deps = [x["depth"] for x in ok]
-            after = [x["after_px"] for x in ok if x.get("after_px") is not None]
-            print(f"| {kind} | {n} | {100 * statistics.median(tips):.0f} / {100 * min(tips):.0f} % | "
-                  f"{100 * statistics.median(deps):.1f} / {100 * max(deps):.1f} % | "
-                  f"{max(after):.2f} px |" if after else
-                  f"| {kind} | {n} | {100 * statistics.median(tips):.0f} / {100 * min(tips):.0f} % | "
-                  f"{100 * statistics.median(deps):.1f} / {100 * max(deps):.1f} % | - |"
-                  + (f" ({failed} failed)" if failed else ""))
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"date": DATE, "load_before": LOAD, "frames": args.frames, "scale": args.scale,

@@ -188,16 +188,13 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
 
 /// Validate the arguments into settings (no frame is read yet).
 pub fn settings(a: &Args) -> anyhow::Result<Settings> {
-    let source = match (&a.video, &a.left, &a.right) {
-        _ if a.bag.is_some() => match (&a.bag, &a.left_topic, &a.right_topic) {
-            (Some(bag), Some(l), Some(r)) => SourceSpec::Bag {
-                bag: bag.clone(),
-                left_topic: l.clone(),
-                right_topic: r.clone(),
-            },
-            _ => bail!("--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"),
-        },
-        (Some(video), None, None) => {
+    let source = match (&a.bag, &a.video, &a.left, &a.right) {
+        (Some(bag), ..) => SourceSpec::Bag(stereo_cv::source::StereoInput::bag(
+            bag,
+            a.left_topic.as_deref(),
+            a.right_topic.as_deref(),
+        )?),
+        (None, Some(video), None, None) => {
             let base = match &a.layout {
                 Some(p) => Some(SbsLayout::load(p)?),
                 None => None,
@@ -215,7 +212,7 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
                 layout,
             }
         }
-        (None, Some(left), Some(right)) => {
+        (None, None, Some(left), Some(right)) => {
             if a.layout.is_some() || a.left_roi.is_some() || a.right_roi.is_some() {
                 bail!("--layout, --left-roi and --right-roi apply to a side-by-side --video only");
             }

@@ -179,8 +179,11 @@ impl Rectifier {
     pub fn left<'a>(&self, raw: &'a Mat) -> Result<Cow<'a, Mat>, TrackError> {
         match (&self.inner, &self.estimated) {
             (Some(r), _) => Ok(r.left(raw)?),
-            (None, Some(m)) => Ok(Cow::Owned(m.rectify_left(raw)?)),
-            (None, None) => Ok(Cow::Borrowed(raw)),
+            // The similarity of the right view alone leaves the left as it is: no remap.
+            (None, Some(m)) if self.check.as_ref().is_some_and(|e| e.moves_left()) => {
+                Ok(Cow::Owned(m.rectify_left(raw)?))
+            }
+            (None, _) => Ok(Cow::Borrowed(raw)),
         }
     }
 

@@ -22,12 +22,9 @@ pub enum SourceSpec {
     SideBySide { video: PathBuf, layout: SbsLayout },
     /// Two videos or two image folders (a folder is read as an image sequence).
     Pair { left: PathBuf, right: PathBuf },
-    /// Two image topics of a ROS 1 `.bag` or ROS 2 MCAP file, paired by header stamp.
-    Bag {
-        bag: PathBuf,
-        left_topic: String,
-        right_topic: String,
-    },
+    /// Two image topics of a ROS 1 `.bag` or ROS 2 MCAP file, paired by header stamp
+    /// ([`StereoInput::Bag`]).
+    Bag(StereoInput),
 }
 
 impl SourceSpec {
@@ -38,15 +35,7 @@ impl SourceSpec {
                 layout: *layout,
             },
             SourceSpec::Pair { left, right } => StereoInput::pair(left, right),
-            SourceSpec::Bag {
-                bag,
-                left_topic,
-                right_topic,
-            } => StereoInput::Bag {
-                path: bag.clone(),
-                left_topic: left_topic.clone(),
-                right_topic: right_topic.clone(),
-            },
+            SourceSpec::Bag(input) => input.clone(),
         }
     }
 }
@@ -62,7 +51,7 @@ impl FrameSource {
     pub fn open(spec: &SourceSpec, max_frames: Option<usize>) -> Result<Self, TrackError> {
         // A bag's message without a partner (a dropped frame) is skipped with a warning, not
         // an error: the rest of the recording is still worth tracking.
-        let bag = matches!(spec, SourceSpec::Bag { .. });
+        let bag = matches!(spec, SourceSpec::Bag(_));
         let options = SourceOptions {
             read_ahead: 0,
             max_frames,

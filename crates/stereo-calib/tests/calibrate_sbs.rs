@@ -312,9 +312,11 @@ fn a_ros_bag_calibrates_as_its_images_do() {
     .unwrap()
     .report;
     let b = calibrate(&settings(Source::Bag {
-        bag: bag.clone(),
-        left_topic: "/cam/left/image_raw/compressed".into(),
-        right_topic: "/cam/right/image_raw/compressed".into(),
+        input: stereo_cv::source::StereoInput::Bag {
+            path: bag.clone(),
+            left_topic: "/cam/left/image_raw/compressed".into(),
+            right_topic: "/cam/right/image_raw/compressed".into(),
+        },
         every: 1,
     }))
     .unwrap()

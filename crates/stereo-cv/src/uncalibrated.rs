@@ -49,6 +49,12 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// Whether the left view is moved (the fundamental-matrix path); the similarity of the
+    /// right view alone leaves it as it is.
+    pub fn moves_left(&self) -> bool {
+        self.homographies.is_some_and(|(h1, _)| h1 != Matrix3::identity())
+    }
+
     /// Whether there were enough matches to measure the row error at all.
     pub fn checked(&self) -> bool {
         self.row_error_before_px.is_finite()
@@ -65,7 +71,7 @@ impl Estimate {
                 "none: the views are row-aligned (median row error {:.2} px over {} feature matches)",
                 self.row_error_before_px, self.matches
             ),
-            Some((h1, h2)) if h1 == Matrix3::identity() => format!(
+            Some((_, h2)) if !self.moves_left() => format!(
                 "estimated from the video: the right view turned by {:.2} deg, scaled by {:.4} and moved by {:.1} px vertically to the left view's rows (fitted on {} of {} feature matches): median row error {:.2} px before, {:.2} px after",
                 h2[(1, 0)].atan2(h2[(0, 0)]).to_degrees(),
                 h2[(1, 0)].hypot(h2[(0, 0)]),

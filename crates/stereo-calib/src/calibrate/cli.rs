@@ -192,25 +192,21 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             .ok_or_else(|| anyhow::anyhow!("--layout is needed with --sbs and --sbs-video"))
     };
     let source = match (
+        &args.input.bag,
         &args.input.left,
         &args.input.right,
         &args.input.sbs,
         &args.input.sbs_video,
     ) {
-        _ if args.input.bag.is_some() => {
-            match (&args.input.bag, &args.input.left_topic, &args.input.right_topic) {
-                (Some(bag), Some(l), Some(r)) => Source::Bag {
-                    bag: bag.clone(),
-                    left_topic: l.clone(),
-                    right_topic: r.clone(),
-                    every: args.input.every,
-                },
-                _ => bail!(
-                "--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"
-            ),
-            }
-        }
-        (Some(l), Some(r), None, None) => match stereo_cv::source::StereoInput::pair(l, r) {
+        (Some(bag), ..) => Source::Bag {
+            input: stereo_cv::source::StereoInput::bag(
+                bag,
+                args.input.left_topic.as_deref(),
+                args.input.right_topic.as_deref(),
+            )?,
+            every: args.input.every,
+        },
+        (None, Some(l), Some(r), None, None) => match stereo_cv::source::StereoInput::pair(l, r) {
             stereo_cv::source::StereoInput::Videos { left, right } => Source::Videos {
                 left,
                 right,
@@ -221,11 +217,11 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
                 right: r.clone(),
             },
         },
-        (None, None, Some(p), None) => Source::SbsImages {
+        (None, None, None, Some(p), None) => Source::SbsImages {
             pattern: p.clone(),
             layout: layout()?,
         },
-        (None, None, None, Some(v)) => Source::SbsVideo {
+        (None, None, None, None, Some(v)) => Source::SbsVideo {
             video: v.clone(),
             layout: layout()?,
             every: args.input.every,

@@ -119,18 +119,13 @@ pub fn sbs_video_frames(
 /// Every `every`-th stereo pair of two image topics of a ROS 1 `.bag` or ROS 2 MCAP file,
 /// paired by header stamp (`stereo_cv::source`); messages without a partner are returned to
 /// be named in a warning, as unpaired image files are.
-pub fn bag_frames(
-    bag: &Path,
-    left_topic: &str,
-    right_topic: &str,
-    every: usize,
-) -> Result<(Vec<PairInput>, Vec<Unpaired>), CalibError> {
-    let input = StereoInput::Bag {
-        path: bag.to_path_buf(),
-        left_topic: left_topic.to_string(),
-        right_topic: right_topic.to_string(),
+pub fn bag_frames(input: &StereoInput, every: usize) -> Result<(Vec<PairInput>, Vec<Unpaired>), CalibError> {
+    // The file names the views in messages (`FILE#frameN`).
+    let name = match input {
+        StereoInput::Bag { path, .. } => path.as_path(),
+        _ => Path::new("bag"),
     };
-    video_frames(&input, bag, every)
+    video_frames(input, name, every)
 }
 
 /// Every `every`-th frame pair of a left and a right video, read in step. Videos of

@@ -39,11 +39,10 @@ pub enum Source {
         layout: PathBuf,
         every: usize,
     },
-    /// Every `every`-th stereo pair of two image topics of a ROS 1 `.bag` or ROS 2 MCAP file.
+    /// Every `every`-th stereo pair of two image topics of a ROS 1 `.bag` or ROS 2 MCAP file
+    /// (a [`stereo_cv::source::StereoInput::Bag`]).
     Bag {
-        bag: PathBuf,
-        left_topic: String,
-        right_topic: String,
+        input: stereo_cv::source::StereoInput,
         every: usize,
     },
 }
@@ -155,12 +154,7 @@ fn load_inputs(source: &Source) -> Result<(Vec<PairInput>, Vec<Unpaired>), Calib
         Source::Videos { left, right, every } => {
             Ok((inputs::two_video_frames(left, right, *every)?, Vec::new()))
         }
-        Source::Bag {
-            bag,
-            left_topic,
-            right_topic,
-            every,
-        } => inputs::bag_frames(bag, left_topic, right_topic, *every),
+        Source::Bag { input, every } => inputs::bag_frames(input, *every),
     }
 }
 

@@ -96,6 +96,22 @@ pub enum StereoInput {
 }
 
 impl StereoInput {
+    /// `--bag FILE --left-topic T --right-topic T` as a command line gives them: both topics
+    /// are needed.
+    pub fn bag(path: &Path, left_topic: Option<&str>, right_topic: Option<&str>) -> Result<Self, CvError> {
+        let (Some(left_topic), Some(right_topic)) = (left_topic, right_topic) else {
+            return Err(CvError::Invalid(
+                "--bag needs --left-topic and --right-topic (the image topics of the left and right camera)"
+                    .into(),
+            ));
+        };
+        Ok(StereoInput::Bag {
+            path: path.to_path_buf(),
+            left_topic: left_topic.to_string(),
+            right_topic: right_topic.to_string(),
+        })
+    }
+
     /// Two paths as a user gives them: two videos when neither is a folder, an image file or
     /// a glob pattern; two image sets otherwise.
     pub fn pair(left: impl AsRef<Path>, right: impl AsRef<Path>) -> Self {

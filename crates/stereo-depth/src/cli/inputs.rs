@@ -63,14 +63,7 @@ pub fn pair_files(left: &[PathBuf], right: &[PathBuf]) -> Result<(Vec<PairPaths>
 
 /// `--bag FILE --left-topic T --right-topic T` as a source input.
 pub fn bag_input(bag: &Path, left: &Option<String>, right: &Option<String>) -> Result<StereoInput> {
-    let (Some(left_topic), Some(right_topic)) = (left, right) else {
-        bail!("--bag needs --left-topic and --right-topic (the image topics of the left and right camera)");
-    };
-    Ok(StereoInput::Bag {
-        path: bag.to_path_buf(),
-        left_topic: left_topic.clone(),
-        right_topic: right_topic.clone(),
-    })
+    Ok(StereoInput::bag(bag, left.as_deref(), right.as_deref())?)
 }
 
 /// Warn about the messages of a bag that have no partner (skipped): the first few by name,
