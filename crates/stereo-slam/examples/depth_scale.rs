@@ -6,7 +6,10 @@
 //! its translation is divided by the true one. A disparity (depth) error that is an offset
 //! makes the ratio grow as the band gets farther; a wrong baseline or focal length makes it
 //! the same in every band. The last column needs no ground truth: each band's translation
-//! over the 25..50 px band's, in the same pair of frames (1 when depths agree).
+//! over the 25..50 px band's, in the same pair of frames (1 when depths agree). A second
+//! table gives the same ratios for each third of the sequence, with the true rotation per
+//! frame there: whether the bands agree with each other and with the truth in a turn as on a
+//! straight.
 //!
 //!   cargo run --release -p stereo-slam --example depth_scale [SEQ_DIR [DISPARITY_OFFSET_PX]]
 //!
@@ -127,6 +130,8 @@ fn main() -> Result<()> {
         cam.doffs_px
     );
     let mut ratios = vec![Vec::new(); BANDS.len()];
+    // Per pair: the true rotation (degrees) and each band's ratio to the true length.
+    let mut per_pair: Vec<(f64, Vec<Option<f64>>)> = Vec::new();
     // Per pair, each band's translation length (mm), for the ratio to the reference band.
     let mut lengths: Vec<Vec<Option<f64>>> = Vec::new();
     for (i, w) in frames.windows(2).enumerate() {
@@ -135,6 +140,8 @@ fn main() -> Result<()> {
             .translation
             .vector
             * 1000.0;
+        let true_motion = truth[i + 1].t_world_cam_m.inverse() * truth[i].t_world_cam_m;
+        per_pair.push((true_motion.rotation.angle().to_degrees(), vec![None; BANDS.len()]));
         let matches = mutual(&w[0].features, &w[1].features, params.tracking.max_hamming);
         for (band, &(lo, hi)) in BANDS.iter().enumerate() {
             let mut obs = Vec::new();
@@ -185,6 +192,7 @@ fn main() -> Result<()> {
             let (pose, _) = refine_pose(&cam, &start, &inliers, 4);
             ratios[band].push(pose.translation.vector.norm() / t_true.norm());
             lengths[i][band] = Some(pose.translation.vector.norm());
+            per_pair[i].1[band] = Some(pose.translation.vector.norm() / t_true.norm());
         }
     }
     println!(
@@ -214,6 +222,32 @@ fn main() -> Result<()> {
             v.len(),
             v[v.len() / 2],
             rel_median
+        );
+    }
+    println!("by third of the sequence: mean true rotation per frame, median ratio per band");
+    let n = per_pair.len();
+    for part in 0..3 {
+        let pairs = &per_pair[part * n / 3..(part + 1) * n / 3];
+        if pairs.is_empty() {
+            continue;
+        }
+        let turn = pairs.iter().map(|p| p.0).sum::<f64>() / pairs.len() as f64;
+        let cells: Vec<String> = (0..BANDS.len())
+            .map(|band| {
+                let mut v: Vec<f64> = pairs.iter().filter_map(|p| p.1[band]).collect();
+                v.sort_by(f64::total_cmp);
+                match v.len() {
+                    0..=2 => "     -".to_string(),
+                    k => format!("{:>6.3}", v[k / 2]),
+                }
+            })
+            .collect();
+        println!(
+            "pairs {:>2}..{:<2} {:>5.2} deg/frame  {}",
+            part * n / 3,
+            (part + 1) * n / 3 - 1,
+            turn,
+            cells.join(" ")
         );
     }
     Ok(())
