@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
 # JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
-# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes about 45 min,
-# most of it the four `stereo-depth tune --auto` searches (up to 9 min each).
+# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes about 55 min,
+# most of it the four `stereo-depth tune --auto` searches (up to 9 min each) and the
+# forceps-track sweep over every instrument kind (about 10 min).
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
-# installed here when missing; a .venv with the pip wheel adds a second peer.
+# installed here when missing; the pip wheel (opencv-contrib-python-headless, a newer OpenCV)
+# is set up in target/bench-venv (scripts/bench_wheel.sh) and each peer runs a second time on
+# it. If the wheel cannot be installed the run goes on without it and the tables say so.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -14,9 +17,13 @@ if ! /usr/bin/python3 -c "import cv2" 2>/dev/null; then
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-opencv >/dev/null
 fi
+echo "## the pip wheel peer"; wheel="$(bash scripts/bench_wheel.sh --install)"
+if [ -n "$wheel" ]; then "$wheel" scripts/cv_info.py; else echo "not set up (above: why); the tables say so"; fi
 echo "## stereo-depth"; bash crates/stereo-depth/bench/depth_bench.sh
 echo "## stereo-calib"; /usr/bin/python3 crates/stereo-calib/bench/calib_bench.py
+echo "## stereo-calib on rendered sets"; /usr/bin/python3 crates/stereo-calib/bench/rendered_bench.py
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
+echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json

@@ -41,6 +41,20 @@ def pct(x):
     return "-" if x is None or x != x else f"{x:.2f} %"
 
 
+def wheel_note(j):
+    """The sentence that says why a benchmark's JSON has no pip wheel peer ("" when it has one,
+    or when the JSON predates the wheel peer)."""
+    why = j.get("wheel_missing")
+    return f" The pip wheel peer's rows are missing from this run: {why}." if why else ""
+
+
+def library(p):
+    """A Python peer's OpenCV as a table cell: version, which build, parallel framework."""
+    build = "pip wheel" if p.get("label", "").startswith("pip wheel") else "Debian"
+    framework = p.get("parallel_framework", "").split(" (")[0]
+    return f"{p['opencv']} ({build}{', ' + framework if framework else ''})"
+
+
 PEER_LABEL = {
     "plain": "plain SGBM (usual settings)",
     "wls": "SGBM + WLS (lambda 8000, sigma 1.5)",
@@ -48,21 +62,33 @@ PEER_LABEL = {
 }
 
 
+def tool_library(version, peers):
+    """The tool's OpenCV as a table cell: the Debian peer's cell when it is the same version (the
+    tools link Debian's build), else the bare version."""
+    same = next((p for p in peers if p.get("opencv") == version and "parallel_framework" in p
+                 and not p.get("label", "").startswith("pip wheel")), None)
+    return library(same) if same else version
+
+
 def peer_name(p):
-    return f"Python, OpenCV {p['opencv']}"
+    wheel = " pip wheel" if p.get("label", "").startswith("pip wheel") else ""
+    return f"Python, OpenCV {p['opencv']}{wheel}"
 
 
 def depth_tables(d):
     tool = d["tool"]
     peers = d["peers"]
     same = next((p for p in peers if p["opencv"] == tool["opencv"]), peers[0] if peers else None)
+    tool_lib = library(same) if same and same["opencv"] == tool["opencv"] else tool["opencv"]
     lines = [
         f"Run {d['date']} on {d['cores']} cores (load average {d['load_before']:.1f} before); "
         f"median of {tool['runs']} calls per row after a warm-up. Every row: colour images in, grey "
         f"conversion inside the timed region, OpenCV threads as stated. \"all\" counts every pixel "
         f"with ground truth and a missing estimate as an error; \"estimated\" counts only the pixels "
         f"the method gives a disparity for; density is their share. Time ratio against plain SGBM "
-        f"in Python on the same OpenCV build ({same['opencv'] if same else '?'}).",
+        f"in Python on the same OpenCV build ({same['opencv'] if same else '?'}); rows of other OpenCV builds "
+        f"(the pip wheel) run the same script on the same images with the same threads and tell library speed "
+        f"apart from the tool's own cost.{wheel_note(d)}",
         "",
         "| pair | method | OpenCV | threads | error, all px | error, estimated px | density | ms/pair | time vs plain SGBM |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -74,14 +100,14 @@ def depth_tables(d):
             for key in ("plain", "wls", "dense"):
                 r = p[pair][key]
                 lines.append(
-                    f"| {pair} ({metric}) | {peer_name(p)}: {PEER_LABEL[key]} | {p['opencv']} | {p['threads']} | "
+                    f"| {pair} ({metric}) | {peer_name(p)}: {PEER_LABEL[key]} | {library(p)} | {p['threads']} | "
                     f"{pct(r['error_all_pct'])} | {pct(r['error_estimated_pct'])} | {r['density_pct']:.1f} % | "
                     f"{r['ms']:.1f} | {ratio(r['ms'])} |")
         for r in tool["rows"]:
             if r["pair"] != pair:
                 continue
             lines.append(
-                f"| {pair} ({metric}) | stereo-depth `{r['preset']}` | {tool['opencv']} | {tool['threads']} | "
+                f"| {pair} ({metric}) | stereo-depth `{r['preset']}` | {tool_lib} | {tool['threads']} | "
                 f"{pct(r['error_all_pct'])} | {pct(r['error_estimated_pct'])} | {r['density_pct']:.1f} % | "
                 f"{r['ms']:.1f} | {ratio(r['ms'])} |")
     b = tool.get("batch")
@@ -114,13 +140,39 @@ def depth_readme(d):
     return " ".join(out)
 
 
+def presets_table(d):
+    """Each preset's figures on the two shared pairs, for the presets table of docs/stereo-depth.md."""
+    tool = {(r["pair"], r["preset"]): r for r in d["tool"]["rows"]}
+    same = next((p for p in d["peers"] if p["opencv"] == d["tool"]["opencv"]), d["peers"][0])
+    lines = [
+        f"The presets measured (run {d['date']}, `crates/stereo-depth/bench/depth_bench.sh`; every row of "
+        f"[benchmarks.md](benchmarks.md#stereo-depth-cratesstereo-depthbenchdepth_benchsh)): error over all pixels "
+        f"with ground truth (a missing estimate is an error), and time per pair over plain SGBM in Python on the "
+        f"same OpenCV {same['opencv']}, same threads.",
+        "",
+        "| preset | cones bad 1.0 | KITTI #70 D1 | time vs plain SGBM, cones / KITTI |",
+        "|---|---|---|---|",
+    ]
+    for preset in dict.fromkeys(r["preset"] for r in d["tool"]["rows"]):
+        c, k = tool.get(("cones", preset)), tool.get(("kitti", preset))
+        if not c or not k:
+            continue
+        lines.append(f"| `{preset}` | {c['error_all_pct']:.1f} % | {k['error_all_pct']:.1f} % | "
+                     f"{c['ms'] / same['cones']['plain']['ms']:.2f}x / {k['ms'] / same['kitti']['plain']['ms']:.2f}x |")
+    p = same
+    lines.append(f"| Python plain SGBM (OpenCV {p['opencv']}) | {p['cones']['plain']['error_all_pct']:.1f} % | "
+                 f"{p['kitti']['plain']['error_all_pct']:.1f} % | 1.00x / 1.00x |")
+    return "\n".join(lines)
+
+
 def calib_table(c):
     lines = [
         f"Run {c['date']} on {c['cores']} cores (load average {c['load_before']:.1f} before), median of "
         f"{c['repeat']} runs. \"defaults\": the tool's joint refinement, automatic cornerSubPix window and "
         f"outlier rule; \"peer-equivalent\": `--fix-intrinsics --subpix-window 11 --keep-outliers`, the "
         f"peer's work. Threads: detection threads (the peer detects in sequence). \"vs tool\": in-process "
-        f"time over the tool's, same set, peer-equivalent flags, 1 thread.",
+        f"time over the tool's, same set, peer-equivalent flags, 1 thread. Every row uses OpenCV's default "
+        f"thread count inside its calls ({calib_cv_threads(c)}).{wheel_note(c)}",
         "",
         "| set | who | flags | threads | OpenCV | pairs used | stereo RMS px | baseline | rect. mean dy px | detect s | calib s | in-process s | wall s | vs tool |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -129,10 +181,24 @@ def calib_table(c):
         ref = next(x for x in c["rows"] if x["set"] == r["set"] and x["who"] == "stereo-calib"
                    and x["flags"] == "peer-equivalent" and x["threads"] == 1)
         lines.append(
-            f"| {r['set']} | {r['who']} | {r['flags']} | {r['threads']} | {r['opencv']} | {r['pairs_used']}/{r['pairs_total']} | "
+            f"| {r['set']} | {r['who']} | {r['flags']} | {r['threads']} | {calib_library(r, c)} | {r['pairs_used']}/{r['pairs_total']} | "
             f"{r['rms_px']:.3f} | {r['baseline_mm']:.3f} | {r['rectified_y_error_mean_px']:.3f} | {r['detection_s']:.3f} | "
             f"{r['calibration_s']:.3f} | {r['in_process_s']:.3f} | {r['wall_s']:.3f} | {r['in_process_s'] / ref['in_process_s']:.2f}x |")
     return "\n".join(lines)
+
+
+def calib_library(r, c):
+    if "parallel_framework" in r:
+        return library(r)
+    return tool_library(r["opencv"], c["rows"])
+
+
+def calib_cv_threads(c):
+    peers = {r["who"].removeprefix("Python peer, "): r for r in c["rows"] if r["who"] != "stereo-calib"}
+    if not any("opencv_threads" in r for r in peers.values()):
+        return "the tool's and the peers' alike"
+    return "; ".join(f"{who}: {r['opencv_threads']}, {r['parallel_framework'].split(' (')[0]}"
+                     for who, r in peers.items() if "opencv_threads" in r)
 
 
 def calib_sets_table(c):
@@ -156,19 +222,25 @@ def calib_sets_table(c):
         unit = "sq" if r.get("square_mm") == 1.0 else "mm"
         mx = r.get("rectified_y_error_max_px")
         lines.append(
-            f"| {r['set']} | {who} | {r['opencv']} | {r['pairs_used']}/{r['pairs_total']} | {r['rms_px']:.3f} | "
+            f"| {r['set']} | {who} | {calib_library(r, c)} | {r['pairs_used']}/{r['pairs_total']} | {r['rms_px']:.3f} | "
             f"{r['left_rms_px']:.3f} / {r['right_rms_px']:.3f} | {r['baseline_mm']:.3f} {unit} | {r['fx_left_px']:.2f} | "
             f"{r['rectified_y_error_mean_px']:.3f} / {'-' if mx is None else f'{mx:.2f}'} |")
     return "\n".join(lines)
 
 
 def forceps_table(f):
-    base = next(r for r in f["rows"] if r["pipeline"].startswith("paper pipeline (as published)"))
+    base = next(r for r in f["rows"] if r["pipeline"] == "paper pipeline (as published)")
+    peers = [r for r in f["rows"] if r["who"] != "tool" and "threads" in r]
+    threads = (" OpenCV threads: the tool's default (one per core, beside its decoding, tracking and disparity "
+               "threads); the peers' `cv2.setNumThreads` as in the column." if peers else "")
+    python = (f"The peers are the same script on `{f['peer_python']}` (Debian's build, the tool's own OpenCV) "
+              f"and, where the OpenCV column says pip wheel, on the pip wheel (its own FFmpeg decodes the video)."
+              if any(r["who"] == "peer-wheel" for r in f["rows"]) else f"The peer is `{f['peer_python']}`.")
     lines = [
         f"Run {f['date']} on {f['cores']} cores (load average {f['load_before']:.1f} before), {f['frames']} frames of a "
         f"{f['video']}. \"reported tip\": the point each pipeline reports (forceps-track's tip, the paper "
         f"pipeline's box centre) within 10 px of the true tip; \"box centre\": the tracker's box centre, which "
-        f"favours a tool that re-centres its box on its own tip. The peer is `{f['peer_python']}`.",
+        f"favours a tool that re-centres its box on its own tip. {python}{threads}{wheel_note(f)}",
         "",
         "| pipeline | OpenCV | frames/s | vs paper | reported tip within 10 px | median tip error px | box centre within 10 px | tip depth median error | frames with depth |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -177,7 +249,8 @@ def forceps_table(f):
         d = r["depth_median_rel_err"]
         t = r["tip_median_px"]
         lines.append(
-            f"| {r['pipeline']} | {r['opencv']} | {r['frames_per_s']:.1f} | {r['frames_per_s'] / base['frames_per_s']:.1f}x | "
+            f"| {r['pipeline']} | {library(r) if r['who'] != 'tool' and 'parallel_framework' in r else tool_library(r['opencv'], peers)}"
+            f"{', ' + str(r['threads']) + ' threads' if 'threads' in r else ''} | {r['frames_per_s']:.1f} | {r['frames_per_s'] / base['frames_per_s']:.1f}x | "
             f"{100 * r['tip_near_10px']:.1f} % | {'-' if t is None else f'{t:.1f}'} | {100 * r['box_near_10px']:.1f} % | "
             f"{'-' if d is None else f'{100 * d:.2f} %'} | {r['depth_frames']}/{r['frames']} |")
     t = f["tool_timing_ms_per_frame"]
@@ -198,7 +271,9 @@ def slam_table(s):
         f"{s['load_after']:.1f} after); `{s['sequence']}`, {s['frames']} frames, {s['path_m']:.1f} m of path. "
         f"Every frame counts: the ATE is the {s['ate']}; frames/s is the {s['timing']}, so both sides "
         f"pay for reading their PNGs; \"in process\" is each program's own clock in its last run "
-        f"(the tool's `summary.json`, the peer's loop), not the best run.",
+        f"(the tool's `summary.json`, the peer's loop), not the best run. \"speed vs peer\" is against the "
+        f"peer on the tool's own OpenCV build; a pip wheel row is the same peer script on a newer OpenCV "
+        f"(library speed).{wheel_note(s)}",
         "",
         "| design | OpenCV | threads | frames | ATE RMSE | % of path | frames/s (whole process, best run) | frames/s (in process, last run) | speed vs peer |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -207,7 +282,7 @@ def slam_table(s):
     for r in s["rows"]:
         fip = r.get("frames_per_s_in_process")
         lines.append(
-            f"| {r['design']} | {r['opencv']} | {r['threads']}: {r['threads_note']} | {r['frames']} | "
+            f"| {r['design']} | {library(r) if 'label' in r else tool_library(r['opencv'], s['rows'])} | {r['threads']}: {r['threads_note']} | {r['frames']} | "
             f"{r['ate_rmse_m']:.3f} m | {r['ate_pct_of_path']:.2f} % | {r['frames_per_s']:.2f} | "
             f"{'-' if fip is None else f'{fip:.2f}'} | {r['frames_per_s'] / peer['frames_per_s']:.2f}x |")
     t = s.get("tool_time_ms")
@@ -321,6 +396,80 @@ def uncalibrated_table(u):
     return "\n".join(lines)
 
 
+def calib_rendered_table(c):
+    """stereo-calib against the truth of rendered sets (crates/stereo-calib/bench/rendered_bench.py)."""
+    rows = c["rows"]
+    sources = dict.fromkeys((r["set"], r["source"]) for r in rows)
+    lines = [
+        f"Run {c['date']} (`crates/stereo-calib/bench/rendered_bench.py`); errors against the truth, signed "
+        f"(estimate minus truth, relative), rotation: the angle of R_est R_true^T. "
+        + "; ".join(f"\"{s}\": `{src.split(' (')[0]}`{' (' + src.split(' (')[1] if ' (' in src else ''}"
+                    for s, src in sources) + ".",
+        "",
+        "| set | mode | pairs | stereo RMS px | fx / fy left | fx / fy right | baseline | rotation | reported 1 sigma, fx / fy left, right |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        sigma = (f"{r['sigma_fx_left_pct']:.3f} / {r['sigma_fy_left_pct']:.3f} %, {r['sigma_fx_right_pct']:.3f} / "
+                 f"{r['sigma_fy_right_pct']:.3f} %" if "sigma_fx_left_pct" in r else "-")
+        lines.append(
+            f"| {r['set']} | {r['mode']} | {r['pairs_used']}/{r['pairs_total']} | {r['rms_px']:.3f} | "
+            f"{r['fx_left_pct']:+.3f} / {r['fy_left_pct']:+.3f} % | {r['fx_right_pct']:+.3f} / {r['fy_right_pct']:+.3f} % | "
+            f"{r['baseline_pct']:+.3f} % | {r['rotation_deg']:.3f} deg | {sigma} |")
+    b = c.get("bounds")
+    if b:
+        def meets(r):
+            focal = max(abs(r[k]) for k in ("fx_left_pct", "fy_left_pct", "fx_right_pct", "fy_right_pct"))
+            return (focal <= b["focal_pct"], abs(r["baseline_pct"]) <= b["baseline_pct"],
+                    r["rotation_deg"] <= b["rotation_deg"])
+        lines += ["", f"The issue's bounds (fx, fy {b['focal_pct']} %, baseline {b['baseline_pct']} %, rotation "
+                  f"{b['rotation_deg']} deg), per row, focal lengths / baseline / rotation: "
+                  + "; ".join(f"{r['set']} {r['mode']}: " + " / ".join("met" if m else "not met" for m in meets(r))
+                              for r in rows) + "."]
+    return "\n".join(lines)
+
+
+def sweep_table(w):
+    """forceps-track over seeds of every instrument kind (crates/forceps-track/bench/sweep.py)."""
+    import statistics
+
+    runs = w["runs"]
+    lines = [
+        f"Run {w['date']} on {w['cores']} cores (load average {w['load_before']:.1f} before, {w['load_after']:.1f} "
+        f"after): `sweep.py --seeds {w['seeds']} --frames {w['frames']} --scale {w['scale']:g}"
+        f"{' --paper' if w['paper'] else ''}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
+        f"2600x1000 at scale {w['scale']:g}, the true calibration; tip within 10 px (x scale) of the true tip; "
+        f"\"vs paper\": the tool's frames/s over the paper-style pipeline's (`paper_pipeline.py --fixed`, OpenCV "
+        f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
+        f"swing with the load; the ratio, measured on the same video in the same run, is the figure.",
+        "",
+        "| kind | seeds | tip within 10 px: median / worst | box centre within 10 px: median / worst | tip on mask "
+        "| end point within 10 px | end point on mask | true tip on mask | depth error: median / worst "
+        "| frames/s median | vs paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for kind in dict.fromkeys(r["kind"] for r in runs):
+        rs = [r for r in runs if r["kind"] == kind and "error" not in r]
+        failed = sum(1 for r in runs if r["kind"] == kind and "error" in r)
+        if not rs:
+            lines.append(f"| {kind} | all {failed} failed | | | | | | | | | |")
+            continue
+
+        def mw(key, worst=min):
+            v = [r[key] for r in rs if r[key] is not None]
+            return (statistics.median(v), worst(v)) if v else None
+
+        pc = lambda x: "-" if x is None else f"{100 * x[0]:.1f} / {100 * x[1]:.1f} %"
+        dm = mw("depth", max)
+        ratio = [r["fps"] / r["paper_fps"] for r in rs if "paper_fps" in r]
+        lines.append(
+            f"| {kind} | {len(rs)}{f' ({failed} failed)' if failed else ''} | {pc(mw('tip10'))} | {pc(mw('box10'))} | "
+            f"{pc(mw('on_mask'))} | {pc(mw('end10'))} | {pc(mw('end_on_mask'))} | {pc(mw('truth_on_mask'))} | "
+            f"{'-' if dm is None else f'{100 * dm[0]:.2f} / {100 * dm[1]:.2f} %'} | "
+            f"{statistics.median(r['fps'] for r in rs):.1f} | {f'{statistics.median(ratio):.1f}x' if ratio else '-'} |")
+    return "\n".join(lines)
+
+
 def main():
     doc = os.path.join(ROOT, "docs", "benchmarks.md")
     readme = os.path.join(ROOT, "README.md")
@@ -329,6 +478,7 @@ def main():
     if d:
         replace_block(doc, "depth", depth_tables(d))
         replace_block(readme, "depth", depth_readme(d))
+        replace_block(os.path.join(ROOT, "docs", "stereo-depth.md"), "presets", presets_table(d))
         done.append("depth")
     c = load("calib")
     if c:
@@ -357,6 +507,14 @@ def main():
         replace_block(doc, "synth", synth_table(y))
         replace_block(os.path.join(ROOT, "docs", "stereo-synth.md"), "synth", synth_table(y))
         done.append("synth")
+    r = load("calib_rendered")
+    if r:
+        replace_block(os.path.join(ROOT, "docs", "stereo-calib.md"), "calib-rendered", calib_rendered_table(r))
+        done.append("calib_rendered")
+    w = load("sweep")
+    if w:
+        replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "sweep", sweep_table(w))
+        done.append("sweep")
     u = load("uncalibrated")
     if u:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))

@@ -8,7 +8,7 @@ Prints one JSON line: frames; tip_near_10px, the fraction of frames whose *repor
 pipeline reports) is within NEAR_PX of the true tip (scaled by --scale), and tip_median_px;
 box_near_10px, the same for the box centre (which favours a tool that re-centres its box on
 its own tip); depth_median_rel_err.
-Setup: python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
+Needs only the standard library (run.sh runs it on /usr/bin/python3).
 """
 import argparse
 import csv

@@ -8,9 +8,9 @@ By default the paper's flaws are reproduced as described in the issue (the 500 p
 as is on the full-size disparity, the disparity array indexed as [x, y], invalid (negative)
 disparities averaged in). --fixed corrects them (same cost), to show what they cost in accuracy.
 
-Setup: python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
+Runs on Debian's python3-opencv (/usr/bin/python3) or the pip wheel (scripts/bench_wheel.sh).
 Usage: paper_pipeline.py VIDEO --bbox X,Y,W,H --focal-px F --baseline-mm B -o paper.csv [--frames N] [--fixed]
-Prints one JSON line: frames, seconds, frames_per_s.
+Prints one JSON line: frames, seconds, frames_per_s, opencv (version), threads (OpenCV's).
 """
 import argparse
 import json
@@ -92,7 +92,8 @@ def main():
         f.write("frame,status,box_x,box_y,box_w,box_h,centre_u,centre_v,disparity_px,depth_mm\n")
         for r in rows:
             f.write(",".join(str(v) for v in r) + "\n")
-    print(json.dumps({"frames": n, "seconds": secs, "frames_per_s": n / secs if secs > 0 else 0.0}))
+    print(json.dumps({"frames": n, "seconds": secs, "frames_per_s": n / secs if secs > 0 else 0.0,
+                      "opencv": cv2.__version__, "threads": cv2.getNumThreads()}))
 
 
 if __name__ == "__main__":

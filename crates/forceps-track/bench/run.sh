@@ -6,7 +6,8 @@
 # Usage, from the repository root:
 #   crates/forceps-track/bench/run.sh [FRAMES]        (default 150)
 # Environment: PYTHON (default /usr/bin/python3, Debian's python3-opencv: the tool's own
-# OpenCV build), BENCH_DIR (default target/forceps-bench), BENCH_JSON (default
+# OpenCV build; the paper pipeline runs on it, and a second time on the pip wheel when
+# scripts/bench_wheel.sh finds it, with the same script, video and thread count), BENCH_DIR (default target/forceps-bench), BENCH_JSON (default
 # docs/bench/forceps.json; scripts/bench_report.py makes the docs' table from it).
 #
 # The first box is the size of the renderer's first jaw box, centred on the first frame's
@@ -43,8 +44,14 @@ COMMON=(--video "$V/video.mp4" --layout "$V/layout.toml" --calib "$V/calib.toml"
 
 "$TOOL" "${COMMON[@]}" -o "$OUT/track.csv" 2>/dev/null
 "$TOOL" "${COMMON[@]}" -o "$OUT/track-annotated.csv" --annotated "$OUT/annotated.mp4" 2>/dev/null
-"$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper.csv" > "$OUT/paper.json"
-"$PY" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper-fixed.csv" --fixed > "$OUT/paper-fixed.json"
+WHEEL=$(bash scripts/bench_wheel.sh 2> "$OUT/wheel-missing")
+rm -f "$OUT"/paper-wheel*.json
+for peer in debian ${WHEEL:+wheel}; do
+  if [ "$peer" = debian ]; then P=$PY; S=""; else P=$WHEEL; S="-wheel"; fi
+  "$P" scripts/cv_info.py > "$OUT/info$S.json"
+  "$P" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper$S.csv" > "$OUT/paper$S.json"
+  "$P" "$HERE/paper_pipeline.py" "$V/video.mp4" --bbox "$BBOX" --focal-px "$FOCAL" --baseline-mm "$BASELINE" -o "$OUT/paper-fixed$S.csv" --fixed > "$OUT/paper-fixed$S.json"
+done
 
 JSON=${BENCH_JSON:-docs/bench/forceps.json}
 TOOL_OPENCV=$(pkg-config --modversion opencv4 2>/dev/null || echo unknown)
@@ -56,14 +63,22 @@ def ev(csv):
     return json.loads(r.stdout)
 ours = json.load(open(f"{out}/track.json"))
 ann = json.load(open(f"{out}/track-annotated.json"))
-paper = json.load(open(f"{out}/paper.json"))
-fixed = json.load(open(f"{out}/paper-fixed.json"))
+wheel = os.path.exists(f"{out}/paper-wheel.json")
 rows = [
-    ("forceps-track (CSV, summary, plot)", "tool", tool_cv, ours["frames_per_s"], ev(f"{out}/track.csv")),
-    ("forceps-track + annotated video", "tool", tool_cv, ann["frames_per_s"], ev(f"{out}/track-annotated.csv")),
-    ("paper pipeline (as published)", "peer", cv2.__version__, paper["frames_per_s"], ev(f"{out}/paper.csv")),
-    ("paper pipeline, flaws fixed", "peer", cv2.__version__, fixed["frames_per_s"], ev(f"{out}/paper-fixed.csv")),
+    {"pipeline": "forceps-track (CSV, summary, plot)", "who": "tool", "opencv": tool_cv,
+     "frames_per_s": ours["frames_per_s"], **ev(f"{out}/track.csv")},
+    {"pipeline": "forceps-track + annotated video", "who": "tool", "opencv": tool_cv,
+     "frames_per_s": ann["frames_per_s"], **ev(f"{out}/track-annotated.csv")},
 ]
+for suffix, who in (("", "peer"), ("-wheel", "peer-wheel")) if wheel else (("", "peer"),):
+    info = json.load(open(f"{out}/info{suffix}.json"))
+    lib = "" if who == "peer" else f", pip wheel (OpenCV {info['opencv']})"
+    for name, stem in (("paper pipeline (as published)", "paper"), ("paper pipeline, flaws fixed", "paper-fixed")):
+        p = json.load(open(f"{out}/{stem}{suffix}.json"))
+        rows.append({"pipeline": name + lib, "who": who, "opencv": p["opencv"], "threads": p["threads"],
+                     "python": info["python"], "label": info["label"], "parallel_framework": info["parallel_framework"],
+                     "frames_per_s": p["frames_per_s"], **ev(f"{out}/{stem}{suffix}.csv")})
+missing = open(f"{out}/wheel-missing").read().strip()
 result = {
     "date": datetime.date.today().isoformat(),
     "cores": os.cpu_count(),
@@ -71,7 +86,8 @@ result = {
     "frames": int(frames),
     "video": "stereo-synth video, 2600x1000 side by side",
     "peer_python": sys.executable,
-    "rows": [{"pipeline": n, "who": who, "opencv": cv, "frames_per_s": fps, **e} for n, who, cv, fps, e in rows],
+    "rows": rows,
+    "wheel_missing": None if wheel else missing or "not run",
     "tool_timing_ms_per_frame": ours["timing_ms_per_frame"],
     "tool_statuses": {k: ours[k] for k in ("parallel_measurements", "frames", "tracked", "suspect", "reacquired", "lost")},
 }

@@ -18,18 +18,20 @@ the track is compared with the truth:
   depth     median relative error of depth_mm against tip_z_mm
   fps       the tool's whole run (track.json frames_per_s)
 
-Prints one line per video and, per kind, the median and the worst seed of each figure (a
-Markdown table), and writes everything as JSON (--json). With --paper, the paper-style
-full-frame pipeline (paper_pipeline.py --fixed) also runs on the first seed of each kind, in
-the same run, for the frame-rate ratio.
+Prints one line per video and writes everything as JSON (--json; scripts/bench.sh writes
+docs/bench/sweep.json), from which scripts/bench_report.py makes the table of
+docs/forceps-track.md (per kind, the median and the worst seed of each figure). With --paper,
+the paper-style full-frame pipeline (paper_pipeline.py --fixed) also runs on the first seed of
+each kind, in the same run and on the same interpreter as this script, for the frame-rate
+ratio.
 
-Setup (once): python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
 Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
-  .venv/bin/python crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
+  /usr/bin/python3 crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
       [--kinds grasper,hook] [--out target/forceps-sweep] [--paper] [--json sweep.json]
 """
 import argparse
 import csv
+import datetime
 import json
 import math
 import os
@@ -149,14 +151,15 @@ def main():
     synth, tool = os.path.join(a.bin, "stereo-synth"), os.path.join(a.bin, "forceps-track")
     here = os.path.dirname(os.path.abspath(__file__))
     results = []
+    load_before = os.getloadavg()[0]
     for kind in a.kinds.split(","):
         if kind not in KINDS:
             sys.exit(f"--kinds: unknown kind {kind!r}, one of {', '.join(KINDS)}")
         for seed in range(a.first_seed, a.first_seed + a.seeds):
-            vd = os.path.join(a.out, f"{kind}-{seed}")
+            vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}")  # a render is reused only as made
             finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale)
             bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
-            track = os.path.join(a.out, f"{kind}-{seed}.csv")
+            track = vd + ".csv"
             p = subprocess.run(
                 [tool, "--video", os.path.join(vd, "video.mp4"), "--layout", os.path.join(vd, "layout.toml"),
                  "--calib", os.path.join(vd, "calib.toml"), "--bbox", bbox, "-q", "--no-plot", "-o", track],
@@ -176,7 +179,7 @@ def main():
                 pp = subprocess.run(
                     [sys.executable, os.path.join(here, "paper_pipeline.py"), os.path.join(vd, "video.mp4"),
                      "--bbox", bbox, "--focal-px", str(focal), "--baseline-mm", str(baseline), "--fixed",
-                     "-o", os.path.join(a.out, f"{kind}-{seed}-paper.csv")],
+                     "-o", vd + "-paper.csv"],
                     capture_output=True, text=True, check=True)
                 e["paper_fps"] = json.loads(pp.stdout)["frames_per_s"]
             results.append(e)
@@ -186,33 +189,27 @@ def main():
                   f"box10 {100 * e['box10']:.1f} %, on mask {100 * e['on_mask']:.1f} %, end10 {100 * e['end10']:.1f} %, "
                   f"end on mask {100 * e['end_on_mask']:.1f} %, true tip on mask {100 * e['truth_on_mask']:.1f} %, depth {d}, "
                   f"{e['fps']:.1f} fps{extra}", flush=True)
-    print()
-    print("| kind | seeds | tip within 10 px: median / worst | box centre within 10 px: median / worst "
-          "| tip on mask: median / worst | end point within 10 px | end point on mask | true tip on mask "
-          "| depth error: median / worst | frames/s median | vs paper |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for kind in a.kinds.split(","):
-        rs = [r for r in results if r["kind"] == kind and "error" not in r]
-        failed = sum(1 for r in results if r["kind"] == kind and "error" in r)
-        if not rs:
-            continue
-
-        def mw(key, worst=min):
-            v = [r[key] for r in rs if r[key] is not None]
-            return statistics.median(v), worst(v)
-
-        t, b, m = mw("tip10"), mw("box10"), mw("on_mask")
-        e10, eon, ton = mw("end10"), mw("end_on_mask"), mw("truth_on_mask")
-        dm = mw("depth", max)
-        fps = statistics.median(r["fps"] for r in rs)
-        ratio = [r["fps"] / r["paper_fps"] for r in rs if "paper_fps" in r]
-        pct = lambda x: f"{100 * x[0]:.1f} / {100 * x[1]:.1f} %"
-        print(f"| {kind} | {len(rs)}{f' ({failed} failed)' if failed else ''} | {pct(t)} | {pct(b)} | {pct(m)} "
-              f"| {pct(e10)} | {pct(eon)} | {pct(ton)} | {100 * dm[0]:.2f} / {100 * dm[1]:.2f} % | {fps:.1f} "
-              f"| {f'{statistics.median(ratio):.1f}x' if ratio else '-'} |")
+    out = {
+        "benchmark": "forceps-sweep",
+        "date": datetime.date.today().isoformat(),
+        "cores": os.cpu_count(),
+        "load_before": load_before,
+        "load_after": os.getloadavg()[0],
+        "seeds": a.seeds,
+        "first_seed": a.first_seed,
+        "frames": a.frames,
+        "scale": a.scale,
+        "paper": a.paper,
+        "python": sys.executable,
+        "opencv_python": cv2.__version__,
+        "runs": results,
+    }
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump(results, f, indent=1)
+        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
+        with open(a.json + ".partial", "w") as f:
+            json.dump(out, f, indent=1)
+        os.replace(a.json + ".partial", a.json)
+        print(f"sweep written to {a.json}; python3 scripts/bench_report.py makes its table", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,10 @@ run. The tool is timed twice over: with its defaults (joint refinement, automati
 outlier rule) and with the peer's work (`--fix-intrinsics --subpix-window 11 --keep-outliers`),
 each with one detection thread (as the peer) and with one per core; threads are stated as
 numbers. Peers: Debian's python3-opencv (the same OpenCV 4.6 build as the tool) and, when
-.venv/bin/python exists, the pip wheel. Times are medians of REPEAT runs; "in-process" is
-measured inside each program, "wall" is the whole process.
+scripts/bench_wheel.sh finds it, the pip wheel (the same script on the same images, OpenCV's
+default thread count on both; when it is missing the JSON says why: `wheel_missing`). Times
+are medians of REPEAT runs; "in-process" is measured inside each program, "wall" is the whole
+process.
 
 Usage: python3 crates/stereo-calib/bench/calib_bench.py [OUT.json]   (env STEREO_DATA, REPEAT)
 Writes JSON (default docs/bench/calib.json); scripts/bench_report.py makes the tables.
@@ -58,8 +60,10 @@ def peer_runs(python, d, square):
         r = json.loads(out)
         rows.append((r["detection_s"], r["calibration_s"], r["seconds"], wall, r))
     res = summarise(rows)
-    res["opencv"] = subprocess.run([python, "-c", "import cv2; print(cv2.__version__)"],
-                                   capture_output=True, text=True).stdout.strip()
+    info = json.loads(subprocess.run([python, os.path.join(ROOT, "scripts", "cv_info.py")], check=True,
+                                     capture_output=True, text=True).stdout)
+    res.update(opencv=info["opencv"], python=info["python"], label=info["label"], opencv_threads=info["default_threads"],
+               parallel_framework=info["parallel_framework"])
     return res
 
 
@@ -87,9 +91,11 @@ def main():
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "stereo-calib"], check=True, cwd=ROOT)
     load = os.getloadavg()[0]
     pythons = [("python3-opencv (Debian)", "/usr/bin/python3")]
-    venv = os.path.join(ROOT, ".venv", "bin", "python")
-    if os.access(venv, os.X_OK):
-        pythons.append(("pip wheel", venv))
+    wheel = subprocess.run(["bash", os.path.join(ROOT, "scripts", "bench_wheel.sh")], capture_output=True, text=True)
+    wheel_missing = wheel.stderr.strip() or "not run"
+    if wheel.stdout.strip():
+        pythons.append(("pip wheel", wheel.stdout.strip()))
+        wheel_missing = None
     peer_equivalent = ["--fix-intrinsics", "--subpix-window", "11", "--keep-outliers"]
     opencv_tool = subprocess.run(["pkg-config", "--modversion", "opencv4"], capture_output=True, text=True).stdout.strip()
     results = []
@@ -104,10 +110,12 @@ def main():
                     results.append(r)
             for label, python in pythons:
                 r = peer_runs(python, d, square)
+                if label == "pip wheel":
+                    label = f"pip wheel (OpenCV {r['opencv']})"
                 r.update(set=name, who="Python peer, " + label, flags="peer", threads=1, square_mm=float(square))
                 results.append(r)
     out = {"benchmark": "calib", "date": datetime.date.today().isoformat(), "cores": CORES,
-           "load_before": load, "repeat": REPEAT, "rows": results}
+           "load_before": load, "repeat": REPEAT, "rows": results, "wheel_missing": wheel_missing}
     os.makedirs(os.path.dirname(out_path), exist_ok=True)
     with open(out_path + ".partial", "w") as f:
         json.dump(out, f, indent=1)

@@ -4,10 +4,9 @@ findChessboardCorners + cornerSubPix (11x11) for every image in turn, calibrateC
 camera, stereoCalibrate with CALIB_FIX_INTRINSIC, stereoRectify (alpha 0), and the mean
 |y_left - y_right| of the rectified corners. Pairs by the number in the file name.
 
-Set up the venv once (from the repository root):
-    python3 -m venv .venv && .venv/bin/pip install opencv-contrib-python-headless numpy
-Run:
-    .venv/bin/python crates/stereo-calib/bench/peer.py DIR COLSxROWS SQUARE_MM
+Runs on Debian's python3-opencv or on the pip wheel (`bash scripts/bench_wheel.sh --install`
+prints its interpreter):
+    /usr/bin/python3 crates/stereo-calib/bench/peer.py DIR COLSxROWS SQUARE_MM
 Prints one JSON line: pairs_total, pairs_used, rms_px, left_rms_px, right_rms_px,
 baseline_mm, fx_px, rectified_y_error_mean_px, seconds (detection + calibration),
 detection_s, calibration_s.
