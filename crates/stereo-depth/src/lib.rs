@@ -6,6 +6,7 @@
 //! - [`params`]: [`DepthParams`], the TOML parameter set, its presets and validation.
 //! - [`matcher`]: [`Matcher`], built once, `compute(left, right)` per frame.
 //! - [`post`]: the post-processing steps on float disparity images.
+//! - [`plane`]: the slanted-plane fill of holes, per segment of the left image.
 //! - [`tune`]: parameter tuning, by hand in a window or by a seeded search.
 //!
 //! # Conventions
@@ -22,8 +23,10 @@ pub mod geometry;
 pub mod matcher;
 pub mod output;
 pub mod params;
+pub mod plane;
 pub mod post;
 pub mod refine;
+pub mod segment;
 pub mod tune;
 
 pub use error::DepthError;

@@ -13,8 +13,10 @@ use stereo_cv::io::FloatImage;
 
 use crate::error::{CvResultExt, DepthError};
 use crate::params::{Algorithm, BmPreFilter, DepthParams};
+use crate::plane::{plane_fill, PlaneFillOptions};
 use crate::post;
 use crate::refine::{refine_subpixel, RefineOptions};
+use crate::segment::segment_labels;
 
 /// Milliseconds spent in each stage of one [`Matcher::compute_timed`] call.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -192,6 +194,23 @@ impl Matcher {
         if pad > 0 {
             disp = crop_left(&disp, pad as usize);
         }
+        if p.post.plane_fill {
+            let labels = segment_labels(
+                left,
+                disp.width as i32,
+                disp.height as i32,
+                p.post.plane_fill_segment_k,
+                p.post.plane_fill_min_segment_px,
+            )?;
+            let opts = PlaneFillOptions {
+                inlier_px: p.post.plane_fill_inlier_px as f32,
+                min_support_px: PLANE_MIN_SUPPORT_PX,
+                min_inlier_share: PLANE_MIN_INLIER_SHARE,
+                iterations: PLANE_ITERATIONS,
+                range_px: (min_d as f32, (min_d + num_d) as f32),
+            };
+            plane_fill(&mut disp, &labels, opts);
+        }
         if p.post.fill_holes {
             post::fill_holes(&mut disp, p.post.fill_interpolate_max_step_px as f32);
         }
@@ -215,6 +234,13 @@ impl Matcher {
         Ok((disp, times))
     }
 }
+
+/// Fewest valid pixels a segment needs for its plane (`post.plane_fill`).
+const PLANE_MIN_SUPPORT_PX: usize = 30;
+/// Smallest share of a segment's valid pixels its plane must explain.
+const PLANE_MIN_INLIER_SHARE: f32 = 0.5;
+/// RANSAC hypotheses per segment.
+const PLANE_ITERATIONS: usize = 100;
 
 /// A `CV_16S` image of `like`'s size filled with `value` (OpenCV's x16 fixed point).
 fn invalid_fixed(like: &Mat, value: i32) -> Result<Mat, DepthError> {

@@ -171,6 +171,21 @@ pub struct PostParams {
     pub wls_sigma_color: f64,
     /// After WLS, pixels whose WLS confidence (0..=1) is below this are made invalid; 0 keeps all.
     pub wls_min_confidence: f64,
+    /// Before the row fill: invalid pixels inside a segment of the left image (OpenCV's
+    /// graph-based segmentation) take the plane fitted robustly to the segment's valid
+    /// disparities, see [`crate::plane`].
+    #[serde(default)]
+    pub plane_fill: bool,
+    /// The segmentation's `k` (larger: larger segments), > 0.
+    #[serde(default = "default_plane_k")]
+    pub plane_fill_segment_k: f64,
+    /// The segmentation's smallest segment, px (>= 1).
+    #[serde(default = "default_plane_min_segment")]
+    pub plane_fill_min_segment_px: i32,
+    /// Largest distance of a disparity from its segment's plane that counts as an inlier
+    /// of the fit, px (> 0).
+    #[serde(default = "one")]
+    pub plane_fill_inlier_px: f64,
     /// Fill invalid pixels along each row: runs between two neighbours that differ by at
     /// most `fill_interpolate_max_step_px` are interpolated, other runs (occlusions) take the
     /// lower (background) neighbour; the left band takes its right neighbour.
@@ -191,6 +206,12 @@ pub struct PostParams {
     pub subpixel_max_change_px: f64,
 }
 
+fn default_plane_k() -> f64 {
+    100.0
+}
+fn default_plane_min_segment() -> i32 {
+    20
+}
 fn default_refine_radius() -> usize {
     2
 }
@@ -411,6 +432,27 @@ impl DepthParams {
                 "post.wls_min_confidence",
                 p.wls_min_confidence.to_string(),
                 "must lie in 0..=1",
+            );
+        }
+        if !(p.plane_fill_segment_k > 0.0 && p.plane_fill_segment_k.is_finite()) {
+            return bad(
+                "post.plane_fill_segment_k",
+                p.plane_fill_segment_k.to_string(),
+                "must be > 0",
+            );
+        }
+        if p.plane_fill_min_segment_px < 1 {
+            return bad(
+                "post.plane_fill_min_segment_px",
+                p.plane_fill_min_segment_px.to_string(),
+                "must be >= 1",
+            );
+        }
+        if !(p.plane_fill_inlier_px > 0.0 && p.plane_fill_inlier_px.is_finite()) {
+            return bad(
+                "post.plane_fill_inlier_px",
+                p.plane_fill_inlier_px.to_string(),
+                "must be > 0",
             );
         }
         if p.fill_interpolate_max_step_px.is_nan() || p.fill_interpolate_max_step_px < 0.0 {

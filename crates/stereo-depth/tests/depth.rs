@@ -111,6 +111,16 @@ fn invalid_parameters_name_key_value_and_rule() {
     );
     let e = param_error(&["post.median_size=4"]);
     assert!(e.contains("post.median_size") && e.contains("3 or 5"), "{e}");
+    let e = param_error(&["post.plane_fill_segment_k=0"]);
+    assert!(
+        e.contains("post.plane_fill_segment_k") && e.contains("> 0"),
+        "{e}"
+    );
+    let e = param_error(&["post.plane_fill_min_segment_px=0"]);
+    assert!(
+        e.contains("post.plane_fill_min_segment_px") && e.contains(">= 1"),
+        "{e}"
+    );
     let text = DepthParams::preset("default")
         .unwrap()
         .to_toml_string()
@@ -474,6 +484,106 @@ fn default_and_fast_presets_beat_plain_sgbm_on_both_pairs() {
             );
         }
     }
+}
+
+/// Issue 13: the holes the left-right check leaves are filled better by each segment's plane
+/// than by the row fill alone, on both real pairs (KITTI: car paint, road; cones: the
+/// slanted cones and wall).
+#[test]
+fn issue_13_plane_fill_beats_the_row_fill_on_both_pairs() {
+    let (Some(c), Some(k)) = (cones(), require("stereo/kitti2012-000070")) else {
+        return;
+    };
+    let cases = [
+        (
+            "middlebury",
+            c.join("im2.png"),
+            c.join("im6.png"),
+            c.join("disp2.png"),
+            ErrorRule::BAD1,
+        ),
+        (
+            "kitti",
+            k.join("colored_0/000070_10.png"),
+            k.join("colored_1/000070_10.png"),
+            k.join("disp_occ/000070_10.png"),
+            ErrorRule::KITTI_D1,
+        ),
+    ];
+    for (preset, l, r, gt, rule) in &cases {
+        let l = read_image(l, imgcodecs::IMREAD_COLOR).unwrap();
+        let r = read_image(r, imgcodecs::IMREAD_COLOR).unwrap();
+        let gt = read_disparity(gt, None).unwrap();
+        let error = |plane: bool| {
+            let p = DepthParams::preset_with_overrides(
+                preset,
+                &[
+                    "post.wls=false".into(),
+                    "post.lr_check=true".into(),
+                    format!("post.plane_fill={plane}"),
+                ],
+            )
+            .unwrap();
+            let d = FloatImage::from_mat(&Matcher::new(&p).unwrap().compute(&l, &r).unwrap()).unwrap();
+            assert!(d.data.iter().all(|x| x.is_finite()), "{preset}: not dense");
+            evaluate(&d, &gt, *rule).unwrap().error_all_pct
+        };
+        let (rows, planes) = (error(false), error(true));
+        assert!(
+            planes < rows - 0.2,
+            "{preset}: plane fill {planes:.2} % vs row fill {rows:.2} %"
+        );
+    }
+}
+
+/// The plane fill is a key of the parameter set like any other: `--set` turns it on, the
+/// output folder's `params.toml` says so, and matching again with that file gives the same
+/// disparity bit for bit (the fit is seeded).
+#[test]
+fn issue_13_plane_fill_set_on_the_command_line_reproduces_from_params_toml() {
+    let Some(dir) = cones() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let pair = |cmd: &mut Command| {
+        cmd.arg("--left")
+            .arg(dir.join("im2.png"))
+            .arg("--right")
+            .arg(dir.join("im6.png"))
+            .args(["--rectified", "-q"]);
+    };
+    let mut first = tool();
+    pair(&mut first);
+    first.args([
+        "--preset",
+        "middlebury",
+        "--set",
+        "post.lr_check=true",
+        "--set",
+        "wls=false",
+        "--set",
+        "post.plane_fill=true",
+        "--set",
+        "post.plane_fill_segment_k=200",
+        "-o",
+    ]);
+    let o = run(first.arg(&a));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let saved = DepthParams::load(&a.join("params.toml")).unwrap();
+    assert!(saved.post.plane_fill);
+    assert_eq!(saved.post.plane_fill_segment_k, 200.0);
+    let mut again = tool();
+    pair(&mut again);
+    let o = run(again.arg("--params").arg(a.join("params.toml")).arg("-o").arg(&b));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (da, db) = (
+        read_pfm(&a.join("disparity.pfm")).unwrap(),
+        read_pfm(&b.join("disparity.pfm")).unwrap(),
+    );
+    assert!(da
+        .data
+        .iter()
+        .zip(&db.data)
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
 }
 
 #[test]
