@@ -1,6 +1,10 @@
 #!/usr/bin/env python3
-"""Make the benchmark tables of docs/benchmarks.md and the README's figures from the JSON files
-the benchmarks write (docs/bench/*.json): nothing in those tables is typed by hand.
+"""Make the benchmark tables of docs/benchmarks.md, the tools' pages and the README's figures
+from the JSON files the benchmarks write (docs/bench/*.json): nothing in those tables is typed
+by hand. A JSON file that is missing leaves its blocks as they are. A Python peer's rows say
+which OpenCV build ran them (Debian's python3-opencv, the tools' own, or the pip wheel, with
+its parallel framework); a JSON whose wheel peer did not run says why (`wheel_missing`) and the
+table repeats it.
 
 Each generated block sits between the lines `<!-- generated: NAME -->` and
 `<!-- end generated: NAME -->`; the script replaces what is between them and leaves the rest.
@@ -434,11 +438,12 @@ def sweep_table(w):
     import statistics
 
     runs = w["runs"]
+    size = "2600x1000 side by side" + ("" if w["scale"] == 1 else f" scaled by {w['scale']:g}")
     lines = [
         f"Run {w['date']} on {w['cores']} cores (load average {w['load_before']:.1f} before, {w['load_after']:.1f} "
         f"after): `sweep.py --seeds {w['seeds']} --frames {w['frames']} --scale {w['scale']:g}"
         f"{' --paper' if w['paper'] else ''}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
-        f"2600x1000 at scale {w['scale']:g}, the true calibration; tip within 10 px (x scale) of the true tip; "
+        f"{size}, the true calibration; tip within 10 px (x scale) of the true tip; "
         f"\"vs paper\": the tool's frames/s over the paper-style pipeline's (`paper_pipeline.py --fixed`, OpenCV "
         f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
         f"swing with the load; the ratio, measured on the same video in the same run, is the figure.",
@@ -467,6 +472,11 @@ def sweep_table(w):
             f"{pc(mw('on_mask'))} | {pc(mw('end10'))} | {pc(mw('end_on_mask'))} | {pc(mw('truth_on_mask'))} | "
             f"{'-' if dm is None else f'{100 * dm[0]:.2f} / {100 * dm[1]:.2f} %'} | "
             f"{statistics.median(r['fps'] for r in rs):.1f} | {f'{statistics.median(ratio):.1f}x' if ratio else '-'} |")
+    failed = [r for r in runs if "error" in r]
+    if failed:
+        lines += ["", "Failed runs (forceps-track's error): " + "; ".join(
+            f"{r['kind']} seed {r['seed']}: \"{r['error'].removeprefix('forceps-track: error: ').replace('`', '')}\""
+            for r in failed) + "."]
     return "\n".join(lines)
 
 
