@@ -20,8 +20,9 @@
 //!   black or white cell each inside a one-cell black border.
 //!
 //! Circle diameters are 0.4 of the centre spacing for `circles` and 0.8 of `s` for
-//! `acircles` (whose nearest neighbours are `s * sqrt 2` apart), as in OpenCV's
-//! `gen_pattern.py`.
+//! `acircles` (whose nearest neighbours are `s * sqrt 2` apart): `stereo_cv::circle_grid`,
+//! the one place the renderer and the calibration's centroid correction take them from too.
+//! The sheet states the diameter.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -30,6 +31,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context as _};
 
 use stereo_cv::charuco::{self, CharucoSpec, Dictionary};
+use stereo_cv::circle_grid;
 
 use crate::calibrate::Target;
 
@@ -127,7 +129,7 @@ pub fn layout(kind: Target, cols: u32, rows: u32, s: f64) -> Layout {
         }
         Target::Circles => {
             // A white border of one spacing around the centres, so the blobs stand alone.
-            let radius = 0.2 * s;
+            let radius = 0.5 * circle_grid::diameter(false, s);
             for r in 0..rows {
                 for c in 0..cols {
                     t.circles.push(((c + 1) as f64 * s, (r + 1) as f64 * s, radius));
@@ -136,7 +138,7 @@ pub fn layout(kind: Target, cols: u32, rows: u32, s: f64) -> Layout {
             t.size_mm = ((cols + 1) as f64 * s, (rows + 1) as f64 * s);
         }
         Target::Acircles => {
-            let radius = 0.4 * s;
+            let radius = 0.5 * circle_grid::diameter(true, s);
             for i in 0..rows {
                 for j in 0..cols {
                     let x = (2 * j + i % 2) as f64 * s;
@@ -322,14 +324,18 @@ pub fn run(args: BoardArgs) -> anyhow::Result<ExitCode> {
         ),
         Target::Circles => (
             "symmetric circle grid",
-            format!("{cols}x{rows} circles, centres {s} mm apart"),
+            format!(
+                "{cols}x{rows} circles, centres {s} mm apart, diameter {} mm",
+                circle_grid::diameter(false, s)
+            ),
             format!("findCirclesGrid(patternSize=({cols}, {rows}), CALIB_CB_SYMMETRIC_GRID), spacing {s} mm"),
         ),
         Target::Acircles => (
             "asymmetric circle grid",
             format!(
-                "{cols}x{rows} circles (OpenCV's convention), s = {s} mm, in-row spacing {} mm",
-                2.0 * s
+                "{cols}x{rows} circles (OpenCV's convention), s = {s} mm, in-row spacing {} mm, diameter {} mm",
+                2.0 * s,
+                circle_grid::diameter(true, s)
             ),
             format!("findCirclesGrid(patternSize=({cols}, {rows}), CALIB_CB_ASYMMETRIC_GRID), s = {s} mm"),
         ),

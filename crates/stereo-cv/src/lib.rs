@@ -12,7 +12,8 @@
 //! and folders, and the one left/right pairing rule).
 //!
 //! ChArUco boards (the layout the printed sheet, the renderer and the detector share, and
-//! the marker + corner detection) are in [`charuco`].
+//! the marker + corner detection) are in [`charuco`]; the circle size of circle grids in
+//! [`circle_grid`].
 //!
 //! # Conventions
 //! See `docs/conventions.md`. OpenCV's `Mat::at_2d(row, col)` takes the row first while
@@ -20,6 +21,7 @@
 //! that always take `(u, v)` = (column, row).
 
 pub mod charuco;
+pub mod circle_grid;
 pub mod color;
 mod error;
 pub mod files;

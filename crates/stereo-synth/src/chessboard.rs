@@ -12,7 +12,8 @@
 //! `pattern` draws circle grids instead of squares, with the point conventions of OpenCV's
 //! `findCirclesGrid` (and of `stereo-calib board`): `circles`, centre `(c, r)` at
 //! `(c s, r s)`, diameter 0.4 s; `acircles`, centre `(c, r)` at `((2c + r mod 2) s, r s)`,
-//! diameter 0.8 s (`s = square_mm`). `corners.csv` then holds the true circle centres.
+//! diameter 0.8 s (`s = square_mm`; the ratios are `stereo_cv::circle_grid`'s, shared with
+//! the printed sheet and the calibration). `corners.csv` then holds the true circle centres.
 //!
 //! `charuco` draws a ChArUco board of `(cols + 1) x (rows + 1)` squares with the markers of
 //! `dictionary` (`marker_ratio` of the square side), laid out as OpenCV's
@@ -295,11 +296,7 @@ impl ChessboardScene {
                 (i + j) % 2 == 0
             }
             Pattern::Circles | Pattern::Acircles | Pattern::Charuco => {
-                let radius = if self.pattern == Pattern::Circles {
-                    0.2 * s
-                } else {
-                    0.4 * s
-                };
+                let radius = 0.5 * stereo_cv::circle_grid::diameter(self.pattern == Pattern::Acircles, s);
                 let r0 = (y / s).round() as i64;
                 (r0 - 1..=r0 + 1)
                     .filter(|&r| r >= 0 && r < i64::from(self.rows))
