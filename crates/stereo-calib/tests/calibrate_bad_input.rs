@@ -475,3 +475,42 @@ fn issue_10_a_negative_detection_budget_is_refused() {
         "{err}"
     );
 }
+
+/// Issue 14: `--circle-diameter-mm` belongs to circle grids, and a diameter the grid cannot
+/// have (circles touching or overlapping their neighbours) is refused before detection.
+#[test]
+fn issue_14_a_circle_diameter_the_grid_cannot_have_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_pairs(dir.path());
+    for (target, diameter, expected) in [
+        ("chessboard", "5", "is for circle grids"),
+        (
+            "circles",
+            "25",
+            "below the distance between neighbouring centres (25.000 mm)",
+        ),
+        (
+            "acircles",
+            "0",
+            "below the distance between neighbouring centres (35.355 mm)",
+        ),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_stereo-calib"))
+            .arg("--left")
+            .arg(dir.path().join("left_*.png"))
+            .arg("--right")
+            .arg(dir.path().join("right_*.png"))
+            .args(["--board", "9x6", "--square-mm", "25", "-q", "--target", target])
+            .args(["--circle-diameter-mm", diameter, "-o"])
+            .arg(dir.path().join("out.toml"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(1), "{target}: {err}");
+        assert!(
+            err.contains("--circle-diameter-mm") && err.contains(expected),
+            "{target}: {err}"
+        );
+        assert!(!dir.path().join("out.toml").exists());
+    }
+}

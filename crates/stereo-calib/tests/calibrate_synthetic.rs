@@ -21,6 +21,8 @@ const ROTATION_TOL_DEG: f64 = 0.02;
 /// 30-view render (about 25 s in the dev profile).
 const FOCAL_REL_TOL_12_VIEWS: f64 = 0.001;
 const SIGMA_BOUND: f64 = 3.0;
+/// Circle grids: the rig rotation bound (see `circle_grid_sets_meet_the_chessboard_bounds`).
+const CIRCLE_ROTATION_TOL_DEG: f64 = 0.03;
 
 fn committed_set() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../calib-data/synthetic-9x6")
@@ -152,61 +154,73 @@ fn rendered_30_view_set_meets_the_issue_bounds() {
     within_sigma(&out.report, &set.rig);
 }
 
-/// Issue 14: circle grids (`--target circles|acircles`), rendered with exact truth. Blob
-/// centroids are not the projected circle centres under perspective, so the bounds are
-/// looser than the chessboard's: 0.2 % on focal lengths and baseline, 0.1 degree on the rig
-/// rotation, on 15 views (seeds 3 and 8 of each kind passed at 4 samples per pixel: worst
-/// focal 0.008 % asymmetric, 0.15 % symmetric). CI renders one seed per kind at 2.
+/// Issue 14: circle grids (`--target circles|acircles`), rendered with exact truth, held to
+/// the chessboard's bounds on focal lengths and baseline (0.05 %) on 15 views at 4 samples
+/// per pixel, one seed per kind (seed 8: the symmetric
+/// grid was 0.15 % off there before the blob detector stopped merging neighbouring
+/// circles). The sweep over 8 seeds of each kind, with and without the centroid
+/// correction, is `cargo run --release -p stereo-calib --example circle_sweep`
+/// (docs/stereo-calib.md has its figures). The rig rotation is held to
+/// [`CIRCLE_ROTATION_TOL_DEG`]: the issue bounds focal lengths and baseline only, and the
+/// symmetric grid's seed 8 is 0.021 degree off (the sweep's worst).
 #[test]
-fn circle_grid_sets_recover_the_rig() {
+fn circle_grid_sets_meet_the_chessboard_bounds() {
     use stereo_calib::calibrate::Target;
     use stereo_synth::chessboard::Pattern;
     for (pattern, target, cols, rows, s) in [
         (Pattern::Acircles, Target::Acircles, 4, 11, 15.0),
         (Pattern::Circles, Target::Circles, 7, 5, 20.0),
     ] {
-        for seed in [8] {
-            let scene = ChessboardScene {
-                pattern,
-                cols,
-                rows,
-                square_mm: s,
-                views: 15,
-                supersample: 2,
-                ..ChessboardScene::default()
-            };
-            let set = render_chessboard(&scene, seed).unwrap();
-            let dir = tempfile::tempdir().unwrap();
-            write_chessboard(dir.path(), &set).unwrap();
-            let mut settings = settings(dir.path());
-            settings.board = Board {
-                target,
-                ..Board::chessboard(cols, rows, s)
-            };
-            let out = calibrate(&settings).unwrap();
-            let what = format!("{target:?} seed {seed}");
-            assert!(out.report.pairs_used >= 10, "{what}: {:?}", out.report.rejected);
-            let e = errors(&out.calibration.rig, &set.rig);
-            for f in e.focal_rel {
-                assert!(f <= 0.002, "{what}: focal off by {:.4} %", 100.0 * f);
-            }
-            assert!(
-                e.baseline_rel <= 0.002,
-                "{what}: baseline off by {:.4} %",
-                100.0 * e.baseline_rel
-            );
-            assert!(
-                e.rotation_deg <= 0.1,
-                "{what}: rotation off by {} deg",
-                e.rotation_deg
-            );
-            eprintln!(
-                "{what}: {} pairs, focal {:.3} % worst, baseline {:.3} %, rotation {:.4} deg",
-                out.report.pairs_used,
-                100.0 * e.focal_rel.iter().cloned().fold(0.0, f64::max),
-                100.0 * e.baseline_rel,
-                e.rotation_deg
-            );
+        let seed = 8;
+        let scene = ChessboardScene {
+            pattern,
+            cols,
+            rows,
+            square_mm: s,
+            views: 15,
+            supersample: 4,
+            ..ChessboardScene::default()
+        };
+        let set = render_chessboard(&scene, seed).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        write_chessboard(dir.path(), &set).unwrap();
+        let mut settings = settings(dir.path());
+        settings.board = Board {
+            target,
+            ..Board::chessboard(cols, rows, s)
+        };
+        let out = calibrate(&settings).unwrap();
+        let what = format!("{target:?} seed {seed}");
+        assert!(out.report.pairs_used >= 10, "{what}: {:?}", out.report.rejected);
+        // The correction ran, and is the size the perspective bias has on these views
+        // (tenths of a pixel at most), and converged.
+        let c = out.report.centroid_correction.clone().unwrap();
+        assert!(
+            c.median_px > 0.001 && c.max_px < 0.3 && c.last_change_px < 0.01,
+            "{what}: {c:?}"
+        );
+        let e = errors(&out.calibration.rig, &set.rig);
+        for f in e.focal_rel {
+            assert!(f <= FOCAL_REL_TOL, "{what}: focal off by {:.4} %", 100.0 * f);
         }
+        assert!(
+            e.baseline_rel <= BASELINE_REL_TOL,
+            "{what}: baseline off by {:.4} %",
+            100.0 * e.baseline_rel
+        );
+        assert!(
+            e.rotation_deg <= CIRCLE_ROTATION_TOL_DEG,
+            "{what}: rotation off by {} deg",
+            e.rotation_deg
+        );
+        eprintln!(
+            "{what}: {} pairs, focal {:.3} % worst, baseline {:.3} %, rotation {:.4} deg, correction median {:.3} px, max {:.3} px",
+            out.report.pairs_used,
+            100.0 * e.focal_rel.iter().cloned().fold(0.0, f64::max),
+            100.0 * e.baseline_rel,
+            e.rotation_deg,
+            c.median_px,
+            c.max_px
+        );
     }
 }

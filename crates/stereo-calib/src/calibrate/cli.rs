@@ -52,6 +52,15 @@ pub struct CalibrateArgs {
     /// squareLength).
     #[arg(long, default_value_t = charuco::DEFAULT_MARKER_RATIO)]
     pub marker_ratio: f64,
+    /// Circle grids: the printed circles' diameter in millimetres, which the centroid
+    /// correction needs (default: what `stereo-calib board` prints, 0.4 s for circles, 0.8 s
+    /// for acircles).
+    #[arg(long)]
+    pub circle_diameter_mm: Option<f64>,
+    /// Circle grids: use the blob centroids as they are, without correcting their
+    /// perspective bias (focal lengths come out ~0.1 % off on rendered sets).
+    #[arg(long)]
+    pub no_centroid_correction: bool,
     /// Corner detector: auto (classic, SB as fallback), classic, or sb.
     #[arg(long, value_enum, default_value_t = Detector::Auto)]
     pub detector: Detector,
@@ -182,6 +191,21 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             .check()
             .map_err(|m| anyhow::anyhow!("--board/--marker-ratio/--dict: {m}"))?;
     }
+    if let Some(d) = args.circle_diameter_mm {
+        let asymmetric = match args.target {
+            Target::Circles => false,
+            Target::Acircles => true,
+            Target::Chessboard | Target::Charuco => {
+                bail!("--circle-diameter-mm is for circle grids (--target circles|acircles)")
+            }
+        };
+        let max = stereo_cv::circle_grid::max_diameter(asymmetric, args.square_mm);
+        if !(d.is_finite() && d > 0.0 && d < max) {
+            bail!(
+                "--circle-diameter-mm must be a positive diameter in millimetres below the distance between neighbouring centres ({max:.3} mm), got {d}"
+            );
+        }
+    }
     if !(args.alpha.is_finite() && (args.alpha == -1.0 || (0.0..=1.0).contains(&args.alpha))) {
         bail!("--alpha must be -1 or between 0 and 1, got {}", args.alpha);
     }
@@ -247,6 +271,7 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             target: args.target,
             marker_ratio: args.marker_ratio,
             dictionary: args.dict,
+            circle_diameter_mm: args.circle_diameter_mm,
         },
         detector: args.detector,
         subpix_window: if args.subpix_window == 0 {
@@ -260,6 +285,7 @@ pub fn settings(args: &CalibrateArgs) -> anyhow::Result<Settings> {
             distortion: args.distortion,
             min_pairs: args.min_pairs,
             reject_outliers: !args.keep_outliers,
+            correct_centroids: !args.no_centroid_correction,
         },
         preview_pairs: if args.output.preview.is_some() {
             args.preview_pairs
@@ -387,6 +413,7 @@ fn verbose_report(args: &CalibrateArgs, r: &super::report::Report) {
         "min_pairs": args.min_pairs,
         "reject_outliers": !args.keep_outliers,
         "refine_intrinsics": !args.fix_intrinsics,
+        "correct_centroids": !args.no_centroid_correction,
         "detect_budget_s": args.detect_budget_s,
     });
     eprintln!("stereo-calib: settings: {settings}");

@@ -67,6 +67,10 @@ pub struct Board {
     pub marker_ratio: f64,
     /// ChArUco only: the ArUco dictionary of the markers.
     pub dictionary: Dictionary,
+    /// Circle grids only: the printed circles' diameter, millimetres (the unit of
+    /// `square_mm`); `None`: the diameter `stereo-calib board` prints and `stereo-synth`
+    /// renders ([`stereo_cv::circle_grid`]). The centroid correction needs it.
+    pub circle_diameter_mm: Option<f64>,
 }
 
 /// The smallest chessboard square findChessboardCorners can see, px: it drops quads under
@@ -110,6 +114,21 @@ impl Board {
         })
     }
 
+    /// Circle grids: the true radius of the printed circles, millimetres (`--circle-diameter-mm`
+    /// or [`stereo_cv::circle_grid`]'s diameter for the grid); `None` for the other targets.
+    pub fn circle_radius_mm(&self) -> Option<f64> {
+        let asymmetric = match self.target {
+            Target::Circles => false,
+            Target::Acircles => true,
+            Target::Chessboard | Target::Charuco => return None,
+        };
+        Some(
+            0.5 * self
+                .circle_diameter_mm
+                .unwrap_or_else(|| stereo_cv::circle_grid::diameter(asymmetric, self.square_mm)),
+        )
+    }
+
     /// Parse `COLSxROWS` (inner corners).
     pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
         let (c, r) = text
@@ -146,6 +165,7 @@ impl Board {
             target: Target::Chessboard,
             marker_ratio: charuco::DEFAULT_MARKER_RATIO,
             dictionary: Dictionary::DEFAULT,
+            circle_diameter_mm: None,
         }
     }
 
@@ -164,6 +184,7 @@ impl Board {
             target: Target::Charuco,
             marker_ratio,
             dictionary,
+            circle_diameter_mm: None,
         }
     }
 
@@ -423,16 +444,28 @@ pub(super) fn find_board(
     Ok((found && corners.len() == (cols * rows) as usize).then_some(corners))
 }
 
+/// Blob centres found at two threshold levels closer than this are one circle (OpenCV's
+/// `minDistBetweenBlobs`, default 10 px): see [`blob_detector`].
+pub const BLOB_MIN_DIST_PX: f32 = 1.0;
+
 /// OpenCV's blob detector for dark circles. Its default upper size limit (5000 px², a
 /// circle of 80 px) misses close views of a printed grid, and no limit lets a dark patch of
 /// the background stand in for a circle the detector missed (11-18 px off in rendered
 /// views): each of the `count` circles covers less than `1 / count` of the image.
+///
+/// The detector thresholds the image at many levels and averages, per blob, the centres
+/// it finds at each level; a centre joins a blob found at another level when it lies within
+/// [`BLOB_MIN_DIST_PX`] of it or within either radius. OpenCV's default distance, 10 px,
+/// joins neighbouring circles less than 10 px apart (a tilted or distant grid), so one
+/// circle's centre is averaged with its neighbour's: 2-4 px off on rendered views, enough
+/// to move the focal lengths by 0.1 %. The radii keep one circle's levels together.
 fn blob_detector(
     image: &Mat,
     count: u32,
 ) -> opencv::Result<opencv::core::Ptr<opencv::features2d::Feature2D>> {
     let mut params = opencv::features2d::SimpleBlobDetector_Params::default()?;
     params.min_area = 10.0;
+    params.min_dist_between_blobs = BLOB_MIN_DIST_PX;
     params.max_area = (f64::from(image.cols()) * f64::from(image.rows()) / f64::from(count.max(1))) as f32;
     Ok(opencv::features2d::SimpleBlobDetector::create(params)?.into())
 }

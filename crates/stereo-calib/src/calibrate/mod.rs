@@ -8,6 +8,8 @@
 //!   with a time budget in a [`worker`] process;
 //! - [`solve`]: `calibrateCameraExtended` per camera, `stereoCalibrateExtended`, and the
 //!   outlier-view rule (drop, recalibrate);
+//! - [`centroids`]: circle grids: the perspective bias of blob centroids, corrected from the
+//!   calibrated model, then the calibration again;
 //! - [`quality`]: rectified row alignment, coverage, pose diversity, warnings, verdict;
 //! - [`report`] and [`preview`]: the JSON report, the terminal summary, the pictures;
 //! - [`pipeline`]: all of it in memory ([`pipeline::calibrate`]); [`cli`] writes the outputs.
@@ -20,6 +22,7 @@
 //! v down; millimetres (the board's `square_mm` sets the unit of the translation);
 //! `r_right_left` / `t_right_left_mm` are OpenCV's stereoCalibrate `R`, `T`.
 
+pub mod centroids;
 pub mod cli;
 pub mod detect;
 mod error;

@@ -11,6 +11,7 @@ use opencv::imgcodecs;
 use rayon::prelude::*;
 use stereo_cv::rectify::{stereo_rectify, RectifyMaps};
 
+use super::centroids;
 use super::detect::{self, Board, Detection, Detector, SubPixWindow, Target};
 use super::error::CalibError;
 use super::inputs::{self, mat_size, PairInput, Unpaired};
@@ -70,8 +71,8 @@ pub struct Settings {
 impl Settings {
     /// Settings with the command line's defaults for everything but the input and the board:
     /// automatic detector and `cornerSubPix` window, `alpha` 0, intrinsics refined in the
-    /// stereo step, 5-coefficient distortion, at least 5 pairs, outlier rejection on, no
-    /// previews, one detection thread per core, no detection time budget (the command line
+    /// stereo step, 5-coefficient distortion, at least 5 pairs, outlier rejection on, circle
+    /// centroids corrected, no previews, one detection thread per core, no detection time budget (the command line
     /// sets one: it needs the `stereo-calib` program, see [`Budget`]). Change fields with struct update syntax:
     /// `Settings { preview_pairs: 1, ..Settings::new(source, board) }`.
     pub fn new(source: Source, board: Board) -> Self {
@@ -86,6 +87,7 @@ impl Settings {
                 distortion: DistortionModel::Radtan5,
                 min_pairs: 5,
                 reject_outliers: true,
+                correct_centroids: true,
             },
             preview_pairs: 0,
             threads: 0,
@@ -382,6 +384,13 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
 
     let t1 = Instant::now();
     let sol = solve::solve(pairs, size, &settings.solve)?;
+    let (sol, centroid_correction) = match settings.board.circle_radius_mm() {
+        Some(radius_mm) if settings.solve.correct_centroids => {
+            let (sol, c) = centroids::correct(sol, size, &settings.solve, radius_mm)?;
+            (sol, Some(c))
+        }
+        _ => (sol, None),
+    };
     for d in &sol.dropped {
         rejected.push(Rejected {
             pair: d.name.clone(),
@@ -511,6 +520,7 @@ pub fn calibrate(settings: &Settings) -> Result<Outcome, CalibError> {
         ),
         pose_spread_deg: spread,
         intrinsics_refined_in_stereo: settings.solve.refine_intrinsics,
+        centroid_correction,
         warnings,
         verdict,
         timing: Timing {

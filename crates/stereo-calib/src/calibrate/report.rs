@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use camera_model::CameraModel;
 use serde::Serialize;
 
+use super::centroids::CentroidCorrection;
 use super::detect::Detector;
 use super::quality::{Coverage, Verdict};
 use super::solve::DistortionModel;
@@ -154,6 +155,10 @@ pub struct Report {
     /// Largest angle between any two board normals, degrees.
     pub pose_spread_deg: f64,
     pub intrinsics_refined_in_stereo: bool,
+    /// Circle grids: the centroid correction applied (absent for the other targets and with
+    /// `--no-centroid-correction`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centroid_correction: Option<CentroidCorrection>,
     pub warnings: Vec<String>,
     pub verdict: Verdict,
     pub timing: Timing,
@@ -220,6 +225,13 @@ impl Report {
             self.rectified_focal_px
         );
         let _ = writeln!(s, "  board poses spread {:.1} deg", self.pose_spread_deg);
+        if let Some(c) = &self.centroid_correction {
+            let _ = writeln!(
+                s,
+                "  circle centroids corrected for perspective bias (circle diameter {} mm): median {:.3} px, max {:.3} px, {} recalibration(s), last change {:.4} px",
+                c.circle_diameter_mm, c.median_px, c.max_px, c.rounds, c.last_change_px
+            );
+        }
         if !self.rejected.is_empty() {
             let _ = writeln!(s, "  rejected:");
             for r in &self.rejected {

@@ -128,6 +128,9 @@ pub struct SolveOptions {
     pub min_pairs: usize,
     /// Apply the outlier rule (off: every detected pair is used, `--keep-outliers`).
     pub reject_outliers: bool,
+    /// Circle grids: correct the blob centroids by their perspective and distortion bias
+    /// and calibrate again ([`super::centroids`]; off: `--no-centroid-correction`).
+    pub correct_centroids: bool,
 }
 
 fn cv_size(size: ImageSize) -> Size {
