@@ -97,7 +97,14 @@ pub struct Nuisances {
     /// Multiplies the range of the instrument's sideways motion (1 = the shipped range; above
     /// about 1.7 the tip leaves the view part of the time: partial exit).
     pub motion_range: f64,
+    /// Motion blur: the shutter stays open for this share of the frame interval, 0..=1. The
+    /// instrument is rendered at [`BLUR_INSTANTS`] instants spread over it, each sample of a
+    /// pixel at one of them (distributed ray tracing); the truth is the frame's middle instant.
+    pub motion_blur: f64,
 }
+
+/// Instants over the open shutter when [`Nuisances::motion_blur`] is on.
+pub const BLUR_INSTANTS: usize = 8;
 
 impl Nuisances {
     fn check(&self) -> Result<(), SynthError> {
@@ -115,7 +122,8 @@ impl Nuisances {
         range("smoke", self.smoke, 0.0, 0.9)?;
         range("blood_tint", self.blood_tint, 0.0, 1.0)?;
         range("exposure_swing", self.exposure_swing, 0.0, 0.8)?;
-        range("motion_range", self.motion_range, 0.0, 3.0)
+        range("motion_range", self.motion_range, 0.0, 3.0)?;
+        range("motion_blur", self.motion_blur, 0.0, 1.0)
     }
 }
 
@@ -373,7 +381,11 @@ impl VideoRenderer {
 
     /// The forceps at frame `index`.
     pub fn forceps(&self, index: usize) -> Forceps {
-        let t = index as f64 / self.scene.fps;
+        self.forceps_at(index as f64 / self.scene.fps)
+    }
+
+    /// The forceps at time `t` (s; frame `index` is at `index / fps`).
+    fn forceps_at(&self, t: f64) -> Forceps {
         let m = &self.motion;
         let z = 57.0 + 11.0 * m.wave(2, t);
         let range = if self.scene.nuisances.motion_range > 0.0 {
@@ -446,6 +458,19 @@ impl VideoRenderer {
     /// Render frame `index` (0-based).
     pub fn render_frame(&self, index: usize) -> Result<VideoFrame, SynthError> {
         let forceps = self.forceps(index);
+        // With motion blur, the instrument at instants over the open shutter.
+        let shutter = self.scene.nuisances.motion_blur;
+        let instants: Vec<Forceps> = if shutter > 0.0 {
+            let t = index as f64 / self.scene.fps;
+            (0..BLUR_INSTANTS)
+                .map(|j| {
+                    let share = (j as f64 + 0.5) / BLUR_INSTANTS as f64 - 0.5;
+                    self.forceps_at(t + shutter * share / self.scene.fps)
+                })
+                .collect()
+        } else {
+            vec![forceps.clone()]
+        };
         let light = Vector3::new(self.scene.baseline_mm / 2.0, 0.0, 0.0);
         let samples = self.rays.samples();
         let n = &self.scene.nuisances;
@@ -465,9 +490,20 @@ impl VideoRenderer {
         };
         let view_image =
             |view: &View, tissue: &[TissueSample], salt: u64, smoke: &[f32]| -> Result<Mat, SynthError> {
-                let mask = forceps.coverage_mask(view);
+                let mut mask = instants[0].coverage_mask(view);
+                for f in &instants[1..] {
+                    for (m, c) in mask.iter_mut().zip(f.coverage_mask(view)) {
+                        *m |= c;
+                    }
+                }
                 let shade = |ray: &Ray, sample: usize| {
                     let pixel = sample / samples;
+                    // Each sample of a pixel sees the instrument at one instant; a hash of
+                    // the pixel staggers them, so neighbours cover every instant.
+                    let instant = (pixel.wrapping_mul(2_654_435_761) % instants.len()
+                        + (sample % samples) * instants.len() / samples)
+                        % instants.len();
+                    let forceps = &instants[instant];
                     let (t_tissue, mut c) = tissue[pixel];
                     if blood > 0.0 {
                         c = [

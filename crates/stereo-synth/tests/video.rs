@@ -212,3 +212,82 @@ fn the_tip_stays_inside_both_views_for_many_seeds() {
         }
     }
 }
+
+/// Motion blur smears the instrument only: the truth is the frame's middle instant, pixels
+/// far from the instrument are unchanged, and the instrument's pixels change.
+#[test]
+fn motion_blur_smears_the_instrument_and_nothing_else() {
+    use opencv::core::{absdiff, Point, Size, BORDER_CONSTANT, CV_8U};
+    use opencv::imgproc;
+    use stereo_synth::video::Nuisances;
+    let sharp_scene = VideoScene {
+        frames: 8,
+        scale: 0.25,
+        ..VideoScene::default()
+    };
+    let blurred_scene = VideoScene {
+        nuisances: Nuisances {
+            motion_blur: 1.0,
+            ..Nuisances::default()
+        },
+        ..sharp_scene.clone()
+    };
+    let (index, seed) = (5, 4);
+    let sharp = VideoRenderer::new(&sharp_scene, seed).unwrap();
+    let blurred = VideoRenderer::new(&blurred_scene, seed).unwrap();
+    let (a, b) = (
+        sharp.render_frame(index).unwrap(),
+        blurred.render_frame(index).unwrap(),
+    );
+    assert_eq!(a.truth, b.truth);
+    // The left view of each, and where they differ.
+    let (layout, _, _) = sharp_scene.scaled_layout();
+    let crop = stereo_cv::mat::crop_rect(layout.left);
+    let (la, lb) = (
+        Mat::roi(&a.sbs, crop).unwrap().try_clone().unwrap(),
+        Mat::roi(&b.sbs, crop).unwrap().try_clone().unwrap(),
+    );
+    let mut diff = Mat::default();
+    absdiff(&la, &lb, &mut diff).unwrap();
+    // The instrument at the middle instant, grown by more than it moves in a frame here
+    // (about 3 px at this scale).
+    let (w, h) = (la.cols(), la.rows());
+    let mask = sharp.instrument_mask(index).unwrap();
+    let mut m = Mat::new_rows_cols_with_default(h, w, CV_8U, opencv::core::Scalar::all(0.0)).unwrap();
+    m.data_bytes_mut().unwrap().copy_from_slice(&mask);
+    let kernel =
+        imgproc::get_structuring_element(imgproc::MORPH_ELLIPSE, Size::new(17, 17), Point::new(-1, -1))
+            .unwrap();
+    let mut grown = Mat::default();
+    imgproc::dilate(
+        &m,
+        &mut grown,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        BORDER_CONSTANT,
+        imgproc::morphology_default_border_value().unwrap(),
+    )
+    .unwrap();
+    let mut changed_on_instrument = 0;
+    for v in 0..h {
+        for u in 0..w {
+            let d = *diff.at_2d::<Vec3b>(v, u).unwrap();
+            if d.iter().any(|&x| x > 0) {
+                assert!(
+                    *grown.at_2d::<u8>(v, u).unwrap() > 0,
+                    "pixel ({u}, {v}) changed far from the instrument"
+                );
+                if mask[(v * w + u) as usize] > 0 {
+                    changed_on_instrument += 1;
+                }
+            }
+        }
+    }
+    let instrument_px = mask.iter().filter(|&&x| x > 0).count();
+    assert!(instrument_px > 500, "{instrument_px} instrument pixels");
+    assert!(
+        changed_on_instrument * 10 > instrument_px,
+        "{changed_on_instrument} of {instrument_px} instrument pixels changed"
+    );
+}
