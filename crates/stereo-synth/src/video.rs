@@ -101,6 +101,12 @@ pub struct Nuisances {
     /// instrument is rendered at [`BLUR_INSTANTS`] instants spread over it, each sample of a
     /// pixel at one of them (distributed ray tracing); the truth is the frame's middle instant.
     pub motion_blur: f64,
+    /// A second instrument (a black-coated grasper, or bipolar forceps when the tracked one
+    /// is a grasper) from the opposite trocar sweeps across the view this many times over
+    /// the video, 0..=4, 50 mm from the cameras: in front of the tracked instrument when
+    /// that one is farther, behind it otherwise. The truth and the mask stay the tracked
+    /// instrument's (the mask without the pixels the second one hides).
+    pub crossings: f64,
 }
 
 /// Instants over the open shutter when [`Nuisances::motion_blur`] is on.
@@ -123,7 +129,8 @@ impl Nuisances {
         range("blood_tint", self.blood_tint, 0.0, 1.0)?;
         range("exposure_swing", self.exposure_swing, 0.0, 0.8)?;
         range("motion_range", self.motion_range, 0.0, 3.0)?;
-        range("motion_blur", self.motion_blur, 0.0, 1.0)
+        range("motion_blur", self.motion_blur, 0.0, 1.0)?;
+        range("crossings", self.crossings, 0.0, 4.0)
     }
 }
 
@@ -410,6 +417,32 @@ impl VideoRenderer {
         f
     }
 
+    /// The crossing instrument at time `t` (s), when [`Nuisances::crossings`] is on. It
+    /// moves along a fixed path, so it needs no draw from the seed.
+    fn second_at(&self, t: f64) -> Option<Forceps> {
+        let c = self.scene.nuisances.crossings;
+        if c <= 0.0 {
+            return None;
+        }
+        let duration = self.scene.frames.max(1) as f64 / self.scene.fps;
+        let z = 50.0;
+        let x = 0.5 * z * (std::f64::consts::PI * c * t / duration).cos();
+        let hinge = Vector3::new(x, -0.05 * z, z);
+        let trocar = Vector3::new(-self.trocar.x, self.trocar.y, self.trocar.z);
+        let kind = if self.scene.instrument == InstrumentKind::Grasper {
+            InstrumentKind::BipolarForceps
+        } else {
+            InstrumentKind::Grasper
+        };
+        Some(Forceps::of_kind(
+            kind,
+            ShaftFinish::BlackCoated,
+            hinge,
+            trocar,
+            0.3,
+        ))
+    }
+
     /// The brightness gain of frame `index` (auto-exposure; 1 without that nuisance).
     fn exposure_gain(&self, index: usize) -> f32 {
         let t = index as f64 / self.scene.fps;
@@ -436,6 +469,7 @@ impl VideoRenderer {
     /// hits the instrument before the tissue, 0 elsewhere; row-major, view size.
     pub fn instrument_mask(&self, index: usize) -> Result<Vec<u8>, SynthError> {
         let forceps = self.forceps(index);
+        let second = self.second_at(index as f64 / self.scene.fps);
         let view = &self.views.0;
         let cover = forceps.coverage_mask(view);
         let (w, h) = (
@@ -448,8 +482,11 @@ impl VideoRenderer {
                 continue;
             }
             let ray = view.pixel_ray((i % w) as f64, (i / w) as f64)?;
-            if forceps.trace(&ray, f64::from(self.tissue_left[i].0)).is_some() {
-                *m = 255;
+            if let Some((_, hit)) = forceps.trace(&ray, f64::from(self.tissue_left[i].0)) {
+                let hidden = second.as_ref().is_some_and(|s| s.trace(&ray, hit.t).is_some());
+                if !hidden {
+                    *m = 255;
+                }
             }
         }
         Ok(mask)
@@ -460,17 +497,17 @@ impl VideoRenderer {
         let forceps = self.forceps(index);
         // With motion blur, the instrument at instants over the open shutter.
         let shutter = self.scene.nuisances.motion_blur;
-        let instants: Vec<Forceps> = if shutter > 0.0 {
-            let t = index as f64 / self.scene.fps;
+        let t = index as f64 / self.scene.fps;
+        let times: Vec<f64> = if shutter > 0.0 {
             (0..BLUR_INSTANTS)
-                .map(|j| {
-                    let share = (j as f64 + 0.5) / BLUR_INSTANTS as f64 - 0.5;
-                    self.forceps_at(t + shutter * share / self.scene.fps)
-                })
+                .map(|j| t + shutter * ((j as f64 + 0.5) / BLUR_INSTANTS as f64 - 0.5) / self.scene.fps)
                 .collect()
         } else {
-            vec![forceps.clone()]
+            vec![t]
         };
+        let instants: Vec<Forceps> = times.iter().map(|&ti| self.forceps_at(ti)).collect();
+        // The crossing instrument at the same instants, if any.
+        let seconds: Vec<Forceps> = times.iter().filter_map(|&ti| self.second_at(ti)).collect();
         let light = Vector3::new(self.scene.baseline_mm / 2.0, 0.0, 0.0);
         let samples = self.rays.samples();
         let n = &self.scene.nuisances;
@@ -491,7 +528,7 @@ impl VideoRenderer {
         let view_image =
             |view: &View, tissue: &[TissueSample], salt: u64, smoke: &[f32]| -> Result<Mat, SynthError> {
                 let mut mask = instants[0].coverage_mask(view);
-                for f in &instants[1..] {
+                for f in instants[1..].iter().chain(&seconds) {
                     for (m, c) in mask.iter_mut().zip(f.coverage_mask(view)) {
                         *m |= c;
                     }
@@ -504,6 +541,7 @@ impl VideoRenderer {
                         + (sample % samples) * instants.len() / samples)
                         % instants.len();
                     let forceps = &instants[instant];
+                    let second = seconds.get(instant);
                     let (t_tissue, mut c) = tissue[pixel];
                     if blood > 0.0 {
                         c = [
@@ -513,8 +551,15 @@ impl VideoRenderer {
                         ];
                     }
                     if mask[pixel] {
-                        if let Some((part, hit)) = forceps.trace(ray, f64::from(t_tissue)) {
+                        let mut limit = f64::from(t_tissue);
+                        if let Some((part, hit)) = forceps.trace(ray, limit) {
                             c = forceps.shade(part, ray, &hit, &light);
+                            limit = hit.t;
+                        }
+                        if let Some(s) = second {
+                            if let Some((part, hit)) = s.trace(ray, limit) {
+                                c = s.shade(part, ray, &hit, &light);
+                            }
                         }
                     }
                     if let Some(&a) = smoke.get(pixel) {

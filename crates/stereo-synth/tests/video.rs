@@ -291,3 +291,52 @@ fn motion_blur_smears_the_instrument_and_nothing_else() {
         "{changed_on_instrument} of {instrument_px} instrument pixels changed"
     );
 }
+
+/// A crossing instrument is drawn without changing the tracked one's truth, and the mask
+/// loses the pixels it hides.
+#[test]
+fn a_crossing_instrument_is_drawn_and_kept_out_of_the_truth() {
+    use stereo_synth::video::Nuisances;
+    let plain_scene = VideoScene {
+        frames: 8,
+        scale: 0.25,
+        ..VideoScene::default()
+    };
+    let crossed_scene = VideoScene {
+        nuisances: Nuisances {
+            crossings: 1.0,
+            ..Nuisances::default()
+        },
+        ..plain_scene.clone()
+    };
+    let (plain, crossed) = (
+        VideoRenderer::new(&plain_scene, 4).unwrap(),
+        VideoRenderer::new(&crossed_scene, 4).unwrap(),
+    );
+    // Halfway through the video the second instrument is in the middle of the view.
+    let index = 4;
+    let (a, b) = (
+        plain.render_frame(index).unwrap(),
+        crossed.render_frame(index).unwrap(),
+    );
+    assert_eq!(a.truth, b.truth);
+    let (ma, mb) = (
+        plain.instrument_mask(index).unwrap(),
+        crossed.instrument_mask(index).unwrap(),
+    );
+    // Never more of the tracked instrument, and the scene changed well beyond it.
+    assert!(mb.iter().zip(&ma).all(|(b, a)| b <= a));
+    let (layout, _, _) = plain_scene.scaled_layout();
+    let crop = stereo_cv::mat::crop_rect(layout.left);
+    let (la, lb) = (Mat::roi(&a.sbs, crop).unwrap(), Mat::roi(&b.sbs, crop).unwrap());
+    let w = la.cols();
+    let changed_off_instrument = (0..la.rows())
+        .flat_map(|v| (0..w).map(move |u| (u, v)))
+        .filter(|&(u, v)| ma[(v * w + u) as usize] == 0)
+        .filter(|&(u, v)| *la.at_2d::<Vec3b>(v, u).unwrap() != *lb.at_2d::<Vec3b>(v, u).unwrap())
+        .count();
+    assert!(
+        changed_off_instrument > 2000,
+        "{changed_off_instrument} pixels changed"
+    );
+}
