@@ -3,7 +3,7 @@
 
 For each kind and seed: stereo-synth renders a 2600x1000 side-by-side video (the seed also
 picks the shaft finish and draws the nuisances: smoke, blood tint, auto-exposure swings,
-highlights; see draw_nuisances), forceps-track runs on it with the true calibration and the
+highlights, motion blur, a second instrument crossing; see draw_nuisances), forceps-track runs on it with the true calibration and the
 first box of init_bbox.txt (the first jaw box's size centred on the first true tip), and
 the track is compared with the truth:
 
@@ -60,6 +60,11 @@ def draw_nuisances(seed):
         n["exposure_swing"] = round(rng.uniform(0.05, 0.3), 3)
     if rng.random() < 0.5:
         n["specular_gain"] = round(rng.uniform(1.5, 4.0), 3)
+    # Drawn last, so that the draws above are those of earlier sweeps.
+    if rng.random() < 0.5:
+        n["motion_blur"] = round(rng.uniform(0.3, 1.0), 3)
+    if rng.random() < 0.5:
+        n["crossings"] = rng.choice([1, 2])
     return n
 
 
@@ -68,16 +73,21 @@ def render(synth, out, kind, seed, frames, scale):
     nuis = draw_nuisances(seed)
     os.makedirs(out, exist_ok=True)
     cfg = os.path.join(out, "..", f"scene-{kind}-{seed}.toml")
+    text = "[nuisances]\n" + "".join(f"{k} = {v}\n" for k, v in nuis.items())
     with open(cfg, "w") as f:
-        f.write("[nuisances]\n")
-        for k, v in nuis.items():
-            f.write(f"{k} = {v}\n")
-    if not os.path.isfile(os.path.join(out, "ground_truth.csv")):
+        f.write(text)
+    # A video in `out` is reused only when it was rendered with these nuisances.
+    stamp = os.path.join(out, "sweep-nuisances.toml")
+    cached = os.path.isfile(os.path.join(out, "ground_truth.csv")) and os.path.isfile(stamp) \
+        and open(stamp).read() == text
+    if not cached:
         subprocess.run(
             [synth, "video", "--out", out, "--seed", str(seed), "--frames", str(frames),
              "--scale", str(scale), "--instrument", kind, "--finish", finish, "--config", cfg,
              "--force"],
             check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with open(stamp, "w") as f:
+            f.write(text)
     return finish, nuis
 
 
