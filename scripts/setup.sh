@@ -4,7 +4,8 @@
 set -euo pipefail
 
 # xvfb: the stereo-depth tune window is tested under a virtual display.
-PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config xvfb)
+# parallel: the GNU parallel example of docs/examples is run by a test.
+PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config xvfb parallel)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
