@@ -44,6 +44,7 @@ fn every_kind_is_followed_with_its_end_on_the_instrument_and_its_depth_right() {
                 exposure_swing: if i % 2 == 0 { 0.2 } else { 0.0 },
                 specular_gain: if i == 0 { 3.0 } else { 0.0 },
                 motion_range: 0.0,
+                ..Nuisances::default()
             },
             ..VideoScene::default()
         };
