@@ -15,7 +15,7 @@ use crate::health::Status;
 
 /// The CSV header line.
 pub const CSV_COLUMNS: &str =
-    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,tip_confidence,end_x,end_y,disparity_px,depth_mm,x_mm,y_mm,z_mm";
+    "frame,time_s,status,box_x,box_y,box_w,box_h,tip_x,tip_y,tip_confidence,end_x,end_y,disparity_px,depth_mm,x_mm,y_mm,z_mm,point_x,point_y";
 
 /// One frame of the track. Box and tip in (rectified) left-view pixels: the box in
 /// pixel-edge coordinates (`box_x..box_x + box_w`), the tip in pixel-centre coordinates.
@@ -34,6 +34,9 @@ pub struct Row {
     pub disparity_px: Option<f64>,
     pub depth_mm: Option<f64>,
     pub xyz_mm: Option<[f64; 3]>,
+    /// The point the user chose (the first box's centre) as the tracker follows it: the
+    /// tracker's box centre, view pixel centres.
+    pub chosen_point: Option<[f64; 2]>,
 }
 
 impl Row {
@@ -45,8 +48,9 @@ impl Row {
         let t = self.tip.map_or([None; 2], |t| t.map(Some));
         let e = self.instrument_end.map_or([None; 2], |t| t.map(Some));
         let p = self.xyz_mm.map_or([None; 3], |p| p.map(Some));
+        let c = self.chosen_point.map_or([None; 2], |c| c.map(Some));
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.frame,
             opt(self.time_s, 4),
             self.status.map(|s| s.as_str()).unwrap_or(""),
@@ -64,6 +68,8 @@ impl Row {
             opt(p[0], 2),
             opt(p[1], 2),
             opt(p[2], 2),
+            opt(c[0], 2),
+            opt(c[1], 2),
         )
     }
 }
@@ -259,7 +265,7 @@ mod tests {
         };
         let line = r.to_csv();
         assert_eq!(line.split(',').count(), CSV_COLUMNS.split(',').count());
-        assert_eq!(line, "3,,lost,,,,,,,,,,,,,,");
+        assert_eq!(line, "3,,lost,,,,,,,,,,,,,,,,");
     }
 
     #[test]

@@ -282,6 +282,7 @@ fn column_notes(s: &Settings, session: &Session<'_>, fps: Option<f64>) -> Vec<St
     vec![
         "forceps-track: one row per frame; box in left-view pixel edges (box_x..box_x+box_w), tip in pixel centres".into(),
         "tip_confidence: share of the window with a valid disparity times the share of the instrument's pixels on the tip's affine disparity fit (0..1)".into(),
+        "point_x, point_y: the point the user chose (the first box's centre) as the tracker follows it (the tracker's box centre, pixel centres; empty when lost)".into(),
         session.depth.describe(),
         format!(
             "tracker {:?} on a {} tracking image; disparity: stereo-depth matcher on the box's strip (pad_left and fill_holes off), at least {} disparities from {} (the range adapts to the tip), block {}; time_s from {}",

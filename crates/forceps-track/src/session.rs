@@ -382,6 +382,9 @@ impl<'a> Session<'a> {
         let tip = measured.map(|m| self.place_tip(m, status, initial));
         if let Some(b) = box_small {
             row.bbox = Some(self.report_box(b, tip.as_ref()));
+            // The tracker was started on the user's box, so its centre is the user's point.
+            let (u, v) = self.map.to_full(b).centre_uv();
+            row.chosen_point = Some([u, v]);
         }
         // Remember the reported tips for the next frame's prediction.
         self.recent_tips = match (&tip, status) {

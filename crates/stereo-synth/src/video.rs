@@ -258,6 +258,9 @@ pub struct FrameTruth {
     pub tip_mm: Vector3<f64>,
     /// Box around the jaws in left-view pixels `[x, y, w, h]`.
     pub jaw_box: [i32; 4],
+    /// The hinge (where the working end meets the shaft; the jaws' pivot) in the left view:
+    /// a point a user may box instead of the tip.
+    pub hinge_px: Point2<f64>,
     /// The two jaw ends in the left view (both the hook's tip for the hook): the tip of an
     /// open instrument is their midpoint, which lies between the jaws, off the metal.
     pub jaw_ends_px: [Point2<f64>; 2],
@@ -601,6 +604,7 @@ impl VideoRenderer {
                 tip_px,
                 tip_mm: tip,
                 jaw_box,
+                hinge_px: cam.project(&Point3::from(forceps.hinge))?,
                 jaw_ends_px,
             },
         })
@@ -702,15 +706,15 @@ pub fn initial_box(t: &FrameTruth) -> [i32; 4] {
 }
 
 /// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,
-/// end1_u,end1_v,end2_u,end2_v` (the jaw ends, left-view pixels).
+/// end1_u,end1_v,end2_u,end2_v,hinge_u,hinge_v` (the jaw ends and the hinge, left-view pixels).
 pub fn truth_csv(truth: &[FrameTruth]) -> String {
     let mut s = String::from(
-        "frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,end1_u,end1_v,end2_u,end2_v\n",
+        "frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,end1_u,end1_v,end2_u,end2_v,hinge_u,hinge_v\n",
     );
     for t in truth {
         let [e1, e2] = t.jaw_ends_px;
         s.push_str(&format!(
-            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},{:.4}\n",
+            "{},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}\n",
             t.frame,
             t.tip_px.x,
             t.tip_px.y,
@@ -724,7 +728,9 @@ pub fn truth_csv(truth: &[FrameTruth]) -> String {
             e1.x,
             e1.y,
             e2.x,
-            e2.y
+            e2.y,
+            t.hinge_px.x,
+            t.hinge_px.y
         ));
     }
     s

@@ -63,7 +63,7 @@ fn the_tip_in_the_video_lies_where_the_truth_says() {
     let csv = std::fs::read_to_string(dir.path().join("ground_truth.csv")).unwrap();
     assert_eq!(csv.lines().count(), 11);
     assert!(csv.starts_with(
-        "frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,end1_u,end1_v,end2_u,end2_v\n"
+        "frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,end1_u,end1_v,end2_u,end2_v,hinge_u,hinge_v\n"
     ));
 
     let mut cap = VideoCapture::from_file(dir.path().join("video.mp4").to_str().unwrap(), CAP_ANY).unwrap();
