@@ -9,7 +9,10 @@ the track is compared with the truth:
 
   tip10     share of frames whose reported tip (tip_x, tip_y) is within 10 px (x scale) of
             the true tip; a frame without a tip counts as a miss
-  box10     the same for the reported box's centre
+  box10     the same for the reported box's centre (centred on the reported tip)
+  point10   the same for the user's point as the tracker follows it (point_x, point_y: the
+            tracker's box centre; the first box is centred on the true tip, so this is the
+            plain tracker's figure, with no tip rule)
   on_mask   share of frames whose reported tip pixel lies on the instrument's mask
             (mask/NNNNNN.png; a frame without a tip counts as off)
   end10, end_on_mask  the same two figures for the instrument's end point (end_x, end_y)
@@ -104,7 +107,7 @@ def evaluate(video_dir, track_csv, scale):
         truth = {int(r["frame"]): r for r in csv.DictReader(f)}
     with open(track_csv, newline="") as f:
         rows = list(csv.DictReader(f))
-    near = box_near = on_mask = end_near = end_on = truth_on = 0
+    near = box_near = point_near = on_mask = end_near = end_on = truth_on = 0
     derr = []
 
     def on(m, u, v):
@@ -125,6 +128,9 @@ def evaluate(video_dir, track_csv, scale):
         if u is not None and v is not None:
             end_near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
             end_on += on(m, u, v)
+        u, v = num(r, "point_x"), num(r, "point_y")
+        if u is not None and v is not None:
+            point_near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
         bx, by, bw, bh = (num(r, k) for k in ("box_x", "box_y", "box_w", "box_h"))
         if None not in (bx, by, bw, bh):
             if math.hypot(bx + bw / 2 - 0.5 - tu, by + bh / 2 - 0.5 - tv) <= NEAR_PX * scale:
@@ -138,6 +144,7 @@ def evaluate(video_dir, track_csv, scale):
         "frames": len(rows),
         "tip10": near / n,
         "box10": box_near / n,
+        "point10": point_near / n,
         "on_mask": on_mask / n,
         "end10": end_near / n,
         "end_on_mask": end_on / n,
@@ -196,7 +203,7 @@ def main():
             d = "-" if e["depth"] is None else f"{100 * e['depth']:.2f} %"
             extra = f", paper {e['paper_fps']:.1f} fps ({e['fps'] / e['paper_fps']:.1f}x)" if "paper_fps" in e else ""
             print(f"{kind} seed {seed} ({finish}, {nuis}, box {bbox}): tip10 {100 * e['tip10']:.1f} %, "
-                  f"box10 {100 * e['box10']:.1f} %, on mask {100 * e['on_mask']:.1f} %, end10 {100 * e['end10']:.1f} %, "
+                  f"point10 {100 * e['point10']:.1f} %, on mask {100 * e['on_mask']:.1f} %, end10 {100 * e['end10']:.1f} %, "
                   f"end on mask {100 * e['end_on_mask']:.1f} %, true tip on mask {100 * e['truth_on_mask']:.1f} %, depth {d}, "
                   f"{e['fps']:.1f} fps{extra}", flush=True)
     out = {
