@@ -24,30 +24,7 @@ fn point_follows_the_hinge(seed: u64) {
         scale: SCALE,
         ..Default::default()
     };
-    let truth = stereo_synth::video::write_video(dir.path(), &scene, seed).unwrap();
-    let t0 = &truth[0];
-    let [_, _, w, h] = t0.jaw_box;
-    let bx = (t0.hinge_px.x + 0.5 - f64::from(w) / 2.0).round() as i32;
-    let by = (t0.hinge_px.y + 0.5 - f64::from(h) / 2.0).round() as i32;
-    let bbox = format!("{bx},{by},{w},{h}");
-    let csv = dir.path().join("track.csv");
-    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_owned();
-    let (ok, err) = run_tool(&[
-        "--video",
-        &p("video.mp4"),
-        "--layout",
-        &p("layout.toml"),
-        "--calib",
-        &p("calib.toml"),
-        "--bbox",
-        &bbox,
-        "-o",
-        csv.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(ok, "{err}");
-    let (_, rows) = read_csv(&csv);
-    assert_eq!(rows.len(), truth.len());
+    let (truth, rows) = track_rendered_video(dir.path(), &scene, seed, |t| (t.hinge_px.x, t.hinge_px.y));
     let errors: Vec<f64> = rows
         .iter()
         .zip(&truth)

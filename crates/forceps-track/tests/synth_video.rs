@@ -26,30 +26,7 @@ fn box_stays_on_the_tip_and_depth_is_right_on_a_rendered_video() {
         scale: SCALE,
         ..Default::default()
     };
-    let truth = stereo_synth::video::write_video(dir.path(), &scene, 7).unwrap();
-    let t0 = &truth[0];
-    let [_, _, w, h] = t0.jaw_box;
-    let bx = (t0.tip_px.x + 0.5 - f64::from(w) / 2.0).round() as i32;
-    let by = (t0.tip_px.y + 0.5 - f64::from(h) / 2.0).round() as i32;
-    let bbox = format!("{bx},{by},{w},{h}");
-    let csv = dir.path().join("track.csv");
-    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_owned();
-    let (ok, err) = run_tool(&[
-        "--video",
-        &p("video.mp4"),
-        "--layout",
-        &p("layout.toml"),
-        "--calib",
-        &p("calib.toml"),
-        "--bbox",
-        &bbox,
-        "-o",
-        csv.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(ok, "{err}");
-    let (_, rows) = read_csv(&csv);
-    assert_eq!(rows.len(), truth.len());
+    let (truth, rows) = track_rendered_video(dir.path(), &scene, 7, |t| (t.tip_px.x, t.tip_px.y));
     let near_px = NEAR_PX_FULL * SCALE;
     let (mut near, mut depth_err, mut tip_err) = (0usize, Vec::new(), Vec::new());
     for (r, t) in rows.iter().zip(&truth) {

@@ -97,3 +97,40 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
+
+/// Render `scene` (seed `seed`) into `dir` with stereo-synth, run the tool on it with the
+/// first box the size of the first frame's jaw box, centred on `centre(first frame's truth)`
+/// (view pixel centres), and read its CSV: the truth and the rows, one per frame.
+pub fn track_rendered_video(
+    dir: &Path,
+    scene: &stereo_synth::video::VideoScene,
+    seed: u64,
+    centre: impl Fn(&stereo_synth::video::FrameTruth) -> (f64, f64),
+) -> (Vec<stereo_synth::video::FrameTruth>, Vec<CsvRow>) {
+    let truth = stereo_synth::video::write_video(dir, scene, seed).unwrap();
+    let t0 = &truth[0];
+    let [_, _, w, h] = t0.jaw_box;
+    let (cu, cv) = centre(t0);
+    let bx = (cu + 0.5 - f64::from(w) / 2.0).round() as i32;
+    let by = (cv + 0.5 - f64::from(h) / 2.0).round() as i32;
+    let bbox = format!("{bx},{by},{w},{h}");
+    let csv = dir.join("track.csv");
+    let p = |n: &str| dir.join(n).to_str().unwrap().to_owned();
+    let (ok, err) = run_tool(&[
+        "--video",
+        &p("video.mp4"),
+        "--layout",
+        &p("layout.toml"),
+        "--calib",
+        &p("calib.toml"),
+        "--bbox",
+        &bbox,
+        "-o",
+        csv.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let (_, rows) = read_csv(&csv);
+    assert_eq!(rows.len(), truth.len());
+    (truth, rows)
+}
