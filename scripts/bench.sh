@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
 # JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
-# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes about 55 min,
-# most of it the four `stereo-depth tune --auto` searches (up to 9 min each) and the
-# forceps-track sweep over every instrument kind (about 10 min).
+# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes up to about
+# 55 min on a busy machine, most of it the four `stereo-depth tune --auto` searches (up to 9 min
+# each) and the forceps-track sweep over every instrument kind (about 10 min, rendering
+# included); 18 min on an idle 2-core machine with the sweep's videos already rendered.
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
 # installed here when missing; the pip wheel (opencv-contrib-python-headless, a newer OpenCV)
 # is set up in target/bench-venv (scripts/bench_wheel.sh) and each peer runs a second time on
