@@ -438,10 +438,6 @@ def sweep_table(w):
     import statistics
 
     runs = w["runs"]
-    # The user's point as the tracker follows it (the plain tracker, no tip rule), where the
-    # run recorded it; older runs have the box centre, which is centred on the reported tip.
-    point = all("point10" in r for r in runs if "error" not in r)
-    second, second_key = ("the user's point (tracker)", "point10") if point else ("box centre", "box10")
     size = "2600x1000 side by side" + ("" if w["scale"] == 1 else f" scaled by {w['scale']:g}")
     lines = [
         f"Run {w['date']} on {w['cores']} cores (load average {w['load_before']:.1f} before, {w['load_after']:.1f} "
@@ -452,7 +448,8 @@ def sweep_table(w):
         f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
         f"swing with the load; the ratio, measured on the same video in the same run, is the figure.",
         "",
-        f"| kind | seeds | tip within 10 px: median / worst | {second} within 10 px: median / worst | tip on mask "
+        "| kind | seeds | tip within 10 px: median / worst | the user's point (tracker) within 10 px: median / worst "
+        "| tip on mask "
         "| end point within 10 px | end point on mask | true tip on mask | depth error: median / worst "
         "| frames/s median | vs paper |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -472,7 +469,7 @@ def sweep_table(w):
         dm = mw("depth", max)
         ratio = [r["fps"] / r["paper_fps"] for r in rs if "paper_fps" in r]
         lines.append(
-            f"| {kind} | {len(rs)}{f' ({failed} failed)' if failed else ''} | {pc(mw('tip10'))} | {pc(mw(second_key))} | "
+            f"| {kind} | {len(rs)}{f' ({failed} failed)' if failed else ''} | {pc(mw('tip10'))} | {pc(mw('point10'))} | "
             f"{pc(mw('on_mask'))} | {pc(mw('end10'))} | {pc(mw('end_on_mask'))} | {pc(mw('truth_on_mask'))} | "
             f"{'-' if dm is None else f'{100 * dm[0]:.2f} / {100 * dm[1]:.2f} %'} | "
             f"{statistics.median(r['fps'] for r in rs):.1f} | {f'{statistics.median(ratio):.1f}x' if ratio else '-'} |")

@@ -381,10 +381,11 @@ impl<'a> Session<'a> {
         row.instrument_end = measured.map(|(e, _, _)| [e.end_u, e.end_v]);
         let tip = measured.map(|m| self.place_tip(m, status, initial));
         if let Some(b) = box_small {
-            row.bbox = Some(self.report_box(b, tip.as_ref()));
+            let full = self.map.to_full(b);
             // The tracker was started on the user's box, so its centre is the user's point.
-            let (u, v) = self.map.to_full(b).centre_uv();
+            let (u, v) = full.centre_uv();
             row.chosen_point = Some([u, v]);
+            row.bbox = Some(self.report_box(full, tip.as_ref()));
         }
         // Remember the reported tips for the next frame's prediction.
         self.recent_tips = match (&tip, status) {
@@ -432,11 +433,10 @@ impl<'a> Session<'a> {
         }
     }
 
-    /// The reported box, `[x, y, w, h]` in view pixel edges: the tracker's box at full
-    /// resolution centred on the tip (or, without a tip this frame, moved by the last
+    /// The reported box, `[x, y, w, h]` in view pixel edges: the tracker's box (`full`, at
+    /// full resolution) centred on the tip (or, without a tip this frame, moved by the last
     /// box-to-tip offset).
-    fn report_box(&mut self, box_small: BoxPx, tip: Option<&Reported>) -> [f64; 4] {
-        let full = self.map.to_full(box_small);
+    fn report_box(&mut self, full: BoxPx, tip: Option<&Reported>) -> [f64; 4] {
         let (tc_u, tc_v) = full.centre_uv();
         let reported = match tip {
             Some(t) => {

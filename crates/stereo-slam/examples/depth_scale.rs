@@ -130,18 +130,15 @@ fn main() -> Result<()> {
         cam.doffs_px
     );
     let mut ratios = vec![Vec::new(); BANDS.len()];
-    // Per pair: the true rotation (degrees) and each band's ratio to the true length.
-    let mut per_pair: Vec<(f64, Vec<Option<f64>>)> = Vec::new();
+    // Per pair: the true rotation (degrees) and translation length (mm).
+    let mut per_pair: Vec<(f64, f64)> = Vec::new();
     // Per pair, each band's translation length (mm), for the ratio to the reference band.
     let mut lengths: Vec<Vec<Option<f64>>> = Vec::new();
     for (i, w) in frames.windows(2).enumerate() {
         lengths.push(vec![None; BANDS.len()]);
-        let t_true = (truth[i + 1].t_world_cam_m.inverse() * truth[i].t_world_cam_m)
-            .translation
-            .vector
-            * 1000.0;
         let true_motion = truth[i + 1].t_world_cam_m.inverse() * truth[i].t_world_cam_m;
-        per_pair.push((true_motion.rotation.angle().to_degrees(), vec![None; BANDS.len()]));
+        let t_true = true_motion.translation.vector * 1000.0;
+        per_pair.push((true_motion.rotation.angle().to_degrees(), t_true.norm()));
         let matches = mutual(&w[0].features, &w[1].features, params.tracking.max_hamming);
         for (band, &(lo, hi)) in BANDS.iter().enumerate() {
             let mut obs = Vec::new();
@@ -192,7 +189,6 @@ fn main() -> Result<()> {
             let (pose, _) = refine_pose(&cam, &start, &inliers, 4);
             ratios[band].push(pose.translation.vector.norm() / t_true.norm());
             lengths[i][band] = Some(pose.translation.vector.norm());
-            per_pair[i].1[band] = Some(pose.translation.vector.norm() / t_true.norm());
         }
     }
     println!(
@@ -227,14 +223,17 @@ fn main() -> Result<()> {
     println!("by third of the sequence: mean true rotation per frame, median ratio per band");
     let n = per_pair.len();
     for part in 0..3 {
-        let pairs = &per_pair[part * n / 3..(part + 1) * n / 3];
-        if pairs.is_empty() {
+        let range = part * n / 3..(part + 1) * n / 3;
+        if range.is_empty() {
             continue;
         }
-        let turn = pairs.iter().map(|p| p.0).sum::<f64>() / pairs.len() as f64;
+        let turn = per_pair[range.clone()].iter().map(|p| p.0).sum::<f64>() / range.len() as f64;
         let cells: Vec<String> = (0..BANDS.len())
             .map(|band| {
-                let mut v: Vec<f64> = pairs.iter().filter_map(|p| p.1[band]).collect();
+                let mut v: Vec<f64> = range
+                    .clone()
+                    .filter_map(|i| Some(lengths[i][band]? / per_pair[i].1))
+                    .collect();
                 v.sort_by(f64::total_cmp);
                 match v.len() {
                     0..=2 => "     -".to_string(),
