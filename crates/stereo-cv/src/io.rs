@@ -65,23 +65,32 @@ fn check_image_file(path: &Path, flags: i32) -> Result<(), CvError> {
             "is a PFM float map (a disparity or depth map?), not a camera image",
         ));
     }
-    if head == [0xFF, 0xD8, 0xFF] {
-        // Entropy-coded JPEG data never holds FF D9 (a 0xFF byte is stuffed as FF 00), so the
-        // end-of-image marker in the last bytes is found only in a whole file; a few trailing
-        // bytes after it (padding, a vendor trailer) are allowed.
-        const TAIL: u64 = 4096;
-        let start = len.saturating_sub(TAIL);
+    if head == JPEG_START {
+        let start = len.saturating_sub(JPEG_TAIL as u64);
         file.seek(SeekFrom::Start(start)).map_err(io)?;
-        let mut tail = Vec::with_capacity(TAIL as usize);
+        let mut tail = Vec::with_capacity(JPEG_TAIL);
         file.read_to_end(&mut tail).map_err(io)?;
-        if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
+        if jpeg_cut_short(head, &tail) {
             return Err(CvError::file(
                 path,
-                format!("truncated JPEG: no end-of-image marker in its last {TAIL} bytes ({len} bytes in all); the file was cut short"),
+                format!("truncated JPEG: no end-of-image marker in its last {JPEG_TAIL} bytes ({len} bytes in all); the file was cut short"),
             ));
         }
     }
     Ok(())
+}
+
+/// The first bytes of every JPEG file.
+const JPEG_START: [u8; 3] = [0xFF, 0xD8, 0xFF];
+/// How far from its end a JPEG's end-of-image marker is looked for.
+pub(crate) const JPEG_TAIL: usize = 4096;
+
+/// Whether JPEG bytes starting with `head` and ending with `tail` (their last [`JPEG_TAIL`]
+/// bytes) were cut short. Entropy-coded JPEG data never holds FF D9 (a 0xFF byte is stuffed
+/// as FF 00), so the end-of-image marker in the last bytes is found only in a whole file; a
+/// few trailing bytes after it (padding, a vendor trailer) are allowed. Not a JPEG: `false`.
+pub(crate) fn jpeg_cut_short(head: &[u8], tail: &[u8]) -> bool {
+    head.starts_with(&JPEG_START) && !tail.windows(2).any(|w| w == [0xFF, 0xD9])
 }
 
 /// Write `bytes` to `path` atomically: a temporary file in the same folder, flushed, then

@@ -518,10 +518,14 @@ impl BagStream {
                 ))
             })?;
             let Some(m) = m else { break };
-            if kinds[m.side].is_none() {
-                kinds[m.side] = Some(mcap_kind(&messages, &topics[m.side]).map_err(err)?);
-            }
-            let Some((ser, _)) = kinds[m.side] else { continue };
+            let ser = match &kinds[m.side] {
+                Some((ser, _)) => *ser,
+                None => {
+                    kinds[m.side]
+                        .insert(mcap_kind(&messages, &topics[m.side]).map_err(err)?)
+                        .0
+                }
+            };
             let ord = times[m.side].len();
             let stamp = rosmsg::stamp(&m.data, ser)
                 .map_err(|e| err(format!("topic {}, message {ord}: {e}", topics[m.side])))?;

@@ -295,14 +295,11 @@ fn decode(format: &str, data: &[u8], color: Color) -> Result<Mat, String> {
             "format '{format}' is a depth image (compressedDepth), not a camera image"
         ));
     }
-    if data.starts_with(&[0xFF, 0xD8, 0xFF]) {
-        let tail = &data[data.len().saturating_sub(4096)..];
-        if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
-            return Err(format!(
-                "truncated JPEG (format '{format}', {} bytes): no end-of-image marker",
-                data.len()
-            ));
-        }
+    if crate::io::jpeg_cut_short(data, &data[data.len().saturating_sub(crate::io::JPEG_TAIL)..]) {
+        return Err(format!(
+            "truncated JPEG (format '{format}', {} bytes): no end-of-image marker",
+            data.len()
+        ));
     }
     let flags = match color {
         Color::Bgr => imgcodecs::IMREAD_COLOR,
