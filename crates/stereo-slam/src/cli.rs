@@ -157,21 +157,6 @@ pub struct TimeSummary {
     pub per_frame_ms: f64,
 }
 
-/// `--bag FILE --left-topic T --right-topic T` as a source input.
-fn bag_input(args: &Args) -> Result<StereoInput, SlamError> {
-    match (&args.bag, &args.left_topic, &args.right_topic) {
-        (Some(path), Some(l), Some(r)) => Ok(StereoInput::Bag {
-            path: path.clone(),
-            left_topic: l.clone(),
-            right_topic: r.clone(),
-        }),
-        _ => Err(SlamError::input(
-            "--bag",
-            "needs --left-topic T and --right-topic T",
-        )),
-    }
-}
-
 /// Build the run options from the arguments.
 pub fn options(args: &Args) -> Result<RunOptions, SlamError> {
     let mut params = match &args.config {
@@ -189,10 +174,11 @@ pub fn options(args: &Args) -> Result<RunOptions, SlamError> {
         params.features = n;
     }
     params.validate()?;
-    let input = match (&args.left, &args.right, &args.sbs) {
-        _ if args.bag.is_some() => bag_input(args)?,
-        (Some(l), Some(r), None) => StereoInput::pair(l, r),
-        (None, None, Some(s)) => {
+    let input = match (&args.left, &args.right, &args.sbs, &args.bag) {
+        (.., Some(bag)) => StereoInput::bag(bag, args.left_topic.as_deref(), args.right_topic.as_deref())
+            .map_err(|e| SlamError::input("--bag", e.to_string()))?,
+        (Some(l), Some(r), None, None) => StereoInput::pair(l, r),
+        (None, None, Some(s), None) => {
             let layout_path = args
                 .layout
                 .as_ref()
