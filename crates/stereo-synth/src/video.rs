@@ -20,8 +20,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::forceps::{Forceps, InstrumentKind, ShaftFinish};
-use crate::geom::Ray;
+use crate::forceps::{Forceps, InstrumentKind, Part, ShaftFinish};
+use crate::geom::{Hit, Ray};
 use crate::noise::Noise3;
 use crate::render::{ensure_dir, progress, render, RayTable, Sensor, View};
 use crate::rig::{rectified_calibration, rectified_rig, rig_views};
@@ -485,11 +485,9 @@ impl VideoRenderer {
                 continue;
             }
             let ray = view.pixel_ray((i % w) as f64, (i / w) as f64)?;
-            if let Some((_, hit)) = forceps.trace(&ray, f64::from(self.tissue_left[i].0)) {
-                let hidden = second.as_ref().is_some_and(|s| s.trace(&ray, hit.t).is_some());
-                if !hidden {
-                    *m = 255;
-                }
+            let hit = nearest(&ray, f64::from(self.tissue_left[i].0), &forceps, second.as_ref());
+            if hit.is_some_and(|(f, ..)| std::ptr::eq(f, &forceps)) {
+                *m = 255;
             }
         }
         Ok(mask)
@@ -554,15 +552,8 @@ impl VideoRenderer {
                         ];
                     }
                     if mask[pixel] {
-                        let mut limit = f64::from(t_tissue);
-                        if let Some((part, hit)) = forceps.trace(ray, limit) {
-                            c = forceps.shade(part, ray, &hit, &light);
-                            limit = hit.t;
-                        }
-                        if let Some(s) = second {
-                            if let Some((part, hit)) = s.trace(ray, limit) {
-                                c = s.shade(part, ray, &hit, &light);
-                            }
+                        if let Some((f, part, hit)) = nearest(ray, f64::from(t_tissue), forceps, second) {
+                            c = f.shade(part, ray, &hit, &light);
                         }
                     }
                     if let Some(&a) = smoke.get(pixel) {
@@ -614,6 +605,21 @@ impl VideoRenderer {
     pub fn calibration(&self) -> Calibration {
         rectified_calibration(&self.rig)
     }
+}
+
+/// The instrument `ray` meets first before `t_max`: the tracked one (`first`) or the
+/// crossing one (`second`), with the part and the hit.
+fn nearest<'a>(
+    ray: &Ray,
+    t_max: f64,
+    first: &'a Forceps,
+    second: Option<&'a Forceps>,
+) -> Option<(&'a Forceps, Part, Hit)> {
+    let near = first.trace(ray, t_max).map(|(part, hit)| (first, part, hit));
+    let limit = near.as_ref().map_or(t_max, |(_, _, hit)| hit.t);
+    second
+        .and_then(|s| s.trace(ray, limit).map(|(part, hit)| (s, part, hit)))
+        .or(near)
 }
 
 fn shade_tissue(tissue: &Tissue, ray: &Ray, t: f64, light: &Vector3<f64>) -> [f32; 3] {
