@@ -380,7 +380,7 @@ fn grey_f32(m: &Mat) -> Result<FloatImage, DepthError> {
     }
 }
 
-fn resize(m: &Mat, w: i32, h: i32, interpolation: i32) -> Result<Mat, DepthError> {
+pub(crate) fn resize(m: &Mat, w: i32, h: i32, interpolation: i32) -> Result<Mat, DepthError> {
     let mut out = Mat::default();
     imgproc::resize(m, &mut out, Size::new(w, h), 0.0, 0.0, interpolation).ctx("resize")?;
     Ok(out)

@@ -5,7 +5,8 @@
 //! The segmentation depends only on the image and its two settings, not on the matcher, yet
 //! costs about as much as matching a KITTI pair; `stereo-depth tune` matches the same frames
 //! with hundreds of parameter sets, and a few values of `k`. The memo keeps the last
-//! [`MEMO_ENTRIES`] results, keyed by the image's size, a hash of its bytes and the settings;
+//! [`MEMO_ENTRIES`] results, keyed by the image's size, the size it is segmented at, a hash of
+//! its bytes and the settings;
 //! a hit returns exactly what the segmentation would (it is deterministic), so the memo
 //! changes the time, never the disparity.
 
@@ -14,7 +15,7 @@ use std::collections::VecDeque;
 use std::hash::{Hash, Hasher};
 use std::sync::{Arc, Mutex};
 
-use opencv::core::{Mat, Size};
+use opencv::core::Mat;
 use opencv::imgproc;
 use opencv::prelude::*;
 use opencv::ximgproc::{self, GraphSegmentationTrait};
@@ -26,7 +27,9 @@ const SIGMA: f64 = 0.5;
 /// Results kept: a pair and its mirror image at a few values of `k`.
 pub const MEMO_ENTRIES: usize = 12;
 
-type Key = (i32, i32, i32, u64, u32, i32);
+/// The image's size, the size it is segmented at, its type, a hash of its bytes, `k`, the
+/// smallest segment.
+type Key = ((i32, i32), (i32, i32), i32, u64, u32, i32);
 static MEMO: Mutex<VecDeque<(Key, Arc<Vec<i32>>)>> = Mutex::new(VecDeque::new());
 
 /// Segment labels (row-major, one `>= 0` per pixel) of `image` (8-bit grey or BGR) brought
@@ -39,29 +42,19 @@ pub fn segment_labels(
     k: f64,
     min_size_px: i32,
 ) -> Result<Arc<Vec<i32>>, DepthError> {
-    let resized = if image.cols() != width || image.rows() != height {
-        let mut out = Mat::default();
-        imgproc::resize(
-            image,
-            &mut out,
-            Size::new(width, height),
-            0.0,
-            0.0,
-            imgproc::INTER_AREA,
-        )
-        .ctx("resize")?;
-        Some(out)
-    } else if !image.is_continuous() {
-        Some(image.try_clone().ctx("cloning the left view")?)
-    } else {
+    // The memo is looked up on the image as given (its size is in the key), so a hit costs
+    // no resize.
+    let owned = if image.is_continuous() {
         None
+    } else {
+        Some(image.try_clone().ctx("cloning the left view")?)
     };
-    let image = resized.as_ref().unwrap_or(image);
+    let image = owned.as_ref().unwrap_or(image);
     let mut hasher = DefaultHasher::new();
     image.data_bytes().ctx("left view bytes")?.hash(&mut hasher);
     let key: Key = (
-        width,
-        height,
+        (image.cols(), image.rows()),
+        (width, height),
         image.typ(),
         hasher.finish(),
         (k as f32).to_bits(),
@@ -72,6 +65,12 @@ pub fn segment_labels(
             return Ok(Arc::clone(labels));
         }
     }
+    let resized = if image.cols() != width || image.rows() != height {
+        Some(crate::matcher::resize(image, width, height, imgproc::INTER_AREA)?)
+    } else {
+        None
+    };
+    let image = resized.as_ref().unwrap_or(image);
     let mut seg =
         ximgproc::create_graph_segmentation(SIGMA, k as f32, min_size_px).ctx("createGraphSegmentation")?;
     let mut labels = Mat::default();
