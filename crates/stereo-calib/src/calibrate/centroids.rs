@@ -248,18 +248,12 @@ pub fn correct(
         fit = calibrate_stereo(&used, size, opts)?;
         rounds += 1;
     };
-    let mut lengths: Vec<f64> = all(&applied).map(|b| b[0].hypot(b[1])).collect();
-    lengths.sort_by(f64::total_cmp);
-    let median_px = match lengths.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => lengths[n / 2],
-        n => 0.5 * (lengths[n / 2 - 1] + lengths[n / 2]),
-    };
+    let lengths: Vec<f64> = all(&applied).map(|b| b[0].hypot(b[1])).collect();
     let correction = CentroidCorrection {
         circle_diameter_mm: 2.0 * radius_mm,
         rounds,
-        median_px,
-        max_px: lengths.last().copied().unwrap_or(f64::NAN),
+        median_px: super::solve::median(&lengths),
+        max_px: lengths.iter().copied().reduce(f64::max).unwrap_or(f64::NAN),
         last_change_px,
     };
     Ok((Solution { fit, used, dropped }, correction))
