@@ -489,10 +489,7 @@ fn run_frames(
     if frames == 0 {
         bail!("{name}: no frame could be read");
     }
-    let warnings = source.warnings();
-    for w in &warnings {
-        eprintln!("stereo-depth: warning: {w}");
-    }
+    let warnings = super::inputs::warn_source(source);
     finish_run(args, &done, 0, true, &warnings)
 }
 

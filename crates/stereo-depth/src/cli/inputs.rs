@@ -68,6 +68,16 @@ pub fn bag_input(bag: &Path, left: &Option<String>, right: &Option<String>) -> R
 
 /// Warn about the messages of a bag that have no partner (skipped): the first few by name,
 /// then a count.
+/// Print the source's warnings about its input (damage the decoder concealed) and return
+/// them, for the run's summary.
+pub fn warn_source(source: &stereo_cv::source::StereoSource) -> Vec<String> {
+    let warnings = source.warnings();
+    for w in &warnings {
+        eprintln!("stereo-depth: warning: {w}");
+    }
+    warnings
+}
+
 pub fn warn_unpaired(unpaired: &[Unpaired]) {
     const SHOWN: usize = 5;
     for u in unpaired.iter().take(SHOWN) {

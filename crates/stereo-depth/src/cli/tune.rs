@@ -279,9 +279,7 @@ fn read_frames(args: &TuneArgs, input: &StereoInput, keep: Option<&[usize]>) -> 
         kept.push((frame.index, frame.name, l, r));
     }
     // Complete when the input was read to its end (not when the last sample came first).
-    for w in source.warnings() {
-        eprintln!("stereo-depth: warning: {w}");
-    }
+    super::inputs::warn_source(&source);
     if kept.is_empty() {
         bail!("{name}: no frame could be read");
     }
@@ -570,9 +568,7 @@ fn run_segments(args: &TuneArgs, base: &DepthParams, input: &StereoInput) -> Res
         brightness.push(mean_grey(&f.left)?);
         index_of.push(f.index);
     }
-    for w in source.warnings() {
-        eprintln!("stereo-depth: warning: {w}");
-    }
+    super::inputs::warn_source(&source);
     if brightness.is_empty() {
         bail!("{}: no frame could be read", describe_input(input));
     }
