@@ -9,7 +9,6 @@ the track is compared with the truth:
 
   tip10     share of frames whose reported tip (tip_x, tip_y) is within 10 px (x scale) of
             the true tip; a frame without a tip counts as a miss
-  box10     the same for the reported box's centre (centred on the reported tip)
   point10   the same for the user's point as the tracker follows it (point_x, point_y: the
             tracker's box centre; the first box is centred on the true tip, so this is the
             plain tracker's figure, with no tip rule)
@@ -94,6 +93,17 @@ def render(synth, out, kind, seed, frames, scale):
     return finish, nuis
 
 
+def focal_baseline(calib_path):
+    """The left focal length (px) and the baseline (mm) of a native calibration TOML."""
+    with open(calib_path, "rb") as f:
+        c = tomllib.load(f)
+    ext = c["extrinsics"]
+    baseline = ext.get("baseline_mm")
+    if baseline is None:
+        baseline = math.sqrt(sum(x * x for x in ext["translation_right_from_left_mm"]))
+    return c["left"]["camera_matrix"][0][0], baseline
+
+
 def num(r, k):
     try:
         x = float(r.get(k, ""))
@@ -107,7 +117,7 @@ def evaluate(video_dir, track_csv, scale):
         truth = {int(r["frame"]): r for r in csv.DictReader(f)}
     with open(track_csv, newline="") as f:
         rows = list(csv.DictReader(f))
-    near = box_near = point_near = on_mask = end_near = end_on = truth_on = 0
+    near = point_near = on_mask = end_near = end_on = truth_on = 0
     derr = []
 
     def on(m, u, v):
@@ -131,10 +141,6 @@ def evaluate(video_dir, track_csv, scale):
         u, v = num(r, "point_x"), num(r, "point_y")
         if u is not None and v is not None:
             point_near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
-        bx, by, bw, bh = (num(r, k) for k in ("box_x", "box_y", "box_w", "box_h"))
-        if None not in (bx, by, bw, bh):
-            if math.hypot(bx + bw / 2 - 0.5 - tu, by + bh / 2 - 0.5 - tv) <= NEAR_PX * scale:
-                box_near += 1
         z = num(r, "depth_mm")
         if z is not None:
             tz = float(t["tip_z_mm"])
@@ -143,7 +149,6 @@ def evaluate(video_dir, track_csv, scale):
     return {
         "frames": len(rows),
         "tip10": near / n,
-        "box10": box_near / n,
         "point10": point_near / n,
         "on_mask": on_mask / n,
         "end10": end_near / n,
@@ -189,10 +194,7 @@ def main():
             e["fps"] = json.load(open(track[:-4] + ".json"))["frames_per_s"]
             e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox)
             if a.paper and seed == a.first_seed:
-                with open(os.path.join(vd, "calib.toml"), "rb") as f:
-                    c = tomllib.load(f)
-                focal = c["left"]["camera_matrix"][0][0]
-                baseline = math.sqrt(sum(x * x for x in c["extrinsics"]["translation_right_from_left_mm"]))
+                focal, baseline = focal_baseline(os.path.join(vd, "calib.toml"))
                 pp = subprocess.run(
                     [sys.executable, os.path.join(here, "paper_pipeline.py"), os.path.join(vd, "video.mp4"),
                      "--bbox", bbox, "--focal-px", str(focal), "--baseline-mm", str(baseline), "--fixed",

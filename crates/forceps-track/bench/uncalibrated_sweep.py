@@ -33,8 +33,7 @@ import tomllib
 
 import cv2
 
-KINDS = ["bipolar-forceps", "grasper", "scissors", "needle-driver", "hook"]
-NEAR_PX = 10.0
+from sweep import KINDS, NEAR_PX, focal_baseline
 
 
 def misalignment(seed):
@@ -91,13 +90,7 @@ def run_one(args, kind, seed):
                     "--frames", str(args.frames), "--scale", str(args.scale), "-q"], check=True)
     with open(os.path.join(d, "layout.toml"), "rb") as f:
         layout = tomllib.load(f)
-    with open(os.path.join(d, "calib.toml"), "rb") as f:
-        calib = tomllib.load(f)
-    fx = calib["left"]["camera_matrix"][0][0]
-    baseline = calib["extrinsics"]["baseline_mm"] if "baseline_mm" in calib.get("extrinsics", {}) else None
-    if baseline is None:
-        t = calib["extrinsics"]["translation_right_from_left_mm"]
-        baseline = math.sqrt(sum(v * v for v in t))
+    fx, baseline = focal_baseline(os.path.join(d, "calib.toml"))
     with open(os.path.join(d, "ground_truth.csv"), newline="") as f:
         truth = [{"u": float(r["tip_u"]), "v": float(r["tip_v"]), "z": float(r["tip_z_mm"])} for r in csv.DictReader(f)]
     with open(os.path.join(d, "init_bbox.txt")) as f:
