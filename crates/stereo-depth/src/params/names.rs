@@ -181,14 +181,9 @@ fn unknown(origin: &str, key: String, hint_table: Option<&str>, name: &str) -> D
 /// OpenCV's; a bare name must belong to one table only.
 pub fn resolve_key(key: &str, origin: &str) -> Result<(Option<&'static str>, &'static str), DepthError> {
     if let Some((table, name)) = key.split_once('.') {
-        if table_keys(table).is_none() {
+        let Some(&(table, _)) = KEYS.iter().find(|(t, _)| *t == table) else {
             return Err(unknown(origin, key.to_owned(), None, key));
-        }
-        let table = KEYS
-            .iter()
-            .find(|(t, _)| *t == table)
-            .map(|(t, _)| *t)
-            .unwrap_or("matcher");
+        };
         return match canonical(table, name) {
             Some(k) => Ok((Some(table), k)),
             None => Err(unknown(origin, key.to_owned(), Some(table), name)),
