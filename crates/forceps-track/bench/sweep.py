@@ -29,7 +29,11 @@ ratio.
 
 Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
   /usr/bin/python3 crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
-      [--kinds grasper,hook] [--out target/forceps-sweep] [--paper] [--json sweep.json]
+      [--kinds grasper,hook] [--seed-list 1,6,7] [--track-params FILE] [--out target/forceps-sweep]
+      [--paper] [--json sweep.json]
+--track-params runs the tool with another parameter set of its own (configs/forceps-default.toml
+is the shipped one) and names the tracks after the file, so that two sets are compared on the
+same renders; --seed-list takes those seeds instead of --first-seed/--seeds.
 """
 import argparse
 import csv
@@ -168,6 +172,8 @@ def main():
     ap.add_argument("--out", default="target/forceps-sweep")
     ap.add_argument("--bin", default="target/release")
     ap.add_argument("--paper", action="store_true")
+    ap.add_argument("--seed-list", help="comma-separated seeds (instead of --first-seed and --seeds)")
+    ap.add_argument("--track-params", help="the tool's --track-params (default: its shipped set)")
     ap.add_argument("--json")
     a = ap.parse_args()
     synth, tool = os.path.join(a.bin, "stereo-synth"), os.path.join(a.bin, "forceps-track")
@@ -177,14 +183,18 @@ def main():
     for kind in a.kinds.split(","):
         if kind not in KINDS:
             sys.exit(f"--kinds: unknown kind {kind!r}, one of {', '.join(KINDS)}")
-        for seed in range(a.first_seed, a.first_seed + a.seeds):
+        seeds = [int(x) for x in a.seed_list.split(",")] if a.seed_list else range(a.first_seed, a.first_seed + a.seeds)
+        for seed in seeds:
             vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}")  # a render is reused only as made
             finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale)
             bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
-            track = vd + ".csv"
+            params = ["--track-params", a.track_params] if a.track_params else []
+            tag = "-" + os.path.splitext(os.path.basename(a.track_params))[0] if a.track_params else ""
+            track = vd + tag + ".csv"
             p = subprocess.run(
                 [tool, "--video", os.path.join(vd, "video.mp4"), "--layout", os.path.join(vd, "layout.toml"),
-                 "--calib", os.path.join(vd, "calib.toml"), "--bbox", bbox, "-q", "--no-plot", "-o", track],
+                 "--calib", os.path.join(vd, "calib.toml"), "--bbox", bbox, "-q", "--no-plot", "-o", track]
+                + params,
                 capture_output=True, text=True)
             if p.returncode != 0:
                 print(f"{kind} seed {seed}: forceps-track failed: {p.stderr.strip()}", file=sys.stderr)
@@ -193,7 +203,7 @@ def main():
             e = evaluate(vd, track, a.scale)
             e["fps"] = json.load(open(track[:-4] + ".json"))["frames_per_s"]
             e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox)
-            if a.paper and seed == a.first_seed:
+            if a.paper and seed == seeds[0]:
                 focal, baseline = focal_baseline(os.path.join(vd, "calib.toml"))
                 pp = subprocess.run(
                     [sys.executable, os.path.join(here, "paper_pipeline.py"), os.path.join(vd, "video.mp4"),

@@ -149,13 +149,19 @@ impl ScaleMap {
 
 /// Where to compute disparity for one box: a strip of rows around the box, and columns from
 /// `num_disparities + margin` left of the box to `margin` right of it, the same in both views
-/// (so every pixel of the box has its whole disparity range inside the right strip).
+/// (so every pixel of the box has its whole disparity range inside the right strip). Near
+/// the view's left edge the views have fewer columns than that: both strips are then padded
+/// on the left with `pad_left` copies of their first column, so that the matcher (which leaves the first
+/// `num_disparities` columns of its image without a value) still reaches the box. A box
+/// pixel whose match lies in the padding has no match in the right view at all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Strip {
     /// The strip, in view pixels.
     pub rect: Rect,
-    /// The box's integer rectangle, in strip pixels (row/column offsets inside `rect`).
+    /// The box's integer rectangle, in pixels of the padded strip.
     pub box_in_strip: Rect,
+    /// Columns added left of both strips.
+    pub pad_left: i32,
 }
 
 impl Strip {
@@ -168,12 +174,17 @@ impl Strip {
         }
         let (w, h) = (size.width as i32, size.height as i32);
         let x0 = (inner.x - num_disparities - margin).max(0);
+        let pad_left = x0 - (inner.x - num_disparities - margin);
         let x1 = (inner.x + inner.width + margin).min(w);
         let y0 = (inner.y - margin).max(0);
         let y1 = (inner.y + inner.height + margin).min(h);
         let rect = Rect::new(x0, y0, x1 - x0, y1 - y0);
-        let box_in_strip = Rect::new(inner.x - x0, inner.y - y0, inner.width, inner.height);
-        Some(Self { rect, box_in_strip })
+        let box_in_strip = Rect::new(inner.x - x0 + pad_left, inner.y - y0, inner.width, inner.height);
+        Some(Self {
+            rect,
+            box_in_strip,
+            pad_left,
+        })
     }
 }
 
@@ -225,10 +236,12 @@ mod tests {
         let s = Strip::plan(BoxPx::new(500.0, 300.0, 80.0, 60.0), size(1200, 750), 128, 8).unwrap();
         assert_eq!(s.rect, Rect::new(500 - 136, 292, 136 + 80 + 8, 76));
         assert_eq!(s.box_in_strip, Rect::new(136, 8, 80, 60));
-        // Near the left border the strip is clipped and the box offset follows.
+        assert_eq!(s.pad_left, 0);
+        // Near the left border the strip is clipped and padded: the box keeps its range.
         let s = Strip::plan(BoxPx::new(20.0, 0.0, 30.0, 30.0), size(1200, 750), 128, 8).unwrap();
         assert_eq!(s.rect.x, 0);
-        assert_eq!(s.box_in_strip, Rect::new(20, 0, 30, 30));
+        assert_eq!(s.pad_left, 136 - 20);
+        assert_eq!(s.box_in_strip, Rect::new(136, 0, 30, 30));
         assert!(Strip::plan(BoxPx::new(1300.0, 0.0, 30.0, 30.0), size(1200, 750), 128, 8).is_none());
     }
 }

@@ -212,6 +212,16 @@ pub fn chroma_in(bgr: &Mat, rect: opencv::core::Rect) -> Result<Vec<u8>, TrackEr
     Ok(out)
 }
 
+/// `m` with `cols` columns added on its left ([`stereo_depth::matcher::pad_left`]'s copies of
+/// its first column; `m` itself when `cols` is 0): a strip cut at the view's left edge
+/// ([`crate::geometry::Strip`]).
+pub fn pad_left(m: Mat, cols: i32) -> Result<Mat, TrackError> {
+    if cols <= 0 {
+        return Ok(m);
+    }
+    Ok(stereo_depth::matcher::pad_left(&m, cols)?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

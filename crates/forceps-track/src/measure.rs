@@ -11,7 +11,7 @@ use opencv::prelude::*;
 use crate::depth::Rectifier;
 use crate::error::{cv, TrackError};
 use crate::geometry::{BoxPx, Strip};
-use crate::matcher::{chroma_in, float_values_in, StripMatcher};
+use crate::matcher::{chroma_in, float_values_in, pad_left, StripMatcher};
 use crate::tip::{estimate_tip, TipEstimate, TipParams};
 
 /// The tip found in one window, view pixels: estimate, `u`, `v`.
@@ -47,16 +47,13 @@ pub(crate) fn measure_window(
     let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
         return Ok(Measurement { tip: None, times });
     };
-    // A window at the view's left edge (an instrument leaving the view) gives a strip no
-    // wider than the search range: no pixel of it has its whole range, and the matcher
-    // refuses such an image. The frame has no measurement, like a window outside the view.
-    if strip.rect.width <= matcher.search_range_px() {
-        return Ok(Measurement { tip: None, times });
-    }
-    let l = cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
-        "left strip".into()
-    })?;
-    let r = rectifier.right_part(right_raw, strip.rect)?;
+    let l = pad_left(
+        cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
+            "left strip".into()
+        })?,
+        strip.pad_left,
+    )?;
+    let r = pad_left(rectifier.right_part(right_raw, strip.rect)?, strip.pad_left)?;
     let (disp, stages) = matcher.compute(&l, &r)?;
     times[0] = t.elapsed().as_secs_f64() * 1e3;
     times[1] = stages.prefilter_ms;
@@ -79,7 +76,10 @@ pub(crate) fn measure_window(
     );
     times[4] = t.elapsed().as_secs_f64() * 1e3;
     let tip = est.map(|mut e| {
-        let (du, dv) = (f64::from(strip.rect.x + bis.x), f64::from(strip.rect.y + bis.y));
+        let (du, dv) = (
+            f64::from(strip.rect.x - strip.pad_left + bis.x),
+            f64::from(strip.rect.y + bis.y),
+        );
         // The end point in view pixels too (the estimate's tip stays in window pixels).
         e.end_u += du;
         e.end_v += dv;

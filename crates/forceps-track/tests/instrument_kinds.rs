@@ -22,12 +22,10 @@ const ON_MASK_PX: i64 = 1;
 const MIN_END_ON_MASK: f64 = 0.8;
 const MAX_MEDIAN_DEPTH_ERR: f64 = 0.05;
 
-// Ignored until the tip rule holds on every kind: on 12 frames of seed 23 the scissors'
-// end point is on the mask in 42 % of frames (the instrument reaches the view's left edge),
-// the other kinds in 100 %; run with `cargo test -p forceps-track --test instrument_kinds
-// -- --ignored --nocapture`.
+// Until the strips near the view's left edge were padded (geometry::Strip), the scissors'
+// end point was on the mask in 42 % of frames here: the instrument reaches the view's left
+// edge, where the matcher left the first search-range columns without a disparity.
 #[test]
-#[ignore = "fails for the scissors (issue 12 is open): end point on the mask in 42 % of frames"]
 fn every_kind_is_followed_with_its_end_on_the_instrument_and_its_depth_right() {
     let mut report = Vec::new();
     for (i, kind) in InstrumentKind::ALL.into_iter().enumerate() {
