@@ -129,6 +129,9 @@ pub struct TrackingParams {
     /// RANSAC inlier threshold, px.
     pub ransac_threshold_px: f64,
     pub ransac_iterations: i32,
+    /// RANSAC iterations of a relocalisation: its brute-force matches have no pose to
+    /// start from and many outliers, and it runs only when guided matching failed.
+    pub reloc_ransac_iterations: i32,
     /// Fewer refined inliers than this: the frame is lost.
     pub min_inliers: usize,
     /// A relocalisation needs this many inliers.
@@ -155,6 +158,7 @@ impl Default for TrackingParams {
             bf_ratio: 0.8,
             ransac_threshold_px: 2.0,
             ransac_iterations: 200,
+            reloc_ransac_iterations: 2000,
             min_inliers: 25,
             reloc_min_inliers: 40,
             local_keyframes: 6,
@@ -323,6 +327,13 @@ impl SlamParams {
             return Err(SlamError::param(
                 "tracking.ransac_iterations",
                 t.ransac_iterations,
+                "must be >= 10",
+            ));
+        }
+        if t.reloc_ransac_iterations < 10 {
+            return Err(SlamError::param(
+                "tracking.reloc_ransac_iterations",
+                t.reloc_ransac_iterations,
                 "must be >= 10",
             ));
         }

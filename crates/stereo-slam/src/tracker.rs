@@ -343,13 +343,13 @@ impl Tracker {
             let t_cam_world = predicted.inverse();
             let matches = self.guided_match(&local, lf, &t_cam_world, radius, false);
             if matches.len() >= t.min_inliers {
-                result = self.solve(&local, lf, stereo, &matches, None, t.min_inliers)?;
+                result = self.solve(&local, lf, stereo, &matches, t.min_inliers, t.ransac_iterations)?;
             }
             if result.is_none() && matches.len() < 3 * t.min_inliers && !was_lost {
                 // A sudden motion: try again with a wider window.
                 let wide = self.guided_match(&local, lf, &t_cam_world, 3.0 * t.match_radius_px, false);
                 if wide.len() >= t.min_inliers {
-                    result = self.solve(&local, lf, stereo, &wide, None, t.min_inliers)?;
+                    result = self.solve(&local, lf, stereo, &wide, t.min_inliers, t.ransac_iterations)?;
                 }
             }
         }
@@ -495,64 +495,54 @@ impl Tracker {
             .collect()
     }
 
-    /// PnP RANSAC on `matches`, `solvePnPRefineLM` on its inliers, then the motion-only
-    /// refinement against the local map. When RANSAC finds too few inliers and there is a
-    /// `guess` (the constant-velocity prediction), the refinement starts from the guess with
-    /// the guided matches instead (its Huber loss and chi-square rounds reject the outliers).
-    /// `None` when fewer than `min_inliers` survive.
+    /// PnP RANSAC on `matches` (`ransac_iterations` draws), `solvePnPRefineLM` on its
+    /// inliers, then the motion-only refinement against the local map. `None` when RANSAC
+    /// finds no pose or fewer than `min_inliers` survive.
     fn solve(
         &mut self,
         local: &[usize],
         lf: &Features,
         stereo: &[Option<(Option<f64>, Point3<f64>)>],
         matches: &[Match],
-        guess: Option<&Isometry3<f64>>,
         min_inliers: usize,
+        ransac_iterations: i32,
     ) -> Result<Option<Solved>, SlamError> {
         let t = self.params.tracking.clone();
-        let ransac = self.ransac(matches, lf, min_inliers)?;
-        let (start, first, radii) = match (ransac, guess) {
-            (Some((pose, inl)), _) => (pose, inl, vec![t.refine_radius_px]),
-            (None, Some(g)) => (*g, matches.to_vec(), vec![t.match_radius_px, t.refine_radius_px]),
-            (None, None) => return Ok(None),
+        let ransac = self.ransac(matches, lf, min_inliers, ransac_iterations)?;
+        let Some((start, first)) = ransac else {
+            return Ok(None);
         };
-        // Motion-only refinement against the local map, twice: matched again around the
-        // pose, refined, matched again in a tight radius, refined.
-        let mut pose = start;
-        let mut inliers = Vec::new();
-        let mut used_n = 0;
-        let last = radii.len() - 1;
-        for (round, &radius) in radii.iter().enumerate() {
-            let rematched = self.guided_match(local, lf, &pose, radius, round == last);
-            let used: Vec<Match> = if rematched.len() >= first.len() / 2 {
-                rematched
-            } else {
-                first.clone()
-            };
-            let obs: Vec<Observation> = used
-                .iter()
-                .map(|m| {
-                    let f = &lf.points[m.feature];
-                    Observation {
-                        point_world_mm: self.map.points[m.point].position_world_mm,
-                        u_px: f.u_px,
-                        v_px: f.v_px,
-                        u_right_px: stereo[m.feature].and_then(|(ur, _)| ur),
-                        inv_sigma2: 1.0 / (f.scale * f.scale),
-                        rotation_only: self.map.points[m.point].far,
-                    }
-                })
-                .collect();
-            let (refined, flags) = refine_pose(&self.cam, &pose, &obs, 4);
-            pose = refined;
-            inliers = used
-                .iter()
-                .zip(&flags)
-                .filter(|(_, ok)| **ok)
-                .map(|(m, _)| *m)
-                .collect();
-            used_n = used.len();
-        }
+        // Motion-only refinement against the local map: matched again in a tight radius
+        // around the RANSAC pose (its own inliers when that finds fewer than half as many),
+        // then refined.
+        let rematched = self.guided_match(local, lf, &start, t.refine_radius_px, true);
+        let used: Vec<Match> = if rematched.len() >= first.len() / 2 {
+            rematched
+        } else {
+            first
+        };
+        let obs: Vec<Observation> = used
+            .iter()
+            .map(|m| {
+                let f = &lf.points[m.feature];
+                Observation {
+                    point_world_mm: self.map.points[m.point].position_world_mm,
+                    u_px: f.u_px,
+                    v_px: f.v_px,
+                    u_right_px: stereo[m.feature].and_then(|(ur, _)| ur),
+                    inv_sigma2: 1.0 / (f.scale * f.scale),
+                    rotation_only: self.map.points[m.point].far,
+                }
+            })
+            .collect();
+        let (pose, flags) = refine_pose(&self.cam, &start, &obs, 4);
+        let inliers: Vec<Match> = used
+            .iter()
+            .zip(&flags)
+            .filter(|(_, ok)| **ok)
+            .map(|(m, _)| *m)
+            .collect();
+        let used_n = used.len();
         if inliers.len() < min_inliers {
             return Ok(None);
         }
@@ -570,8 +560,12 @@ impl Tracker {
         matches: &[Match],
         lf: &Features,
         min_inliers: usize,
+        iterations: i32,
     ) -> Result<Option<RansacPose>, SlamError> {
-        let t = &self.params.tracking;
+        let t = &TrackingParams {
+            ransac_iterations: iterations,
+            ..self.params.tracking.clone()
+        };
         let near: Vec<Match> = matches
             .iter()
             .copied()
@@ -660,7 +654,8 @@ impl Tracker {
         if matches.len() < min {
             return Ok(None);
         }
-        self.solve(local, lf, stereo, &matches, None, min)
+        let iterations = self.params.tracking.reloc_ransac_iterations;
+        self.solve(local, lf, stereo, &matches, min, iterations)
     }
 
     /// Start a map at `pose` from every stereo point of the frame.

@@ -369,6 +369,39 @@ fn kitti_clip_ate_regression_bound() {
     );
 }
 
+/// The KITTI clip's second frame moves about 1 m, beyond the guided search of the
+/// constant-velocity guess (still unknown there): it is found by relocalisation, whose
+/// brute-force matches are 60 % outliers. With the tracking RANSAC's 200 iterations it found
+/// too few inliers at some offsets (0.30, 0.45, 0.75 px, 4 of 32 offsets in 0-1.5 px): frames
+/// 1-31 were lost and the map restarted (ATE 18.8 %). `reloc_ransac_iterations` (2000) is
+/// what a relocalisation draws.
+#[test]
+fn issue_11_the_second_kitti_frame_is_relocalised_at_every_offset() {
+    let Some(seq) = stereo_cv::testdata::require("sequences/kitti-clip-a") else {
+        return;
+    };
+    for offset_px in [0.30, 0.45, 0.75] {
+        let mut params = SlamParams::default();
+        params.stereo.disparity_offset_px = offset_px;
+        let opts = RunOptions {
+            input: StereoInput::Images {
+                left: seq.join("image_l/*.png").display().to_string(),
+                right: seq.join("image_r/*.png").display().to_string(),
+            },
+            calib: vec![seq.join("calib.txt")],
+            params,
+            max_frames: Some(4),
+            ..options(&PathBuf::from("."))
+        };
+        let result = run(&opts).expect("run");
+        let status: Vec<FrameStatus> = result.frames.iter().map(|f| f.report.status).collect();
+        assert!(
+            !status.contains(&FrameStatus::Lost),
+            "offset {offset_px} px: {status:?}"
+        );
+    }
+}
+
 /// Issue 10, item 8: a non-UTF-8 path. `--calib` and `-o` (only opened) take it; `--left`,
 /// `--right` and `--sbs` (folders, globs or videos: glob patterns must be UTF-8) refuse it
 /// naming the argument.
