@@ -641,7 +641,8 @@ fn shade_tissue(tissue: &Tissue, ray: &Ray, t: f64, light: &Vector3<f64>) -> [f3
 
 /// Render and write a video: `video.mp4` (mp4v, `fps` frames/s), `layout.toml`,
 /// `calib.toml`, `ground_truth.csv`, `init_bbox.txt` (a box of the jaw box's size centred on
-/// the first frame's tip, `X,Y,W,H` in left-view pixels), `scene.toml` and `mask/NNNNNN.png`
+/// the first frame's tip, cut to the view where it reaches past an edge, as a user draws it;
+/// `X,Y,W,H` in left-view pixels), `scene.toml` and `mask/NNNNNN.png`
 /// (the instrument's mask in the left view per frame, 255 on the instrument, see
 /// [`VideoRenderer::instrument_mask`]). Returns the truth of every frame.
 pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<FrameTruth>, SynthError> {
@@ -694,7 +695,10 @@ pub fn write_video(dir: &Path, scene: &VideoScene, seed: u64) -> Result<Vec<Fram
     write("layout.toml", renderer.layout.to_toml())?;
     write("calib.toml", renderer.calibration().to_toml_string())?;
     write("ground_truth.csv", truth_csv(&truth))?;
-    let b = truth.first().map_or([0; 4], initial_box);
+    let size = renderer.rig.left.size;
+    let b = truth
+        .first()
+        .map_or([0; 4], |t| inside_view(initial_box(t), size.width, size.height));
     write("init_bbox.txt", format!("{},{},{},{}\n", b[0], b[1], b[2], b[3]))?;
     let params = toml::to_string(scene).map_err(|e| SynthError::param("scene", e.to_string()))?;
     write("scene.toml", params)?;
@@ -709,6 +713,14 @@ pub fn initial_box(t: &FrameTruth) -> [i32; 4] {
     let x = (t.tip_px.x + 0.5 - f64::from(w) / 2.0).round() as i32;
     let y = (t.tip_px.y + 0.5 - f64::from(h) / 2.0).round() as i32;
     [x, y, w, h]
+}
+
+/// The part of box `[x, y, w, h]` inside a `width x height` view.
+fn inside_view(b: [i32; 4], width: u32, height: u32) -> [i32; 4] {
+    let (w, h) = (width as i32, height as i32);
+    let (x0, y0) = (b[0].clamp(0, w), b[1].clamp(0, h));
+    let (x1, y1) = ((b[0] + b[2]).clamp(0, w), (b[1] + b[3]).clamp(0, h));
+    [x0, y0, x1 - x0, y1 - y0]
 }
 
 /// `ground_truth.csv`: `frame,tip_u,tip_v,tip_z_mm,tip_x_mm,tip_y_mm,box_x,box_y,box_w,box_h,
@@ -740,4 +752,17 @@ pub fn truth_csv(truth: &[FrameTruth]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::inside_view;
+
+    #[test]
+    fn a_first_box_past_an_edge_is_cut_to_the_view() {
+        // Grasper seed 12 of the sweep: 230,496 294x267 in a 1200x750 view.
+        assert_eq!(inside_view([230, 496, 294, 267], 1200, 750), [230, 496, 294, 254]);
+        assert_eq!(inside_view([-10, -5, 40, 30], 1200, 750), [0, 0, 30, 25]);
+        assert_eq!(inside_view([100, 100, 50, 50], 1200, 750), [100, 100, 50, 50]);
+    }
 }
