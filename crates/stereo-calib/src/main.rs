@@ -61,18 +61,11 @@ fn main() -> ExitCode {
         return code;
     }
     // `calibrate` is the default: insert it when the first argument is not a subcommand.
-    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    // The first word past -q / -v (global flags, taken before or after the subcommand).
-    let first = args
-        .iter()
-        .skip(1)
-        .find(|a| !a.to_str().is_some_and(stereo_cli::is_verbosity_flag))
-        .and_then(|a| a.to_str())
-        .map(str::to_owned);
-    if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
-        args.insert(1, "calibrate".into());
-    }
-    let cli = Cli::parse_from(args);
+    let cli = Cli::parse_from(stereo_cli::with_default_subcommand(
+        std::env::args_os().collect(),
+        SUBCOMMANDS,
+        "calibrate",
+    ));
     cli.verbosity.install();
     let result = match cli.command {
         Command::Calibrate(a) => stereo_calib::calibrate::cli::run(a),

@@ -61,6 +61,26 @@ pub fn is_verbosity_flag(arg: &str) -> bool {
     matches!(arg, "-q" | "--quiet" | "-v" | "--verbose")
 }
 
+/// `args` (the program's, its name first) with `default` inserted as the subcommand when the
+/// first word past the verbosity flags is not one of `subcommands`: `stereo-depth -q --left
+/// ...` runs `stereo-depth compute -q --left ...`. Without arguments nothing is inserted, so
+/// the tool prints its help.
+pub fn with_default_subcommand(
+    mut args: Vec<std::ffi::OsString>,
+    subcommands: &[&str],
+    default: &str,
+) -> Vec<std::ffi::OsString> {
+    let first = args
+        .iter()
+        .skip(1)
+        .find(|a| !a.to_str().is_some_and(is_verbosity_flag))
+        .and_then(|a| a.to_str());
+    if args.len() > 1 && !first.is_some_and(|f| subcommands.contains(&f)) {
+        args.insert(1, default.into());
+    }
+    args
+}
+
 static LEVEL: AtomicU8 = AtomicU8::new(1);
 
 /// Set the process-wide level (the default is [`Level::Normal`]).
@@ -113,6 +133,24 @@ pub fn stage_times(stages: &[(&str, f64)]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_subcommand_goes_before_the_first_word_that_is_not_one() {
+        let run = |words: &[&str]| -> Vec<String> {
+            let args = words.iter().map(std::ffi::OsString::from).collect();
+            with_default_subcommand(args, &["compute", "eval"], "compute")
+                .into_iter()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect()
+        };
+        assert_eq!(
+            run(&["t", "-q", "--left", "l"]),
+            ["t", "compute", "-q", "--left", "l"]
+        );
+        assert_eq!(run(&["t", "-v", "eval", "x"]), ["t", "-v", "eval", "x"]);
+        assert_eq!(run(&["t"]), ["t"]);
+        assert_eq!(run(&["t", "-q"]), ["t", "compute", "-q"]);
+    }
 
     #[test]
     fn flags_map_to_levels() {

@@ -236,16 +236,9 @@ pub struct EvalArgs {
 
 /// Parse the process arguments, inserting `compute` when no subcommand is named.
 pub fn parse() -> Cli {
-    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    // The first word past -q / -v (global flags, taken before or after the subcommand).
-    let first = args
-        .iter()
-        .skip(1)
-        .find(|a| !a.to_str().is_some_and(stereo_cli::is_verbosity_flag))
-        .and_then(|a| a.to_str())
-        .map(str::to_owned);
-    if args.len() > 1 && !first.as_deref().is_some_and(|f| SUBCOMMANDS.contains(&f)) {
-        args.insert(1, "compute".into());
-    }
-    Cli::parse_from(args)
+    Cli::parse_from(stereo_cli::with_default_subcommand(
+        std::env::args_os().collect(),
+        SUBCOMMANDS,
+        "compute",
+    ))
 }
