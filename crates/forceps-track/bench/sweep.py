@@ -4,7 +4,8 @@
 For each kind and seed: stereo-synth renders a 2600x1000 side-by-side video (the seed also
 picks the shaft finish and draws the nuisances: smoke, blood tint, auto-exposure swings,
 highlights, motion blur, a second instrument crossing; see draw_nuisances), forceps-track runs on it with the true calibration and the
-first box of init_bbox.txt (the first jaw box's size centred on the first true tip), and
+first box of init_bbox.txt (the first jaw box's size centred on the first true tip, cut to
+the view), and
 the track is compared with the truth:
 
   tip10     share of frames whose reported tip (tip_x, tip_y) is within 10 px (x scale) of
