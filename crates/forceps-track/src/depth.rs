@@ -102,11 +102,23 @@ impl DepthModel {
 /// through when there is no calibration or it already describes a rectified pair.
 #[derive(Debug)]
 pub struct Rectifier {
-    inner: Option<stereo_cv::rectify::Rectifier>,
-    /// Without a calibration: the rectification estimated from the views, if they needed one.
-    estimated: Option<stereo_cv::rectify::RectifyMaps>,
-    /// What the alignment check found (`None`: not checked).
-    check: Option<stereo_cv::uncalibrated::Estimate>,
+    mode: Mode,
+}
+
+// One per run: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+enum Mode {
+    /// No calibration and no alignment check: the views pass through.
+    Identity,
+    /// A calibration's rectification (a pass-through when it describes a rectified pair).
+    Calibrated(stereo_cv::rectify::Rectifier),
+    /// No calibration: what the alignment check of the first frame found and, when the rows
+    /// disagreed, the rectification estimated from the views.
+    Estimated {
+        check: stereo_cv::uncalibrated::Estimate,
+        maps: Option<stereo_cv::rectify::RectifyMaps>,
+    },
 }
 
 /// Rows of the left and right views that disagree by more than this (median over feature
@@ -115,11 +127,7 @@ pub const ROW_TOLERANCE_PX: f64 = 1.0;
 
 impl Rectifier {
     pub fn identity() -> Self {
-        Self {
-            inner: None,
-            estimated: None,
-            check: None,
-        }
+        Self { mode: Mode::Identity }
     }
 
     /// No calibration: measure the row alignment of `left`/`right` (raw views of the first
@@ -131,18 +139,19 @@ impl Rectifier {
                 stereo_cv::CvError::Invalid(m) => TrackError::invalid(what, m),
                 other => other.into(),
             })?;
-        let estimated = check.maps(stereo_cv::mat::mat_size(left))?;
+        let maps = check.maps(stereo_cv::mat::mat_size(left))?;
         Ok(Self {
-            inner: None,
-            estimated,
-            check: Some(check),
+            mode: Mode::Estimated { check, maps },
         })
     }
 
     /// What the alignment check found, for the summary (`None` with a calibration, or when
     /// the check was turned off).
     pub fn estimate(&self) -> Option<&stereo_cv::uncalibrated::Estimate> {
-        self.check.as_ref()
+        match &self.mode {
+            Mode::Estimated { check, .. } => Some(check),
+            _ => None,
+        }
     }
 
     /// The rectifier and the depth model of a calibration for views of size `view`; `what`
@@ -161,9 +170,7 @@ impl Rectifier {
         };
         Ok((
             Self {
-                inner: Some(inner),
-                estimated: None,
-                check: None,
+                mode: Mode::Calibrated(inner),
             },
             model,
         ))
@@ -172,27 +179,31 @@ impl Rectifier {
     /// True when images are remapped (a calibration not of a rectified pair, or an estimated
     /// rectification).
     pub fn remaps(&self) -> bool {
-        self.inner.as_ref().is_some_and(|r| r.remaps()) || self.estimated.is_some()
+        match &self.mode {
+            Mode::Identity => false,
+            Mode::Calibrated(r) => r.remaps(),
+            Mode::Estimated { maps, .. } => maps.is_some(),
+        }
     }
 
     /// The rectified left view.
     pub fn left<'a>(&self, raw: &'a Mat) -> Result<Cow<'a, Mat>, TrackError> {
-        match (&self.inner, &self.estimated) {
-            (Some(r), _) => Ok(r.left(raw)?),
+        match &self.mode {
+            Mode::Calibrated(r) => Ok(r.left(raw)?),
             // The similarity of the right view alone leaves the left as it is: no remap.
-            (None, Some(m)) if self.check.as_ref().is_some_and(|e| e.moves_left()) => {
+            Mode::Estimated { check, maps: Some(m) } if check.moves_left() => {
                 Ok(Cow::Owned(m.rectify_left(raw)?))
             }
-            (None, _) => Ok(Cow::Borrowed(raw)),
+            _ => Ok(Cow::Borrowed(raw)),
         }
     }
 
     /// Only the `rect` part of the rectified right view (remapping just those pixels).
     pub fn right_part(&self, raw: &Mat, rect: Rect) -> Result<Mat, TrackError> {
-        match (&self.inner, &self.estimated) {
-            (Some(r), _) => Ok(r.right_part(raw, rect)?),
-            (None, Some(m)) => Ok(m.rectify_right_part(raw, rect)?),
-            (None, None) => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
+        match &self.mode {
+            Mode::Calibrated(r) => Ok(r.right_part(raw, rect)?),
+            Mode::Estimated { maps: Some(m), .. } => Ok(m.rectify_right_part(raw, rect)?),
+            _ => cv(Mat::roi(raw, rect).and_then(|m| m.try_clone()), || {
                 format!("right strip {rect:?}")
             }),
         }
@@ -245,7 +256,10 @@ mod tests {
         }
         let rect = Rect::new(40, 100, 150, 50);
         let part = r.right_part(&raw, rect).unwrap();
-        let full = r.inner.as_ref().unwrap().right(&raw).unwrap().into_owned();
+        let Mode::Calibrated(inner) = &r.mode else {
+            panic!("a calibration gives a calibrated rectifier");
+        };
+        let full = inner.right(&raw).unwrap().into_owned();
         let full_part = Mat::roi(&full, rect).unwrap().try_clone().unwrap();
         let mut diff = Mat::default();
         opencv::core::absdiff(&part, &full_part, &mut diff).unwrap();
