@@ -49,6 +49,7 @@ fn main() {
         bis.width as usize,
         bis.height as usize,
         &Default::default(),
+        index == 0,
     )
     .unwrap();
     let t = forceps_track::tip::otsu_u8(&chroma, forceps_track::tip::TipParams::default().min_chroma_gap);

@@ -32,15 +32,17 @@ pub(crate) fn window_agrees(a: &BoxPx, b: &BoxPx, agree_frac: f64) -> bool {
     (au - bu).hypot(av - bv) <= agree_frac * b.w.min(b.h)
 }
 
-/// Disparity of the strip around `window` (full-resolution view pixels), then the tip rule.
+/// Disparity of the strip around `window` (full-resolution view pixels) of the rectified left
+/// view and the raw right one, then the tip rule (`first_frame`: the window is the user's
+/// box).
 pub(crate) fn measure_window(
     matcher: &mut StripMatcher,
     rectifier: &Rectifier,
     view: ImageSize,
     tip: &TipParams,
-    left: &Mat,
-    right_raw: &Mat,
+    (left, right_raw): (&Mat, &Mat),
     window: BoxPx,
+    first_frame: bool,
 ) -> Result<Measurement, TrackError> {
     let t = Instant::now();
     let mut times = [0.0; 5];
@@ -73,6 +75,7 @@ pub(crate) fn measure_window(
         bis.width as usize,
         bis.height as usize,
         tip,
+        first_frame,
     );
     times[4] = t.elapsed().as_secs_f64() * 1e3;
     let tip = est.map(|mut e| {

@@ -174,6 +174,12 @@ impl TrackParams {
         check.positive("tip.plane_outlier_px", p.plane_outlier_px, 1000.0)?;
         check.positive("tip.tip_radius_frac", f64::from(p.tip_radius_frac), 2.0)?;
         check.int("tip.tip_radius_min_px", p.tip_radius_min_px, 1, 1_000_000)?;
+        check.real(
+            "tip.first_frame_parts_radius_frac",
+            p.first_frame_parts_radius_frac,
+            0.0,
+            2.0,
+        )?;
         check.real("health.min_appearance_ncc", h.min_appearance_ncc, -1.0, 1.0)?;
         check.int("health.appearance_lost_after", h.appearance_lost_after, 1, 1000)?;
         check.int("health.patch_px", h.patch_px, 4, 256)?;
@@ -319,6 +325,7 @@ mod tests {
                 plane_outlier_px: 1.5,
                 tip_radius_frac: 0.2,
                 tip_radius_min_px: 8,
+                first_frame_parts_radius_frac: 0.35,
             },
             health: HealthParams {
                 min_appearance_ncc: 0.3,

@@ -206,8 +206,9 @@ impl<'a> Session<'a> {
         let (left, right): (&Mat, &Mat) = (&views.left, &f.right);
         let start = (f.index == 0).then(|| map.to_small(initial));
         let (tracked, track_ms, pre) = std::thread::scope(|sc| {
-            let handle = predicted
-                .map(|w| sc.spawn(move || measure_window(matcher, rectifier, view, tip, left, right, w)));
+            let handle = predicted.map(|w| {
+                sc.spawn(move || measure_window(matcher, rectifier, view, tip, (left, right), w, false))
+            });
             let t = Instant::now();
             let tracked = follow(tracker, kind, &views.small, start);
             let track_ms = ms_since(t);
@@ -265,7 +266,7 @@ impl<'a> Session<'a> {
                 self.parallel_hits += 1;
                 self.account(m)
             }
-            None => self.measure(&views.left, &f.right, window)?,
+            None => self.measure(&views.left, &f.right, window, f.index == 0)?,
         };
         if let Some((est, _, _)) = &measured {
             self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
@@ -304,7 +305,7 @@ impl<'a> Session<'a> {
                 Some(b) => Judged {
                     status: Status::Reacquired,
                     box_small: Some(b),
-                    measured: self.measure(&views.left, &f.right, self.measure_box(b))?,
+                    measured: self.measure(&views.left, &f.right, self.measure_box(b), false)?,
                 },
                 None => Judged {
                     status: Status::Lost,
@@ -477,15 +478,16 @@ impl<'a> Session<'a> {
         left: &Mat,
         right_raw: &Mat,
         window: BoxPx,
+        first_frame: bool,
     ) -> Result<Option<Measured>, TrackError> {
         let m = measure_window(
             &mut self.matcher,
             &self.rectifier,
             self.view,
             &self.s.params.tip,
-            left,
-            right_raw,
+            (left, right_raw),
             window,
+            first_frame,
         )?;
         Ok(self.account(m))
     }

@@ -16,6 +16,11 @@
 //!    [`TipParams::min_chroma_gap`] apart), only the grey pixels of the near class are kept
 //!    (when there are at least [`TipParams::min_grey_px`] of them, and at least
 //!    [`TipParams::min_grey_frac`] of the class).
+//!    On the first frame the window is the user's box, drawn around one instrument: only the
+//!    8-connected parts of those pixels that come within
+//!    [`TipParams::first_frame_parts_radius_frac`] of the box's smaller side of its centre
+//!    are kept, so that another instrument reaching into the box's edge does not pull the
+//!    shaft's entry (and with it the axis and the first frame's tip offset).
 //! 4. The shaft enters the box through its border: the *entry* is the mean of the mask
 //!    pixels on the border, the *axis* runs from the entry to the mask's centroid (when the
 //!    mask does not touch the border: the mask's principal axis, pointed away from the border
@@ -79,6 +84,10 @@ pub struct TipParams {
     pub tip_radius_frac: f32,
     /// Fewest pixels within that radius for their median (else the instrument's median).
     pub tip_radius_min_px: usize,
+    /// First frame: only the instrument's 8-connected parts that come within this share of
+    /// the window's smaller side of its centre (the window is the user's box grown by
+    /// `measure.growth`) are kept (0: all).
+    pub first_frame_parts_radius_frac: f64,
 }
 
 impl Default for TipParams {
@@ -134,13 +143,15 @@ impl TipEstimate {
 
 /// Estimate the tip from a `width x height` box of disparities, row-major
 /// (`values[v * width + u]`), NaN/inf/non-positive = invalid, and optionally the chroma of
-/// the same pixels (`max(B,G,R) - min(B,G,R)` of the left view).
+/// the same pixels (`max(B,G,R) - min(B,G,R)` of the left view). `first_frame`: the box is
+/// the user's (step 3).
 pub fn estimate_tip(
     values: &[f32],
     chroma: Option<&[u8]>,
     width: usize,
     height: usize,
     p: &TipParams,
+    first_frame: bool,
 ) -> Option<TipEstimate> {
     if width == 0 || height == 0 || values.len() != width * height {
         return None;
@@ -177,6 +188,9 @@ pub fn estimate_tip(
                 colour_outline = true;
             }
         }
+    }
+    if first_frame && p.first_frame_parts_radius_frac > 0.0 {
+        pts = parts_near_centre(pts, width, height, p.first_frame_parts_radius_frac);
     }
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
@@ -243,6 +257,72 @@ fn end_on_instrument(
         .map(|&(_, i)| i)
         .min_by(|&a, &b| d2(a).total_cmp(&d2(b)))
         .map_or(tip, |i| (pts[i].0, pts[i].1))
+}
+
+/// The points of the 8-connected parts of `pts` (box pixels) that come within
+/// `radius_frac` of the box's smaller side of its centre; all of them when no part does.
+fn parts_near_centre(
+    pts: Vec<(f64, f64, f32)>,
+    width: usize,
+    height: usize,
+    radius_frac: f64,
+) -> Vec<(f64, f64, f32)> {
+    let mut index = vec![usize::MAX; width * height];
+    for (i, q) in pts.iter().enumerate() {
+        index[q.1 as usize * width + q.0 as usize] = i;
+    }
+    let (cu, cv) = ((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
+    let r2 = (radius_frac * width.min(height) as f64).powi(2);
+    let mut keep = vec![false; pts.len()];
+    let mut seen = vec![false; pts.len()];
+    let mut stack = Vec::new();
+    for start in 0..pts.len() {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let mut part = Vec::new();
+        let mut near = false;
+        while let Some(i) = stack.pop() {
+            part.push(i);
+            near |= (pts[i].0 - cu).powi(2) + (pts[i].1 - cv).powi(2) <= r2;
+            let (u, v) = (pts[i].0 as i64, pts[i].1 as i64);
+            for (du, dv) in [
+                (-1, -1),
+                (0, -1),
+                (1, -1),
+                (-1, 0),
+                (1, 0),
+                (-1, 1),
+                (0, 1),
+                (1, 1),
+            ] {
+                let (x, y) = (u + du, v + dv);
+                if x < 0 || y < 0 || x >= width as i64 || y >= height as i64 {
+                    continue;
+                }
+                let j = index[y as usize * width + x as usize];
+                if j != usize::MAX && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        if near {
+            for i in part {
+                keep[i] = true;
+            }
+        }
+    }
+    if !keep.contains(&true) {
+        return pts;
+    }
+    pts.into_iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(q, _)| q)
+        .collect()
 }
 
 /// Otsu threshold of 8-bit values: the first value of the upper class, or `None` when the
@@ -533,7 +613,7 @@ mod tests {
 
     #[test]
     fn instrument_disparity_ignores_tissue_and_invalid_pixels() {
-        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default()).unwrap();
+        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default(), false).unwrap();
         assert_eq!(est.disparity_px, 35.0);
         assert_eq!(est.instrument_disparity_px, 35.0);
         let t = est.threshold_px.unwrap();
@@ -543,9 +623,32 @@ mod tests {
     #[test]
     fn tip_is_the_far_end_of_the_shaft() {
         const TIP_TOL_PX: f64 = 1.0;
-        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default()).unwrap();
+        let est = estimate_tip(&scene(40), None, 60, 40, &TipParams::default(), false).unwrap();
         assert!((est.tip_u - 40.0).abs() <= TIP_TOL_PX, "{est:?}");
         assert!((est.tip_v - 19.5).abs() <= 2.0, "{est:?}");
+    }
+
+    #[test]
+    fn on_the_first_frame_a_part_away_from_the_centre_is_not_the_instrument() {
+        // The shaft of `scene(40)` through the box's middle, and a second object at the same
+        // depth in the top right corner (another instrument reaching into the box's edge).
+        let (w, h) = (60usize, 40usize);
+        let mut v = scene(40);
+        for row in 0..8 {
+            for col in 50..60 {
+                v[row * w + col] = 35.0;
+            }
+        }
+        let p = TipParams::default();
+        let first = estimate_tip(&v, None, w, h, &p, true).unwrap();
+        assert!(
+            (first.tip_u - 40.0).abs() <= 1.0 && (first.tip_v - 19.5).abs() <= 2.0,
+            "{first:?}"
+        );
+        assert!(first.axis.1.abs() < 0.05, "{first:?}");
+        // Later frames keep every part: the corner pulls the shaft's entry and its axis.
+        let later = estimate_tip(&v, None, w, h, &p, false).unwrap();
+        assert!(later.axis.1.abs() > 0.05, "{later:?}");
     }
 
     /// Distance from `(u, v)` to the segment `a`-`b`.
@@ -579,8 +682,8 @@ mod tests {
                 }
             }
         }
-        let without = estimate_tip(&disp, None, w, h, &TipParams::default()).unwrap();
-        let with = estimate_tip(&disp, Some(&chroma), w, h, &TipParams::default()).unwrap();
+        let without = estimate_tip(&disp, None, w, h, &TipParams::default(), false).unwrap();
+        let with = estimate_tip(&disp, Some(&chroma), w, h, &TipParams::default(), false).unwrap();
         assert!(with.colour_outline && with.two_jaws, "{with:?}");
         // The visible end of each jaw is 3 px (its rounded cap) past the segment's end.
         let end_u = 60.0 + 3.0 * 60.0 / 60.0f64.hypot(15.0);
@@ -612,7 +715,7 @@ mod tests {
                 }
             }
         }
-        let est = estimate_tip(&disp, None, w, h, &TipParams::default()).unwrap();
+        let est = estimate_tip(&disp, None, w, h, &TipParams::default(), false).unwrap();
         let (u, v) = (est.end_u.round() as usize, est.end_v.round() as usize);
         assert!(
             on[v * w + u],
@@ -644,7 +747,7 @@ mod tests {
                 v[row * w + col] = 40.0 - 0.2 * col as f32;
             }
         }
-        let est = estimate_tip(&v, None, w, h, &TipParams::default()).unwrap();
+        let est = estimate_tip(&v, None, w, h, &TipParams::default(), false).unwrap();
         let expected = 40.0 - 0.2 * est.tip_u as f32;
         assert!((est.disparity_px - expected).abs() < 0.1, "{est:?}");
         assert!((est.instrument_disparity_px - 35.0).abs() < 0.3);
@@ -654,7 +757,7 @@ mod tests {
     fn a_single_surface_uses_every_valid_pixel() {
         let mut v: Vec<f32> = (0..400).map(|i| 30.0 + (i % 5) as f32 * 0.1).collect();
         v[7] = f32::NAN;
-        let est = estimate_tip(&v, None, 20, 20, &TipParams::default()).unwrap();
+        let est = estimate_tip(&v, None, 20, 20, &TipParams::default(), false).unwrap();
         assert!(est.threshold_px.is_none());
         assert!((est.instrument_disparity_px - 30.2).abs() < 1e-4);
     }
@@ -662,7 +765,7 @@ mod tests {
     #[test]
     fn too_few_valid_pixels_give_no_estimate() {
         let v = vec![f32::NAN; 400];
-        assert!(estimate_tip(&v, None, 20, 20, &TipParams::default()).is_none());
+        assert!(estimate_tip(&v, None, 20, 20, &TipParams::default(), false).is_none());
     }
 
     #[test]
