@@ -174,7 +174,14 @@ fn half_lengths(
         .iter()
         .map(|o| Point2f::new(o.u_px as f32, o.v_px as f32))
         .collect();
-    let Some((rvec, tvec, inl)) = pnp_ransac(&object, &image, k, &params.tracking)? else {
+    let Some((rvec, tvec, inl)) = pnp_ransac(
+        &object,
+        &image,
+        k,
+        &params.tracking,
+        params.tracking.ransac_iterations,
+    )?
+    else {
         return Ok(None);
     };
     if inl.len() < MIN_HALF_INLIERS {

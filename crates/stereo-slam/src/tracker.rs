@@ -507,7 +507,6 @@ impl Tracker {
         min_inliers: usize,
         ransac_iterations: i32,
     ) -> Result<Option<Solved>, SlamError> {
-        let t = self.params.tracking.clone();
         let ransac = self.ransac(matches, lf, min_inliers, ransac_iterations)?;
         let Some((start, first)) = ransac else {
             return Ok(None);
@@ -515,7 +514,8 @@ impl Tracker {
         // Motion-only refinement against the local map: matched again in a tight radius
         // around the RANSAC pose (its own inliers when that finds fewer than half as many),
         // then refined.
-        let rematched = self.guided_match(local, lf, &start, t.refine_radius_px, true);
+        let radius = self.params.tracking.refine_radius_px;
+        let rematched = self.guided_match(local, lf, &start, radius, true);
         let used: Vec<Match> = if rematched.len() >= first.len() / 2 {
             rematched
         } else {
@@ -562,10 +562,7 @@ impl Tracker {
         min_inliers: usize,
         iterations: i32,
     ) -> Result<Option<RansacPose>, SlamError> {
-        let t = &TrackingParams {
-            ransac_iterations: iterations,
-            ..self.params.tracking.clone()
-        };
+        let t = &self.params.tracking;
         let near: Vec<Match> = matches
             .iter()
             .copied()
@@ -595,7 +592,7 @@ impl Tracker {
             .collect();
         let k = stereo_cv::mat::to_mat(&self.cam.k())?;
         let dist = Mat::default();
-        let Some((mut rvec, mut tvec, inl)) = pnp_ransac(&object, &image, &k, t)? else {
+        let Some((mut rvec, mut tvec, inl)) = pnp_ransac(&object, &image, &k, t, iterations)? else {
             return Ok(None);
         };
         if inl.len() < min_inliers || inl.len() < 6 {
@@ -771,12 +768,14 @@ fn grey_view(m: &Mat) -> Result<GreyView<'_>, SlamError> {
 }
 
 /// `solvePnPRansac` (EPnP, no distortion: the points are rectified) with the tracking
-/// settings: `(rvec, tvec, inlier indices)`, or `None` when it finds no pose.
+/// settings' threshold and `iterations` draws: `(rvec, tvec, inlier indices)`, or `None`
+/// when it finds no pose.
 pub(crate) fn pnp_ransac(
     object: &Vector<Point3f>,
     image: &Vector<Point2f>,
     k: &Mat,
     t: &TrackingParams,
+    iterations: i32,
 ) -> Result<Option<(Mat, Mat, Vector<i32>)>, SlamError> {
     let (mut rvec, mut tvec, mut inl) = (Mat::default(), Mat::default(), Vector::<i32>::new());
     let ok = calib3d::solve_pnp_ransac(
@@ -787,7 +786,7 @@ pub(crate) fn pnp_ransac(
         &mut rvec,
         &mut tvec,
         false,
-        t.ransac_iterations,
+        iterations,
         t.ransac_threshold_px as f32,
         0.99,
         &mut inl,
