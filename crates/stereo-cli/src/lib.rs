@@ -23,8 +23,7 @@ mod verbosity;
 
 pub use generate::intercept;
 pub use verbosity::{
-    is_verbosity_flag, level, progress, quiet, set_level, stage_times, verbose, with_default_subcommand,
-    Level, Verbosity,
+    level, progress, quiet, set_level, stage_times, verbose, with_default_subcommand, Level, Verbosity,
 };
 
 /// Print a line on stderr when the run is verbose (`-v`): the parameters used, one line per

@@ -55,9 +55,9 @@ impl Verbosity {
     }
 }
 
-/// True for `-q`, `--quiet`, `-v` and `--verbose`: a tool that inserts its default
-/// subcommand looks past them for the first word (`stereo-depth -q --left ...`).
-pub fn is_verbosity_flag(arg: &str) -> bool {
+/// True for `-q`, `--quiet`, `-v` and `--verbose`: [`with_default_subcommand`] looks past
+/// them for the first word (`stereo-depth -q --left ...`).
+fn is_verbosity_flag(arg: &str) -> bool {
     matches!(arg, "-q" | "--quiet" | "-v" | "--verbose")
 }
 
