@@ -36,9 +36,8 @@ fn main() {
         height: layout.left.height,
     };
     let strip = forceps_track::geometry::Strip::plan(bx, size, m.search_range_px(), m.margin_px()).unwrap();
-    let pad = |m: Mat| forceps_track::matcher::pad_left(m, strip.pad_left).unwrap();
-    let l = pad(Mat::roi(&left, strip.rect).unwrap().try_clone().unwrap());
-    let r = pad(Mat::roi(&right, strip.rect).unwrap().try_clone().unwrap());
+    let strip_of = |m: &Mat| forceps_track::matcher::strip_of(m, strip.rect, strip.pad_left).unwrap();
+    let (l, r) = (strip_of(&left), strip_of(&right));
     let d = m.compute(&l, &r).unwrap();
     let bis = strip.box_in_strip;
     let vals = forceps_track::matcher::float_values_in(&d.0, bis).unwrap();

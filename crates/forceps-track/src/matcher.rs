@@ -65,7 +65,8 @@ pub fn load_params(path: Option<&Path>) -> Result<DepthParams, TrackError> {
 ///
 /// Two settings of the parameter set are changed for strips, and the run's CSV header says
 /// so: `prefilter.pad_left` is off (the strip already holds the search range left of the
-/// box, padding would double the work), and `post.fill_holes` is off (filled holes are not
+/// box, padding would double the work; a strip cut at the view's left edge is padded by just
+/// the missing columns, [`crate::geometry::Strip`]), and `post.fill_holes` is off (filled holes are not
 /// measurements; the tip rule uses valid disparities only).
 ///
 /// The search range adapts ([`StripParams`]; shipped values in brackets): the first frame
@@ -212,14 +213,15 @@ pub fn chroma_in(bgr: &Mat, rect: opencv::core::Rect) -> Result<Vec<u8>, TrackEr
     Ok(out)
 }
 
-/// `m` with `cols` columns added on its left ([`stereo_depth::matcher::pad_left`]'s copies of
-/// its first column; `m` itself when `cols` is 0): a strip cut at the view's left edge
-/// ([`crate::geometry::Strip`]).
-pub fn pad_left(m: Mat, cols: i32) -> Result<Mat, TrackError> {
-    if cols <= 0 {
-        return Ok(m);
+/// The `rect` part of `m` as its own image, with `pad` columns added on its left
+/// ([`stereo_depth::matcher::pad_left`]'s copies of its first column): a strip cut at the
+/// view's left edge ([`crate::geometry::Strip`]). One copy either way.
+pub fn strip_of(m: &Mat, rect: opencv::core::Rect, pad: i32) -> Result<Mat, TrackError> {
+    let part = cv(Mat::roi(m, rect), || format!("strip {rect:?}"))?;
+    if pad <= 0 {
+        return cv(part.try_clone(), || format!("strip {rect:?}"));
     }
-    Ok(stereo_depth::matcher::pad_left(&m, cols)?)
+    Ok(stereo_depth::matcher::pad_left(&part, pad)?)
 }
 
 #[cfg(test)]

@@ -9,9 +9,9 @@ use opencv::core::Mat;
 use opencv::prelude::*;
 
 use crate::depth::Rectifier;
-use crate::error::{cv, TrackError};
+use crate::error::TrackError;
 use crate::geometry::{BoxPx, Strip};
-use crate::matcher::{chroma_in, float_values_in, pad_left, StripMatcher};
+use crate::matcher::{chroma_in, float_values_in, strip_of, StripMatcher};
 use crate::tip::{estimate_tip, TipEstimate, TipParams};
 
 /// The tip found in one window, view pixels: estimate, `u`, `v`.
@@ -49,13 +49,11 @@ pub(crate) fn measure_window(
     let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
         return Ok(Measurement { tip: None, times });
     };
-    let l = pad_left(
-        cv(Mat::roi(left, strip.rect).and_then(|m| m.try_clone()), || {
-            "left strip".into()
-        })?,
-        strip.pad_left,
-    )?;
-    let r = pad_left(rectifier.right_part(right_raw, strip.rect)?, strip.pad_left)?;
+    let l = strip_of(left, strip.rect, strip.pad_left)?;
+    let mut r = rectifier.right_part(right_raw, strip.rect)?;
+    if strip.pad_left > 0 {
+        r = stereo_depth::matcher::pad_left(&r, strip.pad_left)?;
+    }
     let (disp, stages) = matcher.compute(&l, &r)?;
     times[0] = t.elapsed().as_secs_f64() * 1e3;
     times[1] = stages.prefilter_ms;

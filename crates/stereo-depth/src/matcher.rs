@@ -388,7 +388,7 @@ pub(crate) fn resize(m: &Mat, w: i32, h: i32, interpolation: i32) -> Result<Mat,
 
 /// `m` with `pad` columns added on its left, copies of its first column (`prefilter.pad_left`;
 /// also used by callers that match strips cut at the image's left edge).
-pub fn pad_left(m: &Mat, pad: i32) -> Result<Mat, DepthError> {
+pub fn pad_left(m: &impl core::ToInputArray, pad: i32) -> Result<Mat, DepthError> {
     let mut out = Mat::default();
     core::copy_make_border_def(m, &mut out, 0, 0, pad, 0, core::BORDER_REPLICATE).ctx("copyMakeBorder")?;
     Ok(out)
