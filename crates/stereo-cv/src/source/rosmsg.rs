@@ -222,14 +222,18 @@ pub(super) fn to_mat(msg: &ImageMsg<'_>, color: Color) -> Result<Mat, String> {
             step,
             data,
         } => {
-            let (typ, bytes_per_px, swap) = match encoding.as_str() {
-                "mono8" | "8UC1" => (CV_8UC1, 1, None),
-                "mono16" => (CV_16UC1, 2, None),
-                "bgr8" | "8UC3" => (CV_8UC3, 3, None),
-                "rgb8" => (CV_8UC3, 3, Some(imgproc::COLOR_RGB2BGR)),
-                "bgra8" => (CV_8UC4, 4, None),
-                "rgba8" => (CV_8UC4, 4, Some(imgproc::COLOR_RGBA2BGRA)),
-                other => {
+            // RGB orders are converted once, straight to what the caller asked for (BGR or
+            // grey); the other encodings are converted, if at all, by the reader.
+            let (typ, bytes_per_px, swap) = match (encoding.as_str(), color) {
+                ("mono8" | "8UC1", _) => (CV_8UC1, 1, None),
+                ("mono16", _) => (CV_16UC1, 2, None),
+                ("bgr8" | "8UC3", _) => (CV_8UC3, 3, None),
+                ("rgb8", Color::Bgr) => (CV_8UC3, 3, Some(imgproc::COLOR_RGB2BGR)),
+                ("rgb8", Color::Grey) => (CV_8UC3, 3, Some(imgproc::COLOR_RGB2GRAY)),
+                ("bgra8", _) => (CV_8UC4, 4, None),
+                ("rgba8", Color::Bgr) => (CV_8UC4, 4, Some(imgproc::COLOR_RGBA2BGRA)),
+                ("rgba8", Color::Grey) => (CV_8UC4, 4, Some(imgproc::COLOR_RGBA2GRAY)),
+                (other, _) => {
                     return Err(format!(
                         "image encoding '{other}' is not supported (supported: {ENCODINGS})"
                     ))
@@ -370,6 +374,36 @@ mod tests {
             assert_eq!(stamp, 5);
             let e = to_mat(&img, Color::Bgr).unwrap_err();
             assert!(e.contains("not an image OpenCV can decode"), "{e}");
+        }
+    }
+
+    #[test]
+    fn rgb_orders_asked_for_in_grey_are_the_grey_of_their_bgr_image() {
+        let (w, h) = (37usize, 5usize);
+        for (encoding, channels, to_grey) in [
+            ("rgb8", 3usize, imgproc::COLOR_BGR2GRAY),
+            ("rgba8", 4, imgproc::COLOR_BGRA2GRAY),
+        ] {
+            let px: Vec<u8> = (0..w * h * channels).map(|i| (i * 37 % 251) as u8).collect();
+            let msg = write::image(
+                Serialization::Cdr,
+                1,
+                (w as u32, h as u32),
+                encoding,
+                (w * channels) as u32,
+                &px,
+            );
+            let (_, img) = parse(&msg, Serialization::Cdr, Kind::Raw).unwrap();
+            let bgr = to_mat(&img, Color::Bgr).unwrap();
+            let mut expected = Mat::default();
+            imgproc::cvt_color(&bgr, &mut expected, to_grey, 0).unwrap();
+            let grey = to_mat(&img, Color::Grey).unwrap();
+            assert_eq!(grey.channels(), 1, "{encoding}");
+            assert_eq!(
+                grey.data_bytes().unwrap(),
+                expected.data_bytes().unwrap(),
+                "{encoding}"
+            );
         }
     }
 
