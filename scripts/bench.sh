@@ -23,10 +23,13 @@ if [ -n "$wheel" ]; then "$wheel" scripts/cv_info.py; else echo "not set up (abo
 echo "## stereo-depth"; bash crates/stereo-depth/bench/depth_bench.sh
 echo "## stereo-calib"; /usr/bin/python3 crates/stereo-calib/bench/calib_bench.py
 echo "## stereo-calib on rendered sets"; /usr/bin/python3 crates/stereo-calib/bench/rendered_bench.py
+echo "## stereo-calib on rendered circle grids, centroid correction off and on (8 seeds each)"
+BENCH_JSON="$PWD/docs/bench/circles.json" cargo run --release -q -p stereo-calib --example circle_sweep
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
 echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json
+echo "## stereo-slam: the disparity-offset analysis"; /usr/bin/python3 crates/stereo-slam/bench/analysis.py docs/bench/slam_analysis.json
 echo "## stereo-depth tune (four searches of up to 9 min each)"; bash crates/stereo-depth/bench/tune_bench.sh
 python3 scripts/bench_report.py

@@ -8,14 +8,20 @@ table repeats it.
 
 Each generated block sits between the lines `<!-- generated: NAME -->` and
 `<!-- end generated: NAME -->`; the script replaces what is between them and leaves the rest.
+A block whose begin line is indented (inside a list item) gets every line indented alike.
 
-Usage: python3 scripts/bench_report.py   (from anywhere)
+Usage: python3 scripts/bench_report.py [--check]   (from anywhere)
+--check: write nothing; exit 1 and name each block that differs from what the JSON gives (the
+test suite runs this, so a table typed over or a JSON committed without its tables fails).
 """
 import json
 import os
 import re
+import statistics
 import sys
 
+CHECK = "--check" in sys.argv[1:]
+STALE = []
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 BENCH = os.path.join(ROOT, "docs", "bench")
 
@@ -32,10 +38,18 @@ def replace_block(path, name, text):
     with open(path) as f:
         doc = f.read()
     begin, end = f"<!-- generated: {name} -->", f"<!-- end generated: {name} -->"
-    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    # A block inside a list item is indented like its begin line, and so is every line of it.
+    pattern = re.compile(r"^([ \t]*)" + re.escape(begin) + r".*?" + re.escape(end), re.S | re.M)
     if not pattern.search(doc):
         sys.exit(f"bench_report: {path} has no block '{begin}' ... '{end}'")
-    doc = pattern.sub(lambda _: begin + "\n" + text.rstrip("\n") + "\n" + end, doc)
+    doc = pattern.sub(lambda m: m.group(1) + begin + "\n" + "".join(
+        (m.group(1) + line if line else "") + "\n" for line in text.rstrip("\n").split("\n"))
+        + m.group(1) + end, doc)
+    if CHECK:
+        with open(path) as f:
+            if f.read() != doc:
+                STALE.append(f"{os.path.relpath(path, ROOT)}: {name}")
+        return
     with open(path + ".partial", "w") as f:
         f.write(doc)
     os.replace(path + ".partial", path)
@@ -481,6 +495,148 @@ def sweep_table(w):
     return "\n".join(lines)
 
 
+def median_worst(values, worst=max):
+    """(median, worst) of a list: the median is the upper middle value, as the examples take it."""
+    v = sorted(values)
+    return v[len(v) // 2], worst(v)
+
+
+def slam_bias_table(a):
+    rows = ["| true disparity | sparse (n) | SGBM `kitti` preset (n) |", "|---|---|---|"]
+    by_bin = {}
+    for method in ("sparse", "sgbm"):
+        for b in a["bias"][method]:
+            by_bin.setdefault(tuple(b["true_disparity_px"]), {})[method] = b
+    for (lo, hi), m in sorted(by_bin.items()):
+        cell = lambda b: f"{b['mean_px']:+.2f} ({b['median_px']:+.2f}) ({b['n']})" if b else "-"
+        rows.append(f"| {lo:.0f}-{hi:.0f} px | {cell(m.get('sparse'))} | {cell(m.get('sgbm'))} |")
+    return "\n".join(rows)
+
+
+def offset(o):
+    """An offset in px as the docs write it: 1.0, 1.25, 0.5."""
+    if o == 0:
+        return "0"
+    return f"{o:.1f}" if round(o * 10) == o * 10 else f"{o:g}"
+
+
+def scale_runs(a):
+    return {round(r["extra_offset_px"], 3): r for r in a["depth_scale"]}
+
+
+def slam_scale_table(a):
+    runs = scale_runs(a)
+    offsets = [o for o in (0.0, 1.0, 1.25, 1.5) if o in runs]
+    base = runs[offsets[0]]
+    head = "| disparity band (depth at doffs 0) | " + " | ".join(
+        f"scale, doffs {offset(o)}" if i == 0 else f"doffs {offset(o)}" for i, o in enumerate(offsets)) + " |"
+    rows = [head, "|---|" + "---|" * len(offsets)]
+    for i, band in enumerate(base["bands"]):
+        lo, hi = band["disparity_px"]
+        if lo >= 50:
+            continue  # too few points beyond 50 px on the clip for a median that means much
+        near, far = band["depth_m"]
+        cells = []
+        for o in offsets:
+            b = [x for x in runs[o]["bands"] if x["disparity_px"] == [lo, hi]]
+            cells.append(f"{b[0]['ratio_to_truth']:.3f}" if b else "-")
+        rows.append(f"| {lo:.0f}-{hi:.0f} px ({near:.0f}-{far:.0f} m) | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def slam_thirds_table(a):
+    runs = scale_runs(a)
+    rows = ["| pairs | true turn per frame | doffs | 4-12 px | 12-25 px | 25-50 px |", "|---|---|---|---|---|---|"]
+    for o in (0.0, 0.25, 1.25):
+        if o not in runs:
+            continue
+        for t in runs[o]["thirds"]:
+            cells = ["-" if c is None else f"{c:.3f}" for c in t["ratio_to_truth_per_band"][:3]]
+            rows.append(f"| {t['pairs'][0]}-{t['pairs'][1]} | {t['turn_deg_per_frame']:.2f} deg | {offset(o)} | "
+                        + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def slam_offsets_table(a):
+    rows = ["| `disparity_offset_px` | `max_depth_baselines` (= `far_baselines`) | ATE RMSE | % of path | Umeyama scale est/true |",
+            "|---|---|---|---|---|"]
+    for r in a["offsets"]:
+        off = offset(r["disparity_offset_px"])
+        if r["disparity_offset_px"] == 0 and r["max_depth_baselines"] == 30 and r["mode"] == "sparse":
+            off += " (default)"
+        if r["mode"] != "sparse":
+            off += f', `mode = "{r["mode"]}"`'
+        depth = f"{r['max_depth_baselines']:g}" + (" (default)" if r["max_depth_baselines"] == 30 and r["mode"] == "sparse" and r["disparity_offset_px"] == 0 else "")
+        rows.append(f"| {off} | {depth} | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
+    return "\n".join(rows)
+
+
+def slam_estimate_table(a):
+    rows = ["| on `kitti-clip-a` | estimate | standard error | ATE RMSE | % of path | Umeyama scale est/true | estimation time |",
+            "|---|---|---|---|---|---|---|"]
+    for r in a["estimate"]:
+        if not r["on"]:
+            label, est, sig, t = "off (default)", "-", "-", "-"
+        else:
+            label = (f"on, {r['offset_frames']} frames (default `offset_frames`)" if r["offset_frames"] == 20
+                     else f"on, {r['offset_frames']} frames (`offset_frames = {r['offset_frames']}`)")
+            est = "-" if r["estimate_px"] is None else f"{r['estimate_px']:.2f} px"
+            sig = "-" if r["sigma_px"] is None else f"{r['sigma_px']:.2f} px"
+            if r["used"] is False:
+                est += " (not used)"
+            t = f"{r['offset_ms'] / 1000:.2f} s"
+        rows.append(f"| {label} | {est} | {sig} | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} | {t} |")
+    return "\n".join(rows)
+
+
+def slam_sweep_table(a):
+    w = a["sweep"]
+    rows = [f"{w['seeds']} seeds, {w['frames']} frames each:", "",
+            "| scene | injected px | used | median / worst abs(estimate) px | median / worst ATE on % | worst (on - off) % |",
+            "|---|---|---|---|---|---|"]
+    keys = []
+    for r in w["runs"]:
+        if (r["scene"], r["injected_px"]) not in keys:
+            keys.append((r["scene"], r["injected_px"]))
+    for scene, px in keys:
+        sel = [r for r in w["runs"] if r["scene"] == scene and r["injected_px"] == px]
+        used = sum(1 for r in sel if r["used"])
+        est = [abs(r["estimate_px"]) for r in sel if r["estimate_px"] is not None]
+        em = "- / -" if not est else "{:.3f} / {:.3f}".format(*median_worst(est))
+        am, aw = median_worst([r["ate_on_pct"] for r in sel])
+        worse = max(r["ate_on_pct"] - r["ate_off_pct"] for r in sel)
+        rows.append(f"| {scene} | {px:+.1f} | {used}/{len(sel)} | {em} | {am:.3f} / {aw:.3f} | {worse:+.3f} |")
+    return "\n".join(rows)
+
+
+def circles_table(c):
+    grids = {"acircles": "asymmetric", "circles": "symmetric"}
+    rows = [f"{c['seeds']} seeds of each grid, {c['views']} views at {c['width']}x{c['height']}, "
+            f"{c['supersample']}x{c['supersample']} samples per pixel; pairs used {min(s['pairs_used'] for s in c['sets'])}-"
+            f"{max(s['pairs_used'] for s in c['sets'])}:", "",
+            "| grid | correction | focal | baseline | rotation (worst) | correction median / max px |",
+            "|---|---|---|---|---|---|"]
+    for grid in ("acircles", "circles"):
+        sets = [s for s in c["sets"] if s["grid"] == grid]
+        if not sets:
+            continue
+        name = f"{grids[grid]} {sets[0]['cols']}x{sets[0]['rows']}"
+        for side, label in (("off", "off"), ("on", "on (default)")):
+            # The example's median: the mean of the two middle values for an even count.
+            f = [100 * s[side]["focal_rel"] for s in sets]
+            f = (statistics.median(f), max(f))
+            b = [100 * s[side]["baseline_rel"] for s in sets]
+            b = (statistics.median(b), max(b))
+            r = max(s[side]["rotation_deg"] for s in sets)
+            corr = ""
+            if side == "on":
+                med = [s["correction_median_px"] for s in sets]
+                mx = [s["correction_max_px"] for s in sets]
+                corr = f"{min(med):.3f}-{max(med):.3f} / {min(mx):.3f}-{max(mx):.3f}"
+            rows.append(f"| {name} | {label} | {f[0]:.3f} / {f[1]:.3f} % | {b[0]:.3f} / {b[1]:.3f} % | {r:.3f} deg | {corr} |")
+    return "\n".join(rows)
+
+
 def main():
     doc = os.path.join(ROOT, "docs", "benchmarks.md")
     readme = os.path.join(ROOT, "README.md")
@@ -530,6 +686,24 @@ def main():
     if u:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))
         done.append("uncalibrated")
+    a = load("slam_analysis")
+    if a:
+        page = os.path.join(ROOT, "docs", "stereo-slam.md")
+        for name, table in (("slam-bias", slam_bias_table), ("slam-scale", slam_scale_table),
+                            ("slam-thirds", slam_thirds_table), ("slam-offsets", slam_offsets_table),
+                            ("slam-estimate", slam_estimate_table), ("slam-sweep", slam_sweep_table)):
+            replace_block(page, name, table(a))
+        done.append("slam_analysis")
+    k = load("circles")
+    if k:
+        replace_block(os.path.join(ROOT, "docs", "stereo-calib.md"), "circles", circles_table(k))
+        done.append("circles")
+    if CHECK:
+        if STALE:
+            sys.exit("bench_report: these generated blocks differ from docs/bench/*.json (run "
+                     "python3 scripts/bench_report.py): " + "; ".join(STALE))
+        print("bench_report: every generated block matches docs/bench/*.json:", ", ".join(done))
+        return
     print("bench_report: tables written for", ", ".join(done) if done else "nothing (no docs/bench/*.json)")
 
 

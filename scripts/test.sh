@@ -16,6 +16,9 @@ if [ ! -d "$data" ] && { [ -z "$skip" ] || [ "$skip" = "0" ]; }; then
 fi
 
 status=0
+# The tables in docs/ and the README's figures are generated from docs/bench/*.json: a table
+# typed over, or a JSON committed without its tables, fails here (Python's standard library only).
+python3 scripts/bench_report.py --check || status=$?
 cargo test --workspace --locked "$@" || status=$?
 if [ -n "$skip" ] && [ "$skip" != "0" ]; then
     if [ -d "$data" ]; then

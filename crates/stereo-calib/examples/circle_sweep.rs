@@ -9,6 +9,9 @@
 //! SEEDS (default 8): seeds 1..=SEEDS of each grid; VIEWS (default 15) views per set;
 //! SUPERSAMPLE (default 4) samples per pixel side; KIND: `circles` or `acircles` only.
 //! The grids are the test's: asymmetric 4x11 at s = 15 mm, symmetric 7x5 at 20 mm, 640x480.
+//! With `BENCH_JSON=FILE` every set is also written there as JSON (scripts/bench.sh passes
+//! docs/bench/circles.json, from which `scripts/bench_report.py` makes the table of
+//! docs/stereo-calib.md).
 
 use anyhow::{Context, Result};
 use camera_model::StereoRig;
@@ -75,6 +78,7 @@ fn main() -> Result<()> {
         ("circles", Pattern::Circles, Target::Circles, 7, 5, 20.0),
     ];
     let mut summary = Vec::new();
+    let mut json_sets = Vec::new();
     for (name, pattern, target, cols, rows, s) in grids {
         if only.as_deref().is_some_and(|k| k != name) {
             continue;
@@ -127,6 +131,14 @@ fn main() -> Result<()> {
                 c.max_px,
                 c.rounds
             );
+            json_sets.push(serde_json::json!({
+                "grid": name, "cols": cols, "rows": rows, "spacing_mm": s, "seed": seed,
+                "pairs_used": after.report.pairs_used,
+                "off": { "focal_rel": fb, "baseline_rel": bb, "rotation_deg": rb },
+                "on": { "focal_rel": fa, "baseline_rel": ba, "rotation_deg": ra },
+                "correction_median_px": c.median_px, "correction_max_px": c.max_px,
+                "rounds": c.rounds,
+            }));
             rows_out.push([fb, fa, bb, ba]);
         }
         summary.push((name, rows_out));
@@ -154,6 +166,14 @@ fn main() -> Result<()> {
             fmt(2),
             fmt(3)
         );
+    }
+    if let Some(path) = std::env::var_os("BENCH_JSON") {
+        let json = serde_json::json!({
+            "seeds": seeds, "views": views, "supersample": supersample, "width": 640,
+            "height": 480, "sets": json_sets,
+        });
+        let bytes = serde_json::to_vec_pretty(&json)?;
+        stereo_cv::io::write_atomic(std::path::Path::new(&path), &bytes)?;
     }
     Ok(())
 }

@@ -15,7 +15,9 @@
 //!
 //! SEQ_DIR (default `$STEREO_DATA/sequences/kitti-clip-a`) holds `image_l/*.png`,
 //! `image_r/*.png`, a KITTI `calib.txt` and `poses.txt`. The offset (default 0) is added to
-//! the calibration's.
+//! the calibration's. With `BENCH_JSON=FILE` both tables are also written there as JSON
+//! (`bench/analysis.py`, from which `scripts/bench_report.py` makes the tables of
+//! docs/stereo-slam.md).
 
 use std::path::PathBuf;
 
@@ -195,6 +197,7 @@ fn main() -> Result<()> {
         "{:>14} {:>10} {:>8} {:>10}",
         "disparity px", "depth m", "pairs", "ratio"
     );
+    let mut json_bands = Vec::new();
     for (band, &(lo, hi)) in BANDS.iter().enumerate() {
         let v = &mut ratios[band];
         if v.is_empty() {
@@ -219,7 +222,13 @@ fn main() -> Result<()> {
             v[v.len() / 2],
             rel_median
         );
+        json_bands.push(serde_json::json!({
+            "disparity_px": [lo, hi], "depth_m": [depth(hi), depth(lo)], "pairs": v.len(),
+            "ratio_to_truth": v[v.len() / 2],
+            "ratio_to_reference_band": (!rel_median.is_nan()).then_some(rel_median),
+        }));
     }
+    let mut json_thirds = Vec::new();
     println!("by third of the sequence: mean true rotation per frame, median ratio per band");
     let n = per_pair.len();
     for part in 0..3 {
@@ -228,18 +237,23 @@ fn main() -> Result<()> {
             continue;
         }
         let turn = per_pair[range.clone()].iter().map(|p| p.0).sum::<f64>() / range.len() as f64;
-        let cells: Vec<String> = (0..BANDS.len())
+        let cells: Vec<Option<f64>> = (0..BANDS.len())
             .map(|band| {
                 let mut v: Vec<f64> = range
                     .clone()
                     .filter_map(|i| Some(lengths[i][band]? / per_pair[i].1))
                     .collect();
                 v.sort_by(f64::total_cmp);
-                match v.len() {
-                    0..=2 => "     -".to_string(),
-                    k => format!("{:>6.3}", v[k / 2]),
-                }
+                (v.len() > 2).then(|| v[v.len() / 2])
             })
+            .collect();
+        json_thirds.push(serde_json::json!({
+            "pairs": [part * n / 3, (part + 1) * n / 3 - 1], "turn_deg_per_frame": turn,
+            "ratio_to_truth_per_band": cells,
+        }));
+        let cells: Vec<String> = cells
+            .iter()
+            .map(|c| c.map_or("     -".to_string(), |r| format!("{r:>6.3}")))
             .collect();
         println!(
             "pairs {:>2}..{:<2} {:>5.2} deg/frame  {}",
@@ -248,6 +262,13 @@ fn main() -> Result<()> {
             turn,
             cells.join(" ")
         );
+    }
+    if let Some(path) = std::env::var_os("BENCH_JSON") {
+        let json = serde_json::json!({
+            "frames": frames.len(), "doffs_px": cam.doffs_px, "extra_offset_px": extra_offset_px,
+            "bands": json_bands, "thirds": json_thirds,
+        });
+        stereo_cv::io::write_atomic(std::path::Path::new(&path), &serde_json::to_vec_pretty(&json)?)?;
     }
     Ok(())
 }

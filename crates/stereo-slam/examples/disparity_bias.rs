@@ -4,7 +4,9 @@
 //!   cargo run --release -p stereo-slam --example disparity_bias [PAIR_DIR]
 //!
 //! PAIR_DIR defaults to `$STEREO_DATA/stereo/kitti2012-000070` (`image_0`, `image_1`,
-//! `disp_noc`: uint16 PNG, disparity x 256, 0 = no truth).
+//! `disp_occ`: uint16 PNG, disparity x 256, 0 = no truth). With `BENCH_JSON=FILE` the bins
+//! are also written there as JSON (`bench/analysis.py`, from which `scripts/bench_report.py`
+//! makes the table of docs/stereo-slam.md).
 
 use std::path::PathBuf;
 
@@ -99,7 +101,9 @@ fn main() -> Result<()> {
         sparse.iter().flatten().count(),
         sgbm.iter().flatten().count()
     );
+    let mut json = serde_json::Map::new();
     for (label, est) in [("sparse", &sparse), ("sgbm", &sgbm)] {
+        let mut json_bins = Vec::new();
         println!("{label}: error = estimate - truth at ORB key points (|error| <= 3 px kept), px");
         println!(
             "{:>12} {:>6} {:>8} {:>8} {:>8} {:>8} {:>9}",
@@ -150,7 +154,16 @@ fn main() -> Result<()> {
                 outliers,
                 mean0
             );
+            json_bins.push(serde_json::json!({
+                "true_disparity_px": [lo, hi], "n": e.len(), "mean_px": mean,
+                "median_px": med, "mad_px": a[a.len() / 2], "outliers": outliers,
+            }));
         }
+        json.insert(label.to_string(), json_bins.into());
+    }
+    if let Some(path) = std::env::var_os("BENCH_JSON") {
+        let bytes = serde_json::to_vec_pretty(&json)?;
+        stereo_cv::io::write_atomic(std::path::Path::new(&path), &bytes)?;
     }
     Ok(())
 }

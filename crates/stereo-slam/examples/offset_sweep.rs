@@ -8,7 +8,9 @@
 //!   cargo run --release -p stereo-slam --example offset_sweep [SEEDS [FRAMES [KIND]]]
 //!
 //! SEEDS (default 5) seeds per kind, FRAMES (default 30) frames per sequence, KIND: only the
-//! kinds whose name contains this.
+//! kinds whose name contains this. With `BENCH_JSON=FILE` every run is also written there as
+//! JSON (`bench/analysis.py`, from which `scripts/bench_report.py` makes the table of
+//! docs/stereo-slam.md).
 
 use std::path::Path;
 
@@ -131,6 +133,7 @@ fn main() -> Result<()> {
     println!("| scene | seed | injected px | estimate px | sigma px | used | ATE off % | ATE on % |");
     println!("|---|---|---|---|---|---|---|---|");
     let mut rows: Vec<(&str, f64, Row)> = Vec::new();
+    let mut json_runs = Vec::new();
     for (name, scene) in kinds(frames) {
         for seed in 1..=seeds {
             let tmp = tempfile::tempdir()?;
@@ -158,6 +161,11 @@ fn main() -> Result<()> {
                     row.ate_off_pct,
                     row.ate_on_pct
                 );
+                json_runs.push(serde_json::json!({
+                    "scene": name, "seed": seed, "injected_px": px, "estimate_px": row.estimate_px,
+                    "sigma_px": row.sigma_px, "used": row.used, "ate_off_pct": row.ate_off_pct,
+                    "ate_on_pct": row.ate_on_pct,
+                }));
                 rows.push((name, px, row));
             }
         }
@@ -189,6 +197,10 @@ fn main() -> Result<()> {
                 sel.len()
             );
         }
+    }
+    if let Some(path) = std::env::var_os("BENCH_JSON") {
+        let json = serde_json::json!({ "seeds": seeds, "frames": frames, "runs": json_runs });
+        stereo_cv::io::write_atomic(Path::new(&path), &serde_json::to_vec_pretty(&json)?)?;
     }
     Ok(())
 }
