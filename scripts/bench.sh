@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
 # JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
-# tools' pages) and the README's figures from it (scripts/bench_report.py). Takes up to about
-# 55 min on a busy machine, most of it the four `stereo-depth tune --auto` searches (up to 9 min
-# each) and the forceps-track sweep over every instrument kind (about 10 min, rendering
-# included); 18 min on an idle 2-core machine with the sweep's videos already rendered.
+# tools' pages) and the README's figures from it (scripts/bench_report.py). Took 30 min on an
+# 2-core machine, idle but for a build beside the last two tune searches (2026-12-23, their
+# load column shows it; the pip wheel installed and the forceps-track
+# sweep's 15 videos rendered in the run): most of it the four `stereo-depth tune --auto` searches
+# (a budget of 9 min each; they converged in 0.5-4 min), the forceps-track sweeps and the
+# stereo-slam disparity-offset analysis (about 8 min). Up to about an hour on a busy machine.
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
 # installed here when missing; the pip wheel (opencv-contrib-python-headless, a newer OpenCV)
 # is set up in target/bench-venv (scripts/bench_wheel.sh) and each peer runs a second time on
