@@ -312,3 +312,76 @@ fn damaged_and_truncated_bags_are_errors_naming_the_file_never_panics() {
     let e = read_all(&bag(&cut_path, false), &o).unwrap_err();
     assert!(e.contains("short.bag") && e.contains("truncated"), "{e}");
 }
+
+/// The first pass keeps only a message's first 4096 bytes (its header); the frames are then
+/// read whole. A header that does not fit there (a frame_id of 5000 characters) is an error
+/// that says so, never a wrong stamp.
+#[test]
+fn messages_beyond_what_the_first_pass_keeps_are_read_whole_and_a_longer_header_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (160, 120); // 57,600 bytes of bgr8
+    let big = |frame: u8, side: u8| -> Mat {
+        let mut m = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0)).unwrap();
+        for (i, b) in m.data_bytes_mut().unwrap().iter_mut().enumerate() {
+            *b = ((i * 13 + usize::from(frame) * 7 + usize::from(side) * 53) % 241) as u8;
+        }
+        m
+    };
+    let raw = "sensor_msgs/Image";
+    let frames = |ser: Ser, frame_id_len: Option<usize>| -> Vec<BagMsg> {
+        let mut out = Vec::new();
+        for f in 0..3u8 {
+            let t = T0 + u64::from(f) * PERIOD;
+            for (side, topic) in [(0, "/cam/left/image_raw"), (1, "/cam/right/image_raw")] {
+                let img = big(f, side);
+                let mut data = image_msg(
+                    ser,
+                    t,
+                    (w as u32, h as u32),
+                    "bgr8",
+                    3 * w as u32,
+                    img.data_bytes().unwrap(),
+                );
+                if let Some(n) = frame_id_len {
+                    // ROS 1: seq, sec, nsec, then frame_id ("camera": a length and 6 bytes).
+                    assert_eq!(ser, Ser::Ros1);
+                    let mut long = data[..12].to_vec();
+                    long.extend_from_slice(&(n as u32).to_le_bytes());
+                    long.extend(std::iter::repeat_n(b'x', n));
+                    long.extend_from_slice(&data[22..]);
+                    data = long;
+                }
+                out.push(msg(topic, raw, t + 1000 + u64::from(side), data));
+            }
+        }
+        out
+    };
+    let b = dir.path().join("big.bag");
+    write_ros1_bag(&b, &frames(Ser::Ros1, None), 64 * 1024);
+    let m = dir.path().join("big.mcap");
+    write_mcap(&m, &frames(Ser::Cdr, None), false);
+    for path in [&b, &m] {
+        let got = read_all(&bag(path, false), &SourceOptions::default()).unwrap();
+        assert_eq!(got.len(), 3, "{}", path.display());
+        for (f, frame) in got.iter().enumerate() {
+            assert_eq!(frame.timestamp_ns, Some(T0 + f as u64 * PERIOD));
+            assert!(
+                same(&frame.left, &big(f as u8, 0)),
+                "{}: frame {f} left",
+                path.display()
+            );
+            assert!(
+                same(&frame.right, &big(f as u8, 1)),
+                "{}: frame {f} right",
+                path.display()
+            );
+        }
+    }
+    let long = dir.path().join("long-frame-id.bag");
+    write_ros1_bag(&long, &frames(Ser::Ros1, Some(5000)), 64 * 1024);
+    let e = read_all(&bag(&long, false), &SourceOptions::default()).unwrap_err();
+    assert!(
+        e.contains("long-frame-id.bag") && e.contains("not within the first 4096 bytes"),
+        "{e}"
+    );
+}

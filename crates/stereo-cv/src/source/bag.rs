@@ -5,7 +5,8 @@
 //! # Reading
 //! Two passes over the file, each in file order and never holding more than the messages of
 //! frames still incomplete: the first reads only the header stamps of the two topics and pairs
-//! them; the second decodes the pairs kept (`every`, `max_frames`) as the frames are asked for.
+//! them (it copies no more than a message's first 4 KiB, not its pixels); the second decodes
+//! the pairs kept (`every`, `max_frames`) as the frames are asked for.
 //!
 //! # Pairing (one rule for both formats)
 //! Each message's time is its header stamp (`header.stamp`); when every stamp of both topics
@@ -39,6 +40,30 @@ struct Msg {
     side: usize,
     log_time: u64,
     data: Vec<u8>,
+}
+
+/// How much of each message a pass keeps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Keep {
+    /// The first [`HEADER_BYTES`]: the first pass reads only the header stamp, and an image
+    /// message is mostly pixels.
+    Header,
+    /// The whole message: the second pass decodes the image.
+    Whole,
+}
+
+/// Bytes of a message the first pass keeps. A header (seq, stamp, frame_id) fits in far less
+/// unless its frame_id is thousands of characters long; then the stamp cannot be read, and
+/// the error says why.
+const HEADER_BYTES: usize = 4096;
+
+impl Keep {
+    fn take(self, data: std::borrow::Cow<'_, [u8]>) -> Vec<u8> {
+        match self {
+            Keep::Header => data[..data.len().min(HEADER_BYTES)].to_vec(),
+            Keep::Whole => data.into_owned(),
+        }
+    }
 }
 
 /// A frame ready for the reader.
@@ -75,9 +100,11 @@ enum Messages {
         sides: HashMap<u32, usize>,
         next_chunk: usize,
         buffered: VecDeque<Msg>,
+        keep: Keep,
     },
     Mcap {
         reader: Box<mcap::io::MessageReader<BufReader<File>>>,
+        keep: Keep,
         topics: [String; 2],
         /// Every topic seen, with its schema name and message encoding (for errors).
         seen: BTreeMap<String, (String, String)>,
@@ -102,6 +129,7 @@ impl Messages {
                 sides,
                 next_chunk,
                 buffered,
+                keep,
             } => loop {
                 if let Some(m) = buffered.pop_front() {
                     return Ok(Some(m));
@@ -110,10 +138,15 @@ impl Messages {
                     return Ok(None);
                 };
                 *next_chunk += 1;
-                read_chunk(&bag.bag, pos, sides, buffered)
+                read_chunk(&bag.bag, pos, sides, *keep, buffered)
                     .map_err(|e| format!("the chunk at byte {pos}: {e}"))?;
             },
-            Messages::Mcap { reader, topics, seen } => {
+            Messages::Mcap {
+                reader,
+                topics,
+                seen,
+                keep,
+            } => {
                 for m in reader.by_ref() {
                     let m = m.map_err(|e| format!("damaged MCAP data: {e}"))?;
                     let topic = &m.channel.topic;
@@ -129,7 +162,7 @@ impl Messages {
                         return Ok(Some(Msg {
                             side,
                             log_time: m.log_time,
-                            data: m.data.into_owned(),
+                            data: keep.take(m.data),
                         }));
                     }
                 }
@@ -144,6 +177,7 @@ fn read_chunk(
     bag: &rosbag::RosBag,
     pos: u64,
     sides: &HashMap<u32, usize>,
+    keep: Keep,
     out: &mut VecDeque<Msg>,
 ) -> Result<(), String> {
     let mut records = bag.chunk_records();
@@ -161,7 +195,7 @@ fn read_chunk(
                     out.push_back(Msg {
                         side,
                         log_time: m.time,
-                        data: m.data.to_vec(),
+                        data: keep.take(std::borrow::Cow::Borrowed(m.data)),
                     });
                 }
             }
@@ -217,7 +251,7 @@ impl Container {
 
     /// One pass over the messages of `topics`; `Err` names the topic list when one is unknown
     /// (ROS 1; an MCAP file is checked after the first pass, see [`BagStream::open`]).
-    fn messages(&self, path: &Path, topics: &[String; 2]) -> Result<Messages, CvError> {
+    fn messages(&self, path: &Path, topics: &[String; 2], keep: Keep) -> Result<Messages, CvError> {
         match self {
             Container::Ros1(bag) => {
                 let mut sides = HashMap::new();
@@ -233,6 +267,7 @@ impl Container {
                     sides,
                     next_chunk: 0,
                     buffered: VecDeque::new(),
+                    keep,
                 })
             }
             Container::Mcap(p) => {
@@ -254,6 +289,7 @@ impl Container {
                     )),
                     topics: topics.clone(),
                     seen: BTreeMap::new(),
+                    keep,
                 })
             }
         }
@@ -509,7 +545,7 @@ impl BagStream {
         }
         // Pass 1: every stamp.
         let mut times: [Vec<(usize, u64, u64)>; 2] = [Vec::new(), Vec::new()];
-        let mut messages = container.messages(path, &topics)?;
+        let mut messages = container.messages(path, &topics, Keep::Header)?;
         loop {
             let counted = times[0].len() + times[1].len();
             let m = messages.next().map_err(|e| {
@@ -527,8 +563,14 @@ impl BagStream {
                 }
             };
             let ord = times[m.side].len();
-            let stamp = rosmsg::stamp(&m.data, ser)
-                .map_err(|e| err(format!("topic {}, message {ord}: {e}", topics[m.side])))?;
+            let stamp = rosmsg::stamp(&m.data, ser).map_err(|e| {
+                let why = if m.data.len() == HEADER_BYTES {
+                    format!(" (its header is not within the first {HEADER_BYTES} bytes)")
+                } else {
+                    String::new()
+                };
+                err(format!("topic {}, message {ord}: {e}{why}", topics[m.side]))
+            })?;
             times[m.side].push((ord, stamp, m.log_time));
         }
         for side in 0..2 {
@@ -599,7 +641,7 @@ impl BagStream {
         }
         Ok(Self {
             path: path.to_path_buf(),
-            messages: container.messages(path, &topics)?,
+            messages: container.messages(path, &topics, Keep::Whole)?,
             topics,
             kinds: [left_kind, right_kind],
             plan: pairing.pairs,
