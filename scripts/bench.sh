@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
 # JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
-# tools' pages) and the README's figures from it (scripts/bench_report.py). Took 30 min on an
+# tools' pages) and the README's figures from it (scripts/bench_report.py). Took 30 min on a
 # 2-core machine, idle but for a build beside the last two tune searches (2026-12-23, their
 # load column shows it; the pip wheel installed and the forceps-track
 # sweep's 15 videos rendered in the run): most of it the four `stereo-depth tune --auto` searches

@@ -88,6 +88,13 @@ pub struct TipParams {
     /// the window's smaller side of its centre (the window is the user's box grown by
     /// `measure.growth`) are kept (0: all).
     pub first_frame_parts_radius_frac: f64,
+    /// The end point (`end_u`, `end_v`: a point of the instrument) is taken among the
+    /// instrument pixels at least this far inside it (every pixel of the square of side
+    /// `2 r + 1` around them is instrument), so that the matcher's spread of the near
+    /// disparity past the metal's edge does not put it on the tissue; among all instrument
+    /// pixels when none is that far inside (0: always).
+    #[serde(default)]
+    pub end_inset_px: usize,
 }
 
 impl Default for TipParams {
@@ -123,9 +130,10 @@ pub struct TipEstimate {
     /// with a valid disparity times the share of the instrument's pixels that agree with the
     /// affine fit within [`TipParams::plane_outlier_px`] (0 without a fit).
     pub confidence: f64,
-    /// The instrument's far end as a pixel of the instrument: of the instrument pixels
-    /// farthest along the axis (the last [`TipParams::tip_quantile`], at least
-    /// [`TipParams::end_min_px`]), the one nearest to `tip`. For open jaws `tip` (their ends'
+    /// The instrument's far end as a pixel of the instrument: of the instrument pixels at
+    /// least [`TipParams::end_inset_px`] from any other measured surface, those farthest along
+    /// the axis (the last [`TipParams::tip_quantile`], at least [`TipParams::end_min_px`]),
+    /// the one nearest to `tip`. For open jaws `tip` (their ends'
     /// midpoint) lies between the jaws; this point lies on one of them.
     pub end_u: f64,
     pub end_v: f64,
@@ -195,7 +203,9 @@ pub fn estimate_tip(
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
     let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
-    let (end_u, end_v) = end_on_instrument(&pts, axis, (tip_u, tip_v), p);
+    let valid_px: Vec<bool> = values.iter().map(|d| is_valid(*d)).collect();
+    let inside = inset(&pts, &valid_px, width, height, p.end_inset_px);
+    let (end_u, end_v) = end_on_instrument(&inside, axis, (tip_u, tip_v), p);
     let fit = affine_at(&pts, tip_u, tip_v, p).filter(|(f, _)| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
     let plane = fit.map(|(f, _)| f);
     let inlier_frac = fit.map_or(0.0, |(_, inliers)| inliers as f64 / pts.len() as f64);
@@ -232,6 +242,53 @@ pub fn estimate_tip(
         end_u,
         end_v,
     })
+}
+
+/// The points of `pts` (box pixels, row-major `width x height`) with no *other* valid pixel
+/// (`valid` but not in `pts`: tissue, or another instrument) in the square of side `2 r + 1`
+/// around them: the instrument `r` pixels in from every edge it shares with a measured
+/// surface. Invalid pixels and the box's border are not edges (no measurement says the
+/// instrument ends there). `pts` itself when `r` is 0 or no point is that far inside.
+fn inset(
+    pts: &[(f64, f64, f32)],
+    valid: &[bool],
+    width: usize,
+    height: usize,
+    r: usize,
+) -> Vec<(f64, f64, f32)> {
+    if r == 0 || valid.len() != width * height {
+        return pts.to_vec();
+    }
+    let mut other = valid.to_vec();
+    for q in pts {
+        other[q.1 as usize * width + q.0 as usize] = false;
+    }
+    // Dilate `other` by r along rows, then along columns (prefix counts per line).
+    let dilate = |g: &[bool], lines: usize, len: usize, at: &dyn Fn(usize, usize) -> usize| {
+        let mut out = vec![false; g.len()];
+        let mut prefix = vec![0usize; len + 1];
+        for line in 0..lines {
+            for i in 0..len {
+                prefix[i + 1] = prefix[i] + usize::from(g[at(line, i)]);
+            }
+            for i in 0..len {
+                out[at(line, i)] = prefix[(i + r + 1).min(len)] > prefix[i.saturating_sub(r)];
+            }
+        }
+        out
+    };
+    let rows = dilate(&other, height, width, &|v, u| v * width + u);
+    let near_other = dilate(&rows, width, height, &|u, v| v * width + u);
+    let kept: Vec<_> = pts
+        .iter()
+        .copied()
+        .filter(|q| !near_other[q.1 as usize * width + q.0 as usize])
+        .collect();
+    if kept.is_empty() {
+        pts.to_vec()
+    } else {
+        kept
+    }
 }
 
 /// Of the points farthest along `axis` (the last `tip_quantile` of the projections, at least
@@ -609,6 +666,33 @@ mod tests {
             v[i] = if i % 2 == 0 { -1.0 } else { f32::INFINITY }; // invalid, never averaged in
         }
         v
+    }
+
+    #[test]
+    fn the_end_point_is_taken_inside_the_instrument_by_the_inset() {
+        // The shaft of `scene(40)` (rows 16..24, columns 0..=40) spread by the matcher one
+        // column and one row onto the tissue: the end point without an inset lies on that
+        // spread; with an inset of 2 px it lies at least one pixel inside the true shaft.
+        let (w, h) = (60usize, 40usize);
+        let mut v = scene(41);
+        for col in 0..=41 {
+            v[15 * w + col] = 35.0;
+            v[24 * w + col] = 35.0;
+        }
+        let mut p = TipParams {
+            end_inset_px: 0,
+            ..TipParams::default()
+        };
+        let plain = estimate_tip(&v, None, w, h, &p, false).unwrap();
+        assert!(plain.end_u >= 40.5, "{plain:?}");
+        p.end_inset_px = 2;
+        let inset = estimate_tip(&v, None, w, h, &p, false).unwrap();
+        assert!(
+            inset.end_u <= 39.0 && (16.0..24.0).contains(&inset.end_v),
+            "{inset:?}"
+        );
+        // The tip itself does not move.
+        assert_eq!((plain.tip_u, plain.tip_v), (inset.tip_u, inset.tip_v));
     }
 
     #[test]
