@@ -29,6 +29,7 @@ echo "## stereo-calib on rendered circle grids, centroid correction off and on (
 BENCH_JSON="$PWD/docs/bench/circles.json" cargo run --release -q -p stereo-calib --example circle_sweep
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
 echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
+echo "## forceps-track, 20 seeds of the two jawed kinds"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --kinds bipolar-forceps,grasper --json docs/bench/sweep20.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json

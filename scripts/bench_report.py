@@ -452,15 +452,18 @@ def sweep_table(w):
     import statistics
 
     runs = w["runs"]
+    kinds = list(dict.fromkeys(r["kind"] for r in runs))
+    kinds_arg = "" if len(kinds) == 5 else f" --kinds {','.join(kinds)}"
     size = "2600x1000 side by side" + ("" if w["scale"] == 1 else f" scaled by {w['scale']:g}")
     lines = [
         f"Run {w['date']} on {w['cores']} cores (load average {w['load_before']:.1f} before, {w['load_after']:.1f} "
         f"after): `sweep.py --seeds {w['seeds']} --frames {w['frames']} --scale {w['scale']:g}"
-        f"{' --paper' if w['paper'] else ''}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
+        f"{' --paper' if w['paper'] else ''}{kinds_arg}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
         f"{size}, the true calibration; tip within 10 px (x scale) of the true tip; "
-        f"\"vs paper\": the tool's frames/s over the paper-style pipeline's (`paper_pipeline.py --fixed`, OpenCV "
-        f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
-        f"swing with the load; the ratio, measured on the same video in the same run, is the figure.",
+        + (f"\"vs paper\": the tool's frames/s over the paper-style pipeline's (`paper_pipeline.py --fixed`, OpenCV "
+           f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
+           f"swing with the load; the ratio, measured on the same video in the same run, is the figure."
+           if w["paper"] else "without the paper pipeline (no speed ratio)."),
         "",
         "| kind | seeds | tip within 10 px: median / worst | the user's point (tracker) within 10 px: median / worst "
         "| tip on mask "
@@ -682,6 +685,10 @@ def main():
     if w:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "sweep", sweep_table(w))
         done.append("sweep")
+    w = load("sweep20")
+    if w:
+        replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "sweep20", sweep_table(w))
+        done.append("sweep20")
     u = load("uncalibrated")
     if u:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))
