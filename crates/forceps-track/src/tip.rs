@@ -93,7 +93,6 @@ pub struct TipParams {
     /// `2 r + 1` around them is instrument), so that the matcher's spread of the near
     /// disparity past the metal's edge does not put it on the tissue; among all instrument
     /// pixels when none is that far inside (0: always).
-    #[serde(default)]
     pub end_inset_px: usize,
 }
 
