@@ -81,9 +81,16 @@ pub(crate) fn measure_window(
             f64::from(strip.rect.x - strip.pad_left + bis.x),
             f64::from(strip.rect.y + bis.y),
         );
-        // The end point in view pixels too (the estimate's tip stays in window pixels).
+        // The end point and the jaw ends in view pixels too (the estimate's tip stays in
+        // window pixels).
         e.end_u += du;
         e.end_v += dv;
+        if let Some(j) = e.jaw_ends.as_mut() {
+            for p in j {
+                p.0 += du;
+                p.1 += dv;
+            }
+        }
         (e, e.tip_u + du, e.tip_v + dv)
     });
     Ok(Measurement { tip, times })

@@ -199,6 +199,9 @@ pub struct Summary {
     /// Frames whose tip was measured on the second thread while the tracker ran (the
     /// predicted window agreed with the tracker's).
     pub parallel_measurements: usize,
+    /// Frames whose tip came from a window grown because a jaw had opened past the first one
+    /// (`measure.regrow`).
+    pub regrown_measurements: usize,
     /// Where the time went, ms per frame (tracking and disparity overlap in time).
     pub timing_ms_per_frame: Timing,
 }

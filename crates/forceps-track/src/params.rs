@@ -62,6 +62,12 @@ pub struct MeasureParams {
     /// The measurement made in parallel with the tracker (in the predicted window) is kept
     /// when its window's centre is within this share of the tracker window's smaller side.
     pub agree_frac: f64,
+    /// When the tip rule found one jaw and the instrument leaves the window through a second
+    /// stretch of its border (a jaw opened past it, `TipEstimate::border_runs`), the tip is
+    /// measured again in the window grown by this factor about its centre, and that
+    /// measurement is kept when it finds two jaws and the end found first lies nearer to one
+    /// of their ends than a quarter of the distance between them (1: never).
+    pub regrow: f64,
 }
 
 /// The `[smooth]` table: the `--smooth` filter.
@@ -152,6 +158,7 @@ impl TrackParams {
         check.int("track.width_px", t.width_px, 16, 100_000)?;
         check.real("measure.growth", m.growth, 1.0, 4.0)?;
         check.share_open("measure.agree_frac", m.agree_frac)?;
+        check.real("measure.regrow", m.regrow, 1.0, 4.0)?;
         self.validate_matcher(&check)?;
         check.int("tip.min_valid_px", p.min_valid_px, 1, 1_000_000)?;
         check.real("tip.min_valid_frac", f64::from(p.min_valid_frac), 0.0, 1.0)?;
@@ -298,6 +305,7 @@ mod tests {
             measure: MeasureParams {
                 growth: 1.25,
                 agree_frac: 0.2,
+                regrow: 1.5,
             },
             matcher: StripParams {
                 preset: "laparoscope".into(),

@@ -51,6 +51,8 @@ pub(crate) struct Session<'a> {
     pub(crate) last_box_size: Option<(f64, f64)>,
     /// Frames whose tip came from the measurement made in parallel with the tracker.
     pub(crate) parallel_hits: usize,
+    /// Frames whose tip came from a grown window (`measure.regrow`).
+    pub(crate) regrown: usize,
     pub(crate) timing: Timing,
 }
 
@@ -132,6 +134,7 @@ impl<'a> Session<'a> {
             recent_tips: [None, None],
             last_box_size: None,
             parallel_hits: 0,
+            regrown: 0,
             timing: Timing {
                 decode: decode0_ms,
                 ..Timing::default()
@@ -267,6 +270,32 @@ impl<'a> Session<'a> {
                 self.account(m)
             }
             None => self.measure(&views.left, &f.right, window, f.index == 0)?,
+        };
+        // One jaw seen and the instrument leaving the window a second time: the other jaw may
+        // lie past the window, so measure in a larger one and keep it when it sees two jaws
+        // of which the first is one.
+        let regrow = self.s.params.measure.regrow;
+        let measured = match measured {
+            Some((est, u, v)) if f.index > 0 && regrow > 1.0 && !est.two_jaws && est.border_runs >= 2 => {
+                let again = self.measure(&views.left, &f.right, window.grown(regrow), false)?;
+                // The jaw end seen first must be one of the two: the end found alone lies
+                // nearer to one of them than a quarter of the distance between them (not
+                // another instrument, or tissue, taken for a second jaw).
+                let holds_first = |m: &Measured| {
+                    m.0.jaw_ends.is_some_and(|[a, b]| {
+                        let d = |p: (f64, f64)| (p.0 - u).hypot(p.1 - v);
+                        d(a).min(d(b)) <= 0.25 * (a.0 - b.0).hypot(a.1 - b.1)
+                    })
+                };
+                match again {
+                    Some(m) if holds_first(&m) => {
+                        self.regrown += 1;
+                        Some(m)
+                    }
+                    _ => measured,
+                }
+            }
+            m => m,
         };
         if let Some((est, _, _)) = &measured {
             self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
@@ -565,6 +594,7 @@ impl<'a> Session<'a> {
             warnings: Vec::new(),
             error: None,
             parallel_measurements: self.parallel_hits,
+            regrown_measurements: self.regrown,
             timing_ms_per_frame: Timing {
                 decode: t.decode / n,
                 rectify_and_resize: t.rectify_and_resize / n,

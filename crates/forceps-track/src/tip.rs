@@ -136,6 +136,77 @@ pub struct TipEstimate {
     /// midpoint) lies between the jaws; this point lies on one of them.
     pub end_u: f64,
     pub end_v: f64,
+    /// Separate stretches of the window's border that the instrument touches (gaps of up to
+    /// [`BORDER_GAP_PX`] bridged): 1 where only the shaft enters, 2 or more when a jaw (or
+    /// another object) also leaves the window.
+    pub border_runs: usize,
+    /// The two jaw ends when two jaws were found (box pixels, like the tip).
+    pub jaw_ends: Option<JawEnds>,
+}
+
+/// The ends of two open jaws, `(u, v)` each.
+pub type JawEnds = [(f64, f64); 2];
+
+/// Gaps of up to this many border pixels between instrument pixels on the window's border
+/// are bridged when counting [`TipEstimate::border_runs`] (holes in the disparity).
+pub const BORDER_GAP_PX: usize = 4;
+
+/// Separate stretches of the border of a `width x height` window that `pts` touch, walking
+/// the border once around (see [`TipEstimate::border_runs`]).
+fn border_runs(pts: &[(f64, f64, f32)], width: usize, height: usize) -> usize {
+    if width < 2 || height < 2 {
+        return 0;
+    }
+    // Border position: top row left to right, right column down, bottom row right to left,
+    // left column up.
+    let perimeter = 2 * (width + height) - 4;
+    let mut touched = vec![false; perimeter];
+    for q in pts {
+        let (u, v) = (q.0 as usize, q.1 as usize);
+        let at = if v == 0 {
+            Some(u)
+        } else if u == width - 1 {
+            Some(width - 1 + v)
+        } else if v == height - 1 {
+            Some(width - 1 + height - 1 + (width - 1 - u))
+        } else if u == 0 {
+            Some(2 * (width - 1) + height - 1 + (height - 1 - v))
+        } else {
+            None
+        };
+        if let Some(i) = at {
+            touched[i % perimeter] = true;
+        }
+    }
+    let Some(start) = touched.iter().position(|t| !t) else {
+        return usize::from(!pts.is_empty());
+    };
+    // Walk once around from an untouched position: a run starts at a touched position after
+    // more than BORDER_GAP_PX untouched ones.
+    let (mut runs, mut gap) = (0, BORDER_GAP_PX + 1);
+    for k in 1..=perimeter {
+        if touched[(start + k) % perimeter] {
+            if gap > BORDER_GAP_PX {
+                runs += 1;
+            }
+            gap = 0;
+        } else {
+            gap += 1;
+        }
+    }
+    // The walk's first run and its last may be one across the start.
+    if runs > 1 {
+        let lead = (1..=perimeter)
+            .take_while(|k| !touched[(start + k) % perimeter])
+            .count();
+        let trail = (0..perimeter)
+            .take_while(|k| !touched[(start + perimeter - k) % perimeter])
+            .count();
+        if lead + trail <= BORDER_GAP_PX {
+            runs -= 1;
+        }
+    }
+    runs
 }
 
 impl TipEstimate {
@@ -201,7 +272,8 @@ pub fn estimate_tip(
     }
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
-    let (tip_u, tip_v, two_jaws, axis) = tip_point(&pts, width, height, p);
+    let (tip_u, tip_v, jaw_ends, axis) = tip_point(&pts, width, height, p);
+    let two_jaws = jaw_ends.is_some();
     let valid_px: Vec<bool> = values.iter().map(|d| is_valid(*d)).collect();
     let inside = inset(&pts, &valid_px, width, height, p.end_inset_px);
     let (end_u, end_v) = end_on_instrument(&inside, axis, (tip_u, tip_v), p);
@@ -240,6 +312,8 @@ pub fn estimate_tip(
         confidence,
         end_u,
         end_v,
+        border_runs: border_runs(&pts, width, height),
+        jaw_ends,
     })
 }
 
@@ -496,12 +570,14 @@ pub fn split_near_far(valid: &[f32], min_gap_px: f32, bin_px: f32) -> Option<f32
     (best.0.is_finite() && m1 - m0 >= f64::from(min_gap_px)).then(|| lo + (i + 1) as f32 * bin_px)
 }
 
+/// Step 4: the tip `(u, v)`, the two jaw ends when the distal half splits into two jaws, and
+/// the unit shaft axis pointing towards the tip.
 fn tip_point(
     pts: &[(f64, f64, f32)],
     width: usize,
     height: usize,
     p: &TipParams,
-) -> (f64, f64, bool, (f64, f64)) {
+) -> (f64, f64, Option<JawEnds>, (f64, f64)) {
     let n = pts.len() as f64;
     let cx = pts.iter().map(|p| p.0).sum::<f64>() / n;
     let cy = pts.iter().map(|p| p.1).sum::<f64>() / n;
@@ -569,11 +645,11 @@ fn tip_point(
         let min_part = ((p.jaw_min_frac * distal.len() as f64).floor() as usize).max(p.jaw_min_px);
         if a.len() >= min_part && b.len() >= min_part {
             let (ea, eb) = (jaw_end(pts, &a, dir, p), jaw_end(pts, &b, dir, p));
-            return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, true, dir);
+            return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, Some([ea, eb]), dir);
         }
     }
     let e = end(&all);
-    (e.0, e.1, false, dir)
+    (e.0, e.1, None, dir)
 }
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
@@ -692,6 +768,29 @@ mod tests {
         );
         // The tip itself does not move.
         assert_eq!((plain.tip_u, plain.tip_v), (inset.tip_u, inset.tip_v));
+    }
+
+    #[test]
+    fn border_runs_count_the_stretches_of_border_the_instrument_crosses() {
+        let (w, h) = (60usize, 40usize);
+        let px = |cells: &[(usize, usize)]| -> Vec<(f64, f64, f32)> {
+            cells.iter().map(|&(u, v)| (u as f64, v as f64, 30.0)).collect()
+        };
+        // The shaft alone, entering from the left edge: one stretch.
+        let shaft: Vec<(usize, usize)> = (16..24).flat_map(|v| (0..40).map(move |u| (u, v))).collect();
+        assert_eq!(border_runs(&px(&shaft), w, h), 1);
+        // A jaw leaving through the top as well: two.
+        let mut jaw = shaft.clone();
+        jaw.extend((0..16).flat_map(|v| (30..34).map(move |u| (u, v))));
+        assert_eq!(border_runs(&px(&jaw), w, h), 2);
+        // A stretch broken by a few invalid pixels is one; one around the corner where the
+        // walk starts and ends is one too.
+        let mut holed = shaft.clone();
+        holed.retain(|&(u, v)| !(u == 0 && (19..21).contains(&v)));
+        assert_eq!(border_runs(&px(&holed), w, h), 1);
+        let corner: Vec<(usize, usize)> = (0..6).flat_map(|v| (0..6).map(move |u| (u, v))).collect();
+        assert_eq!(border_runs(&px(&corner), w, h), 1);
+        assert_eq!(border_runs(&[], w, h), 0);
     }
 
     #[test]
