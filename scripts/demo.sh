@@ -10,7 +10,8 @@ bash scripts/setup.sh
 
 echo "== building the tools (release; the first build compiles the OpenCV bindings and takes several minutes)" >&2
 cargo build --release --locked -p stereo-synth -p stereo-calib -p stereo-depth -p forceps-track -p stereo-slam
-BIN=target/release
+# Where cargo put them: CARGO_TARGET_DIR when it is set (a relative one is relative to here).
+BIN=${CARGO_TARGET_DIR:-target}/release
 OUT=${DEMO_OUT:-out/demo}
 rm -rf "$OUT"
 mkdir -p "$OUT"
