@@ -379,8 +379,6 @@ def synth_table(y):
 
 def uncalibrated_table(u):
     """forceps-track without calibration on misaligned rigs (crates/forceps-track/bench/uncalibrated_sweep.py)."""
-    import statistics
-
     runs = u["runs"]
     seeds = sorted({r["seed"] for r in runs})
     lines = [
@@ -449,8 +447,6 @@ def calib_rendered_table(c):
 
 def sweep_table(w):
     """forceps-track over seeds of every instrument kind (crates/forceps-track/bench/sweep.py)."""
-    import statistics
-
     runs = w["runs"]
     kinds = list(dict.fromkeys(r["kind"] for r in runs))
     kinds_arg = "" if len(kinds) == 5 else f" --kinds {','.join(kinds)}"

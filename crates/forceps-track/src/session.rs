@@ -276,7 +276,7 @@ impl<'a> Session<'a> {
         // of which the first is one.
         let regrow = self.s.params.measure.regrow;
         let measured = match measured {
-            Some((est, u, v)) if f.index > 0 && regrow > 1.0 && !est.two_jaws && est.border_runs >= 2 => {
+            Some((est, u, v)) if f.index > 0 && regrow > 1.0 && !est.two_jaws() && est.border_runs >= 2 => {
                 let again = self.measure(&views.left, &f.right, window.grown(regrow), false)?;
                 // The jaw end seen first must be one of the two: the end found alone lies
                 // nearer to one of them than a quarter of the distance between them (not

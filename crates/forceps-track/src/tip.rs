@@ -89,10 +89,10 @@ pub struct TipParams {
     /// `measure.growth`) are kept (0: all).
     pub first_frame_parts_radius_frac: f64,
     /// The end point (`end_u`, `end_v`: a point of the instrument) is taken among the
-    /// instrument pixels at least this far inside it (every pixel of the square of side
-    /// `2 r + 1` around them is instrument), so that the matcher's spread of the near
-    /// disparity past the metal's edge does not put it on the tissue; among all instrument
-    /// pixels when none is that far inside (0: always).
+    /// instrument pixels with no other measured surface (a valid disparity that is not the
+    /// instrument's) in the square of side `2 r + 1` around them, so that the matcher's spread
+    /// of the near disparity past the metal's edge does not put it on the tissue; among all
+    /// instrument pixels when none is that far inside (0: always).
     pub end_inset_px: usize,
 }
 
@@ -118,8 +118,6 @@ pub struct TipEstimate {
     pub valid_px: usize,
     /// The colour split was used (step 3).
     pub colour_outline: bool,
-    /// Two jaws were found (step 4).
-    pub two_jaws: bool,
     /// Unit shaft axis `(du, dv)`, pointing from the shaft towards the tip.
     pub axis: (f64, f64),
     /// Affine disparity fit around the tip: `d(u, v) = a + b (u - tip_u) + c (v - tip_v)`
@@ -175,7 +173,7 @@ fn border_runs(pts: &[(f64, f64, f32)], width: usize, height: usize) -> usize {
             None
         };
         if let Some(i) = at {
-            touched[i % perimeter] = true;
+            touched[i] = true;
         }
     }
     let Some(start) = touched.iter().position(|t| !t) else {
@@ -210,6 +208,11 @@ fn border_runs(pts: &[(f64, f64, f32)], width: usize, height: usize) -> usize {
 }
 
 impl TipEstimate {
+    /// Two jaws were found (step 4).
+    pub fn two_jaws(&self) -> bool {
+        self.jaw_ends.is_some()
+    }
+
     /// Disparity at box pixel `(u, v)`: from the affine fit when there is one, else the tip's.
     pub fn disparity_at(&self, u: f64, v: f64) -> f64 {
         match self.plane {
@@ -273,9 +276,7 @@ pub fn estimate_tip(
     let mut all: Vec<f32> = pts.iter().map(|p| p.2).collect();
     let instrument_disparity_px = median(&mut all)?;
     let (tip_u, tip_v, jaw_ends, axis) = tip_point(&pts, width, height, p);
-    let two_jaws = jaw_ends.is_some();
-    let valid_px: Vec<bool> = values.iter().map(|d| is_valid(*d)).collect();
-    let inside = inset(&pts, &valid_px, width, height, p.end_inset_px);
+    let inside = inset(&pts, values, width, height, p.end_inset_px);
     let (end_u, end_v) = end_on_instrument(&inside, axis, (tip_u, tip_v), p);
     let fit = affine_at(&pts, tip_u, tip_v, p).filter(|(f, _)| f.iter().all(|x| x.is_finite()) && f[0] > 0.0);
     let plane = fit.map(|(f, _)| f);
@@ -306,7 +307,6 @@ pub fn estimate_tip(
         instrument_px: pts.len(),
         valid_px: valid.len(),
         colour_outline,
-        two_jaws,
         axis,
         plane,
         confidence,
@@ -317,22 +317,22 @@ pub fn estimate_tip(
     })
 }
 
-/// The points of `pts` (box pixels, row-major `width x height`) with no *other* valid pixel
-/// (`valid` but not in `pts`: tissue, or another instrument) in the square of side `2 r + 1`
+/// The points of `pts` (box pixels) with no *other* valid pixel of `values` (row-major
+/// `width x height`; valid but not in `pts`: tissue, or another instrument) in the square of side `2 r + 1`
 /// around them: the instrument `r` pixels in from every edge it shares with a measured
 /// surface. Invalid pixels and the box's border are not edges (no measurement says the
 /// instrument ends there). `pts` itself when `r` is 0 or no point is that far inside.
 fn inset(
     pts: &[(f64, f64, f32)],
-    valid: &[bool],
+    values: &[f32],
     width: usize,
     height: usize,
     r: usize,
 ) -> Vec<(f64, f64, f32)> {
-    if r == 0 || valid.len() != width * height {
+    if r == 0 || values.len() != width * height {
         return pts.to_vec();
     }
-    let mut other = valid.to_vec();
+    let mut other: Vec<bool> = values.iter().map(|d| is_valid(*d)).collect();
     for q in pts {
         other[q.1 as usize * width + q.0 as usize] = false;
     }
@@ -866,7 +866,7 @@ mod tests {
         }
         let without = estimate_tip(&disp, None, w, h, &TipParams::default(), false).unwrap();
         let with = estimate_tip(&disp, Some(&chroma), w, h, &TipParams::default(), false).unwrap();
-        assert!(with.colour_outline && with.two_jaws, "{with:?}");
+        assert!(with.colour_outline && with.two_jaws(), "{with:?}");
         // The visible end of each jaw is 3 px (its rounded cap) past the segment's end.
         let end_u = 60.0 + 3.0 * 60.0 / 60.0f64.hypot(15.0);
         assert!(
