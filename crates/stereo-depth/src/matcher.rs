@@ -92,6 +92,51 @@ impl Matcher {
     /// As [`Matcher::compute`], as a [`FloatImage`] (`+inf` invalid) with stage times.
     pub fn compute_timed(&mut self, left: &Mat, right: &Mat) -> Result<(FloatImage, StageTimes), DepthError> {
         let t0 = Instant::now();
+        let raw = self.raw_match(left, right)?;
+        self.finish(left, right, &raw, t0)
+    }
+
+    /// As [`Matcher::compute_timed`], with the matcher's raw output taken from `cache` when a set with the same pre-filtering and matcher parameters has
+    /// already matched this pair (the automatic search, where many sets differ only in their
+    /// post-processing). `cache` must belong to this one pair; the result is the same as
+    /// without it, bit for bit.
+    pub fn compute_cached(
+        &mut self,
+        left: &Mat,
+        right: &Mat,
+        cache: &mut RawCache,
+    ) -> Result<(FloatImage, StageTimes), DepthError> {
+        let t0 = Instant::now();
+        let key = raw_key(&self.params);
+        let mut hit = false;
+        let raw = match cache.raw.iter().position(|(k, _)| *k == key) {
+            Some(i) => {
+                let entry = cache.raw.remove(i);
+                cache.raw.push(entry);
+                hit = true;
+                cache.hits += 1;
+                cache.raw[cache.raw.len() - 1].1.clone()
+            }
+            None => {
+                let raw = self.raw_match(left, right)?;
+                if cache.raw.len() >= RawCache::ENTRIES {
+                    cache.raw.remove(0);
+                }
+                cache.raw.push((key, raw.clone()));
+                raw
+            }
+        };
+        let (d, mut times) = self.finish(left, right, &raw, t0)?;
+        if hit {
+            // The set's own cost, as if it had matched: the cached stages' times are added.
+            times.total_ms += raw.times.prefilter_ms + raw.times.match_ms + raw.times.right_match_ms;
+        }
+        Ok((d, times))
+    }
+
+    /// Pre-filtering and matching: the stages that depend only on `prefilter` and `matcher`.
+    fn raw_match(&mut self, left: &Mat, right: &Mat) -> Result<Raw, DepthError> {
+        let t0 = Instant::now();
         check_pair(left, right)?;
         let p = &self.params;
         let (w, h) = (left.cols(), left.rows());
@@ -156,12 +201,39 @@ impl Matcher {
         let t3 = Instant::now();
         times.right_match_ms = ms(t3 - t2);
 
+        Ok(Raw {
+            l,
+            guide,
+            raw_left,
+            raw_right,
+            pad,
+            times,
+        })
+    }
+
+    /// The post-processing of `raw` (WLS, left-right check, planes, fills, median, scale,
+    /// refinement; the plane fill's segmentation is memoised by `segment_labels`).
+    fn finish(
+        &mut self,
+        left: &Mat,
+        right: &Mat,
+        raw: &Raw,
+        t0: Instant,
+    ) -> Result<(FloatImage, StageTimes), DepthError> {
+        let t3 = Instant::now();
+        let p = &self.params;
+        let (w, h) = (left.cols(), left.rows());
+        let (min_d, num_d) = p.matching_range();
+        let scaled = p.prefilter.scale < 1.0;
+        let (l, guide, raw_left, raw_right, pad) =
+            (&raw.l, &raw.guide, &raw.raw_left, &raw.raw_right, raw.pad);
+        let mut times = raw.times.clone();
         let mut disp = match (self.wls.as_mut(), raw_right.as_ref()) {
             (Some(wls), Some(rr)) => {
                 let mut filtered = Mat::default();
                 wls.filter(
-                    &raw_left,
-                    guide.as_ref().unwrap_or(&l),
+                    raw_left,
+                    guide.as_ref().unwrap_or(l),
                     &mut filtered,
                     rr,
                     Rect::default(),
@@ -180,7 +252,7 @@ impl Matcher {
                 }
                 d
             }
-            _ => fixed_to_px(&raw_left, min_d)?,
+            _ => fixed_to_px(raw_left, min_d)?,
         };
         let t4 = Instant::now();
         times.wls_ms = ms(t4 - t3);
@@ -233,6 +305,53 @@ impl Matcher {
         times.total_ms = ms(t0.elapsed());
         Ok((disp, times))
     }
+}
+
+/// The matcher's output before post-processing, with the pre-filtered left view and the
+/// WLS guide it was made from.
+#[derive(Clone)]
+struct Raw {
+    l: Mat,
+    guide: Option<Mat>,
+    raw_left: Mat,
+    raw_right: Option<Mat>,
+    pad: i32,
+    times: StageTimes,
+}
+
+/// What [`Matcher::compute_cached`] keeps of one pair between parameter sets: the last few
+/// raw matches, by their pre-filtering and matcher parameters.
+#[derive(Default)]
+pub struct RawCache {
+    raw: Vec<(String, Raw)>,
+    /// Sets that took their raw match from the cache.
+    pub hits: usize,
+}
+
+impl RawCache {
+    /// Raw matches kept (least recently used out first).
+    const ENTRIES: usize = 4;
+}
+
+impl std::fmt::Debug for RawCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RawCache")
+            .field("raw", &self.raw.len())
+            .field("hits", &self.hits)
+            .finish()
+    }
+}
+
+/// What the raw match depends on: the pre-filtering, the matcher, whether the right view is
+/// matched too (left-right check or WLS) and whether a WLS guide is made.
+fn raw_key(p: &DepthParams) -> String {
+    format!(
+        "{:?} {:?} right {} guide {}",
+        p.prefilter,
+        p.matcher,
+        p.post.lr_check || p.post.wls,
+        p.post.wls
+    )
 }
 
 /// Fewest valid pixels a segment needs for its plane (`post.plane_fill`).

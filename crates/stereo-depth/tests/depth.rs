@@ -591,3 +591,53 @@ fn matcher_can_move_between_threads() {
     fn is_send<T: Send>() {}
     is_send::<Matcher>();
 }
+
+/// The automatic search reuses a raw match between sets that differ only in their
+/// post-processing: the result must be the one a fresh match gives, bit for bit, also when
+/// a switch that changes what is matched (WLS: the right view and the guide) moves.
+#[test]
+fn a_cached_raw_match_gives_the_disparity_of_a_fresh_one() {
+    use stereo_depth::matcher::RawCache;
+    let Some(dir) = cones() else { return };
+    let l = read_image(&dir.join("im2.png"), imgcodecs::IMREAD_COLOR).unwrap();
+    let r = read_image(&dir.join("im6.png"), imgcodecs::IMREAD_COLOR).unwrap();
+    let base = DepthParams::preset("middlebury").unwrap();
+    let with = |edit: &dyn Fn(&mut DepthParams)| {
+        let mut p = base.clone();
+        edit(&mut p);
+        p
+    };
+    let sets = [
+        with(&|_| {}),
+        with(&|p| p.post.wls_lambda = 500.0),
+        with(&|p| p.post.median_size = 3),
+        with(&|p| p.post.wls = false),
+        with(&|p| {
+            p.post.wls = false;
+            p.post.lr_check = true;
+        }),
+        with(&|p| p.post.plane_fill = true),
+        with(&|p| p.matcher.uniqueness_ratio = 3),
+        with(&|_| {}),
+    ];
+    let mut cache = RawCache::default();
+    for (i, p) in sets.iter().enumerate() {
+        let fresh = Matcher::new(p).unwrap().compute_timed(&l, &r).unwrap().0;
+        let cached = Matcher::new(p)
+            .unwrap()
+            .compute_cached(&l, &r, &mut cache)
+            .unwrap()
+            .0;
+        assert!(
+            fresh
+                .data
+                .iter()
+                .zip(&cached.data)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "set {i}: the cached match differs"
+        );
+    }
+    // Sets 1, 2, 5 and 7 reuse an earlier match; 3 (no guide), 4 (no guide, right view) and
+    // 6 (another matcher) match anew.
+    assert_eq!(cache.hits, 4);
+}

@@ -23,6 +23,8 @@
 //! [`SelfSupervised::default`]; the test `tune_score` measures how well the score ranks
 //! random parameter sets like the true error on Middlebury cones and KITTI #70.
 
+use std::cell::RefCell;
+
 use opencv::core::{self, Mat};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -30,7 +32,7 @@ use stereo_cv::io::FloatImage;
 
 use crate::error::{CvResultExt, DepthError};
 use crate::eval::{evaluate, ErrorRule};
-use crate::matcher::Matcher;
+use crate::matcher::{Matcher, RawCache};
 use crate::params::DepthParams;
 
 /// Weights of the self-supervised score (see the module doc).
@@ -79,6 +81,10 @@ pub struct ScoreFrame {
     grey_left: Vec<f32>,
     width: usize,
     height: usize,
+    /// Raw matches of the pair and of its mirror image, kept between parameter sets that
+    /// differ only in their post-processing (the search scores many such in a row).
+    cache: RefCell<RawCache>,
+    mirrored_cache: RefCell<RawCache>,
     /// Ground-truth disparity of the left view (px; non-finite = unknown) and the rule its
     /// error is reported with.
     pub gt: Option<(FloatImage, ErrorRule)>,
@@ -127,6 +133,8 @@ impl ScoreFrame {
             width: w,
             height: h,
             gt,
+            cache: RefCell::default(),
+            mirrored_cache: RefCell::default(),
         })
     }
 
@@ -138,7 +146,7 @@ impl ScoreFrame {
     /// Score `params` on this frame.
     pub fn score(&self, params: &DepthParams, objective: Objective) -> Result<FrameScore, DepthError> {
         let mut matcher = Matcher::new(params)?;
-        let (dl, times) = matcher.compute_timed(&self.left, &self.right)?;
+        let (dl, times) = matcher.compute_cached(&self.left, &self.right, &mut self.cache.borrow_mut())?;
         let density_pct = 100.0 * crate::post::density(&dl);
         let gt_error_pct = match &self.gt {
             Some((gt, rule)) => Some(evaluate(&dl, gt, *rule)?.error_all_pct),
@@ -155,7 +163,11 @@ impl ScoreFrame {
                 }
             },
             Objective::SelfSupervised(w) => {
-                let (dr_m, _) = matcher.compute_timed(&self.mirrored_left, &self.mirrored_right)?;
+                let (dr_m, _) = matcher.compute_cached(
+                    &self.mirrored_left,
+                    &self.mirrored_right,
+                    &mut self.mirrored_cache.borrow_mut(),
+                )?;
                 let dr = mirror(&dr_m);
                 self.self_supervised(&dl, &dr, w)
             }
