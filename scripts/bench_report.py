@@ -320,6 +320,14 @@ def slam_readme(s):
             f"{tool['threads']} threads each).")
 
 
+def restarts(r):
+    """'run / the descent that found the set' of one search (older runs had no restarts)."""
+    if "restarts" not in r:
+        return "-"
+    best = "first descent" if r["best_descent"] == 0 else f"restart {r['best_descent']}"
+    return f"{r['restarts']} of {r['restarts_max']} / {best}"
+
+
 def tune_tables(t):
     lines = [
         f"Run {t['date']} on {t['cores']} cores (load average {t['load_before']:.1f} before the first search, "
@@ -328,17 +336,37 @@ def tune_tables(t):
         f"{t['budget_s']:.0f} s per search. The error counts {t['pixels']}; \"re-run\" is "
         f"`stereo-depth --params TUNED.toml` then `stereo-depth eval` on the written file.",
         "",
-        "| pair | what is minimised | error at start | error tuned | change | re-run: error / density | sets | rounds | time | stop | load before / after |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| pair | what is minimised | error at start | error tuned | change | re-run: error / density | sets | rounds | restarts: run / best from | time | stop | load before / after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in t["searches"]:
+    seeds = t.get("seeds", [t["searches"][0]["seed"]])
+    first = [r for r in t["searches"] if r["seed"] == seeds[0]]
+    lines[0] += f" Seed {seeds[0]}; the other seeds are in the table after it."  if len(seeds) > 1 else ""
+    for r in first:
         what = f"{r['metric']} (`--gt`)" if r["score"] == "gt" else "self-supervised (`--score self`)"
         m, sec = divmod(r["time_s"], 60)
         lines.append(
             f"| {r['pair']} ({r['metric']}) | {what} | {r['error_start_pct']:.2f} % | {r['error_tuned_pct']:.2f} % | "
             f"{r['error_tuned_pct'] - r['error_start_pct']:+.1f} points | {r['rerun_error_all_pct']:.2f} % / "
-            f"{r['rerun_density_pct']:.1f} % | {r['sets']} | {r['rounds']} | {m} min {sec:02d} s | {r['stop']} | "
+            f"{r['rerun_density_pct']:.1f} % | {r['sets']} | {r['rounds']} | {restarts(r)} | {m} min {sec:02d} s | {r['stop']} | "
             f"{r['load_before']:.1f} / {r['load_after']:.1f} |")
+    if len(seeds) > 1:
+        lines += [
+            "",
+            f"The same four searches with the seeds {', '.join(map(str, seeds))} (the seed orders the dimensions "
+            "and draws the restarts' changes): the error reached, by seed, and its median and worst over the seeds.",
+            "",
+            "| pair | what is minimised | " + " | ".join(f"seed {x}" for x in seeds) + " | median / worst | longest search |",
+            "|---|---|" + "---|" * len(seeds) + "---|---|",
+        ]
+        for r0 in first:
+            rows = [next(r for r in t["searches"] if r["seed"] == x and r["pair"] == r0["pair"] and r["score"] == r0["score"])
+                    for x in seeds]
+            errs = [r["error_tuned_pct"] for r in rows]
+            what = f"{r0['metric']} (`--gt`)" if r0["score"] == "gt" else "self-supervised"
+            m, sec = divmod(max(r["time_s"] for r in rows), 60)
+            lines.append(f"| {r0['pair']} ({r0['metric']}) | {what} | " + " | ".join(f"{e:.2f} %" for e in errs)
+                         + f" | {statistics.median(errs):.2f} / {max(errs):.2f} % | {m} min {sec:02d} s |")
     k = t["rank"]
     lines += [
         "",
@@ -356,7 +384,8 @@ def tune_tables(t):
 
 
 def tune_readme(t):
-    by = {(r["pair"], r["score"]): r for r in t["searches"]}
+    first = t.get("seeds", [t["searches"][0]["seed"]])[0]
+    by = {(r["pair"], r["score"]): r for r in t["searches"] if r["seed"] == first}
     g, s = by[("middlebury2003-cones", "gt")], by[("middlebury2003-cones", "self")]
     return (f"From `plain-sgbm` on cones ({g['error_start_pct']:.1f} % bad 1.0 over all pixels) it reaches "
             f"{g['error_tuned_pct']:.1f} % with ground truth and {s['error_tuned_pct']:.1f} % without.")

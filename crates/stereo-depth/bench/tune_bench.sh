@@ -9,8 +9,10 @@
 #
 # Run from anywhere:   crates/stereo-depth/bench/tune_bench.sh [OUT.json]
 # Environment: STEREO_DATA (default ../shared/data), TUNE_BUDGET_S (default 540, the tool's
-# default time budget of one search; 0 turns it off), TUNE_RANK_SETS (30), TUNE_RANK_SEED (7).
-# Takes up to 4 x the budget plus a few minutes.
+# default time budget of one search; 0 turns it off), TUNE_SEEDS (the searches' seeds, "1 2 3":
+# each of the four searches runs once per seed; the first seed's rows make the main table, all
+# of them the table over seeds), TUNE_RANK_SETS (30), TUNE_RANK_SEED (7).
+# Takes up to 4 x the budget per seed plus a few minutes (about 50 minutes for three seeds).
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUT="${1:-docs/bench/tune.json}"
@@ -18,6 +20,7 @@ DATA="${STEREO_DATA:-../shared/data}"
 BUDGET="${TUNE_BUDGET_S:-540}"
 SETS="${TUNE_RANK_SETS:-30}"
 SEED="${TUNE_RANK_SEED:-7}"
+SEEDS="${TUNE_SEEDS:-1 2 3}"
 cargo build --release -q -p stereo-depth --bin stereo-depth --example tune_rank
 BIN=target/release/stereo-depth
 tmp="$(mktemp -d)"
@@ -29,14 +32,14 @@ load() { cut -d' ' -f1 /proc/loadavg; }
 # search NAME PAIR SCORE LEFT RIGHT GT EVAL_RULE...: one `tune --auto`, then the tuned file
 # through compute and eval; NAME.json holds what the header, the log and eval say.
 search() {
-    local name=$1 pair=$2 score=$3 left=$4 right=$5 gt=$6
-    shift 6
-    echo "tune_bench: $name (budget ${BUDGET} s)" >&2
+    local name=$1 pair=$2 score=$3 left=$4 right=$5 gt=$6 seed=$7
+    shift 7
+    echo "tune_bench: $name, seed $seed (budget ${BUDGET} s)" >&2
     local before s e
     before=$(load)
     s=$(date +%s.%N)
     "$BIN" tune --auto --left "$left" --right "$right" --rectified --params configs/plain-sgbm.toml \
-        --gt "$gt" --score "$score" --budget-s "$BUDGET" -o "$tmp/$name.toml" 2> "$tmp/$name.log"
+        --gt "$gt" --score "$score" --seed "$seed" --budget-s "$BUDGET" -o "$tmp/$name.toml" 2> "$tmp/$name.log"
     e=$(date +%s.%N)
     "$BIN" --left "$left" --right "$right" --rectified --params "$tmp/$name.toml" -o "$tmp/$name-out" -q \
         > /dev/null
@@ -48,6 +51,8 @@ header = [l[2:].strip() for l in open(stem + ".toml") if l.startswith("# ")]
 text = " ".join(header)
 m = re.search(r"seed (\d+)\), (\d+) parameter sets scored in (\d+) round\(s\), (\d+) s, (.*?)\.(?: |$)", text)
 seed, sets, rounds, time_s, stop = m.groups()
+r = re.search(r"Restarts: (\d+) of --restarts (\d+) run, changing (\d+) dimension\(s\) each; the best set came from (?:restart (\d+)|the first descent)\.", text)
+restarts, restarts_max, perturbed, best_descent = int(r.group(1)), int(r.group(2)), int(r.group(3)), int(r.group(4) or 0)
 m = next(m for m in (re.match(r"(.*): ([0-9.]+) at the start, ([0-9.]+) tuned\.$", l) for l in header) if m)
 minimised, score_start, score_end = m.group(1).strip(), float(m.group(2)), float(m.group(3))
 if score == "gt":
@@ -75,6 +80,10 @@ json.dump({
     "tuned_ms_per_frame": float(m.group(2)) if m else None,
     "sets": int(sets),
     "rounds": int(rounds),
+    "restarts": restarts,
+    "restarts_max": restarts_max,
+    "perturbed_dims": perturbed,
+    "best_descent": best_descent,
     "time_s": int(time_s),
     "wall_s": float(wall),
     "stop": stop,
@@ -84,14 +93,16 @@ json.dump({
 PY
 }
 
-export LOAD_BEFORE="$(load)"
+export LOAD_BEFORE="$(load)" SEEDS
 D1=(--max-error 3 --relative 0.05)
-search cones-gt middlebury2003-cones gt "$C/im2.png" "$C/im6.png" "$C/disp2.png"
-search cones-self middlebury2003-cones self "$C/im2.png" "$C/im6.png" "$C/disp2.png"
-search kitti-gt kitti2012-000070 gt "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
-    "$K/disp_occ/000070_10.png" "${D1[@]}"
-search kitti-self kitti2012-000070 self "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
-    "$K/disp_occ/000070_10.png" "${D1[@]}"
+for seed in $SEEDS; do
+    search "cones-gt-$seed" middlebury2003-cones gt "$C/im2.png" "$C/im6.png" "$C/disp2.png" "$seed"
+    search "cones-self-$seed" middlebury2003-cones self "$C/im2.png" "$C/im6.png" "$C/disp2.png" "$seed"
+    search "kitti-gt-$seed" kitti2012-000070 gt "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
+        "$K/disp_occ/000070_10.png" "$seed" "${D1[@]}"
+    search "kitti-self-$seed" kitti2012-000070 self "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
+        "$K/disp_occ/000070_10.png" "$seed" "${D1[@]}"
+done
 echo "tune_bench: rank correlation ($SETS sets, seed $SEED)" >&2
 rank_before="$(load)"
 STEREO_DATA="$DATA" ./target/release/examples/tune_rank "$SETS" "$SEED" --json > "$tmp/rank.json"
@@ -113,7 +124,10 @@ out = {
     "start": "configs/plain-sgbm.toml",
     "budget_s": float(budget),
     "pixels": "every pixel with ground truth; a pixel without an estimate counts as an error",
-    "searches": [json.load(open(f"{tmp}/{n}.json")) for n in ("cones-gt", "cones-self", "kitti-gt", "kitti-self")],
+    "seeds": [int(x) for x in os.environ["SEEDS"].split()],
+    "searches": [json.load(open(f"{tmp}/{n}-{seed}.json"))
+                 for seed in os.environ["SEEDS"].split()
+                 for n in ("cones-gt", "cones-self", "kitti-gt", "kitti-self")],
     "rank": rank,
 }
 with open(dest + ".partial", "w") as f:

@@ -249,7 +249,7 @@ fn auto_search_lowers_the_error_and_writes_a_loadable_set() {
     let Some(dir) = cones() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("auto.toml");
-    // A short search (one round) on the real pair with ground truth.
+    // A short search (one round, no restart) on the real pair with ground truth.
     let o = tool()
         .args([
             "tune",
@@ -259,6 +259,8 @@ fn auto_search_lowers_the_error_and_writes_a_loadable_set() {
             "plain-sgbm",
             "--rounds",
             "1",
+            "--restarts",
+            "0",
             "--left",
         ])
         .arg(dir.join("im2.png"))

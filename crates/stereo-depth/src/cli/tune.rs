@@ -125,14 +125,21 @@ pub struct TuneArgs {
     /// ... for at least this many frames in a row.
     #[arg(long, default_value_t = 5)]
     pub segment_min_frames: usize,
-    /// Seed of the search (the order of the dimensions).
+    /// Seed of the search (the order of the dimensions, the restarts' changes).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Most rounds of coordinate descent.
+    /// Most rounds of one descent of coordinate descent.
     #[arg(long, default_value_t = 6)]
     pub rounds: usize,
+    /// Descents restarted from the best set with a few dimensions changed at random (0: one
+    /// plain descent).
+    #[arg(long, default_value_t = 16)]
+    pub restarts: usize,
+    /// How many dimensions each restart changes.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub perturbed_dims: u32,
     /// Most parameter sets scored.
-    #[arg(long, default_value_t = 1500)]
+    #[arg(long, default_value_t = 4000)]
     pub max_evals: usize,
     /// Time budget of one search, s: no new set is scored after it (0: none; with a budget
     /// the result can depend on the machine's speed).
@@ -441,6 +448,8 @@ fn run_auto(
         max_rounds: args.rounds,
         max_evaluations: args.max_evals,
         budget: (args.budget_s > 0.0).then(|| std::time::Duration::from_secs_f64(args.budget_s)),
+        restarts: args.restarts,
+        perturbed_dims: args.perturbed_dims as usize,
     };
     let metric = metric_name(objective);
     stereo_cli::note!(
@@ -461,10 +470,18 @@ fn run_auto(
         options,
         |p| Ok(score_frames(frames, p, objective)?.score),
         |e| match e {
-            SearchEvent::RoundStarted { round, planned } => {
+            SearchEvent::RoundStarted {
+                descent,
+                round,
+                planned,
+            } => {
                 pb.reset();
                 pb.set_length(planned as u64);
-                pb.set_prefix(round.to_string());
+                pb.set_prefix(if descent == 0 {
+                    round.to_string()
+                } else {
+                    format!("{round} of restart {descent}")
+                });
             }
             SearchEvent::Evaluated {
                 evaluations,
@@ -476,19 +493,37 @@ fn run_auto(
                 pb.set_message(format!("{best:.3}"));
             }
             SearchEvent::RoundFinished {
+                descent,
                 round,
+                score,
                 best,
                 evaluations,
                 changes,
             } => {
+                let moved = if changes.is_empty() {
+                    " (no change)".to_owned()
+                } else {
+                    format!(" ({})", changes.join(" "))
+                };
+                pb.suspend(|| {
+                    if descent == 0 {
+                        stereo_cli::note!("tune: round {round}: best {metric} {best:.3} after {evaluations} sets{moved}")
+                    } else {
+                        stereo_cli::note!(
+                            "tune: restart {descent}, round {round}: {metric} {score:.3} (best {best:.3}) after {evaluations} sets{moved}"
+                        )
+                    }
+                });
+            }
+            SearchEvent::Restarted {
+                descent,
+                score,
+                changes,
+            } => {
                 pb.suspend(|| {
                     stereo_cli::note!(
-                        "tune: round {round}: best {metric} {best:.3} after {evaluations} sets{}",
-                        if changes.is_empty() {
-                            " (no change)".to_owned()
-                        } else {
-                            format!(" ({})", changes.join(" "))
-                        }
+                        "tune: restart {descent}: from the best set with {}: {metric} {score:.3}",
+                        changes.join(" ")
                     )
                 });
             }
@@ -498,7 +533,7 @@ fn run_auto(
     let time_s = t0.elapsed().as_secs_f64();
     let why = match result.stop {
         Stop::Converged => "converged".to_owned(),
-        Stop::Rounds => format!("stopped after --rounds {}", args.rounds),
+        Stop::Rounds => format!("the last descent stopped after --rounds {}", args.rounds),
         Stop::Evaluations => format!("stopped after --max-evals {}", args.max_evals),
         Stop::Budget => format!("stopped by the time budget --budget-s {}", args.budget_s),
     };
@@ -514,6 +549,17 @@ fn run_auto(
         format!(
             "Seeded coordinate descent (seed {}), {} parameter sets scored in {} round(s), {time_s:.0} s, {why}.",
             args.seed, result.evaluations, result.rounds
+        ),
+        format!(
+            "Restarts: {} of --restarts {} run, changing {} dimension(s) each; the best set came from {}.",
+            result.restarts,
+            args.restarts,
+            args.perturbed_dims,
+            if result.best_descent == 0 {
+                "the first descent".to_owned()
+            } else {
+                format!("restart {}", result.best_descent)
+            }
         ),
         format!(
             "{metric}: {:.3} at the start, {:.3} tuned.",
