@@ -2,11 +2,11 @@
 # Run every benchmark (the Rust tool and OpenCV's Python bindings in the same run), write their
 # JSON to docs/bench/, then regenerate every generated table of docs/ (benchmarks.md and the
 # tools' pages) and the README's figures from it (scripts/bench_report.py). Took 30 min on a
-# 2-core machine, idle but for a build beside the last two tune searches (2026-12-23, their
-# load column shows it; the pip wheel installed and the forceps-track
-# sweep's 15 videos rendered in the run): most of it the four `stereo-depth tune --auto` searches
-# (a budget of 9 min each; they converged in 0.5-4 min), the forceps-track sweeps and the
-# stereo-slam disparity-offset analysis (about 8 min). Up to about an hour on a busy machine.
+# 2-core machine (2026-12-23, the pip wheel installed and the forceps-track sweep's 15 videos
+# rendered in the run), before the tune searches gained their restarts and ran at three seeds:
+# those now take about 50 min of it (twelve searches, a budget of 9 min each), beside the
+# forceps-track sweeps and the stereo-slam disparity-offset analysis (about 8 min). Up to about
+# two hours on a busy machine.
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
 # installed here when missing; the pip wheel (opencv-contrib-python-headless, a newer OpenCV)
 # is set up in target/bench-venv (scripts/bench_wheel.sh) and each peer runs a second time on
@@ -34,5 +34,5 @@ echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-tra
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json
 echo "## stereo-slam: the disparity-offset analysis"; /usr/bin/python3 crates/stereo-slam/bench/analysis.py docs/bench/slam_analysis.json
-echo "## stereo-depth tune (four searches of up to 9 min each)"; bash crates/stereo-depth/bench/tune_bench.sh
+echo "## stereo-depth tune (four searches at three seeds, up to 9 min each)"; bash crates/stereo-depth/bench/tune_bench.sh
 python3 scripts/bench_report.py

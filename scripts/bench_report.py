@@ -353,20 +353,24 @@ def tune_tables(t):
     if len(seeds) > 1:
         lines += [
             "",
-            f"The same four searches with the seeds {', '.join(map(str, seeds))} (the seed orders the dimensions "
+            f"The searches with ground truth at the seeds {', '.join(map(str, seeds))} (the seed orders the dimensions "
             "and draws the restarts' changes): the error reached, by seed, and its median and worst over the seeds.",
             "",
-            "| pair | what is minimised | " + " | ".join(f"seed {x}" for x in seeds) + " | median / worst | longest search |",
-            "|---|---|" + "---|" * len(seeds) + "---|---|",
+            "| pair | what is minimised | " + " | ".join(f"seed {x}" for x in seeds) + " | median / worst | gain: median / least | longest search |",
+            "|---|---|" + "---|" * len(seeds) + "---|---|---|",
         ]
         for r0 in first:
-            rows = [next(r for r in t["searches"] if r["seed"] == x and r["pair"] == r0["pair"] and r["score"] == r0["score"])
-                    for x in seeds]
-            errs = [r["error_tuned_pct"] for r in rows]
+            by_seed = {r["seed"]: r for r in t["searches"] if r["pair"] == r0["pair"] and r["score"] == r0["score"]}
+            if len(by_seed) < 2:
+                continue
+            errs = [by_seed[x]["error_tuned_pct"] for x in seeds if x in by_seed]
             what = f"{r0['metric']} (`--gt`)" if r0["score"] == "gt" else "self-supervised"
-            m, sec = divmod(max(r["time_s"] for r in rows), 60)
-            lines.append(f"| {r0['pair']} ({r0['metric']}) | {what} | " + " | ".join(f"{e:.2f} %" for e in errs)
-                         + f" | {statistics.median(errs):.2f} / {max(errs):.2f} % | {m} min {sec:02d} s |")
+            m, sec = divmod(max(r["time_s"] for r in by_seed.values()), 60)
+            lines.append(f"| {r0['pair']} ({r0['metric']}) | {what} | "
+                         + " | ".join(f"{by_seed[x]['error_tuned_pct']:.2f} %" if x in by_seed else "-" for x in seeds)
+                         + f" | {statistics.median(errs):.2f} / {max(errs):.2f} % | "
+                         f"{r0['error_start_pct'] - statistics.median(errs):.1f} / {r0['error_start_pct'] - max(errs):.1f} points | "
+                         f"{m} min {sec:02d} s |")
     k = t["rank"]
     lines += [
         "",

@@ -10,9 +10,10 @@
 # Run from anywhere:   crates/stereo-depth/bench/tune_bench.sh [OUT.json]
 # Environment: STEREO_DATA (default ../shared/data), TUNE_BUDGET_S (default 540, the tool's
 # default time budget of one search; 0 turns it off), TUNE_SEEDS (the searches' seeds, "1 2 3":
-# each of the four searches runs once per seed; the first seed's rows make the main table, all
-# of them the table over seeds), TUNE_RANK_SETS (30), TUNE_RANK_SEED (7).
-# Takes up to 4 x the budget per seed plus a few minutes (about 50 minutes for three seeds).
+# the two searches with ground truth run once per seed, the self-supervised ones at the first
+# seed; the first seed's rows make the main table, the table over seeds has every seed),
+# TUNE_RANK_SETS (30), TUNE_RANK_SEED (7).
+# Takes up to 8 x the budget plus a few minutes (about 45 minutes here).
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 OUT="${1:-docs/bench/tune.json}"
@@ -95,13 +96,20 @@ PY
 
 export LOAD_BEFORE="$(load)" SEEDS
 D1=(--max-error 3 --relative 0.05)
+# The self-supervised searches (twice the matching per set, stopped by the time budget on KITTI)
+# run at the first seed only; the searches with ground truth at every seed.
+first_seed="${SEEDS%% *}"
 for seed in $SEEDS; do
     search "cones-gt-$seed" middlebury2003-cones gt "$C/im2.png" "$C/im6.png" "$C/disp2.png" "$seed"
-    search "cones-self-$seed" middlebury2003-cones self "$C/im2.png" "$C/im6.png" "$C/disp2.png" "$seed"
+    if [ "$seed" = "$first_seed" ]; then
+        search "cones-self-$seed" middlebury2003-cones self "$C/im2.png" "$C/im6.png" "$C/disp2.png" "$seed"
+    fi
     search "kitti-gt-$seed" kitti2012-000070 gt "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
         "$K/disp_occ/000070_10.png" "$seed" "${D1[@]}"
-    search "kitti-self-$seed" kitti2012-000070 self "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
-        "$K/disp_occ/000070_10.png" "$seed" "${D1[@]}"
+    if [ "$seed" = "$first_seed" ]; then
+        search "kitti-self-$seed" kitti2012-000070 self "$K/colored_0/000070_10.png" "$K/colored_1/000070_10.png" \
+            "$K/disp_occ/000070_10.png" "$seed" "${D1[@]}"
+    fi
 done
 echo "tune_bench: rank correlation ($SETS sets, seed $SEED)" >&2
 rank_before="$(load)"
@@ -127,7 +135,8 @@ out = {
     "seeds": [int(x) for x in os.environ["SEEDS"].split()],
     "searches": [json.load(open(f"{tmp}/{n}-{seed}.json"))
                  for seed in os.environ["SEEDS"].split()
-                 for n in ("cones-gt", "cones-self", "kitti-gt", "kitti-self")],
+                 for n in ("cones-gt", "cones-self", "kitti-gt", "kitti-self")
+                 if os.path.exists(f"{tmp}/{n}-{seed}.json")],
     "rank": rank,
 }
 with open(dest + ".partial", "w") as f:

@@ -277,6 +277,11 @@ fn auto_search_lowers_the_error_and_writes_a_loadable_set() {
     assert!(err.contains("round 1: best bad 1.0"), "{err}");
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.contains("bad 1.0 (%): "), "{text}");
+    assert!(
+        text.contains("# Restarts: 0 of --restarts 0 run")
+            && text.contains("the best set came from the first descent"),
+        "{text}"
+    );
     let tuned = DepthParams::load(&out).unwrap();
     let l = read_image(&dir.join("im2.png"), imgcodecs::IMREAD_COLOR).unwrap();
     let r = read_image(&dir.join("im6.png"), imgcodecs::IMREAD_COLOR).unwrap();
