@@ -96,10 +96,11 @@ impl Matcher {
         self.finish(left, right, &raw, t0)
     }
 
-    /// As [`Matcher::compute_timed`], with the matcher's raw output taken from `cache` when a set with the same pre-filtering and matcher parameters has
-    /// already matched this pair (the automatic search, where many sets differ only in their
-    /// post-processing). `cache` must belong to this one pair; the result is the same as
-    /// without it, bit for bit.
+    /// As [`Matcher::compute_timed`], with the matcher's raw output taken from `cache` when
+    /// a set with the same pre-filtering and matcher parameters has already matched this
+    /// pair (the automatic search, where many sets differ only in their post-processing).
+    /// `cache` must belong to this one pair; the result is the same as without it, bit for
+    /// bit.
     pub fn compute_cached(
         &mut self,
         left: &Mat,
@@ -108,25 +109,26 @@ impl Matcher {
     ) -> Result<(FloatImage, StageTimes), DepthError> {
         let t0 = Instant::now();
         let key = raw_key(&self.params);
-        let mut hit = false;
-        let raw = match cache.raw.iter().position(|(k, _)| *k == key) {
+        // The entry used moves to the end (least recently used first).
+        let hit = match cache.raw.iter().position(|(k, _)| *k == key) {
             Some(i) => {
                 let entry = cache.raw.remove(i);
                 cache.raw.push(entry);
-                hit = true;
                 cache.hits += 1;
-                cache.raw[cache.raw.len() - 1].1.clone()
+                true
             }
             None => {
                 let raw = self.raw_match(left, right)?;
                 if cache.raw.len() >= RawCache::ENTRIES {
                     cache.raw.remove(0);
                 }
-                cache.raw.push((key, raw.clone()));
-                raw
+                cache.raw.push((key, raw));
+                false
             }
         };
-        let (d, mut times) = self.finish(left, right, &raw, t0)?;
+        // Either branch leaves the entry last.
+        let raw = &cache.raw[cache.raw.len() - 1].1;
+        let (d, mut times) = self.finish(left, right, raw, t0)?;
         if hit {
             // The set's own cost, as if it had matched: the cached stages' times are added.
             times.total_ms += raw.times.prefilter_ms + raw.times.match_ms + raw.times.right_match_ms;
@@ -309,7 +311,6 @@ impl Matcher {
 
 /// The matcher's output before post-processing, with the pre-filtered left view and the
 /// WLS guide it was made from.
-#[derive(Clone)]
 struct Raw {
     l: Mat,
     guide: Option<Mat>,

@@ -171,8 +171,8 @@ where
         let Some((pt, changes)) = perturb(space, base, &best_point, options.perturbed_dims, &mut rng) else {
             break;
         };
-        if state.out_of_limits().is_some() {
-            stop = state.out_of_limits().unwrap_or(stop);
+        if let Some(limit) = state.out_of_limits() {
+            stop = limit;
             break;
         }
         let s = state.eval(&pt, &mut score, &mut on_event)?;
