@@ -136,7 +136,7 @@ pub struct TuneArgs {
     #[arg(long, default_value_t = 16)]
     pub restarts: usize,
     /// How many dimensions each restart changes.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=8))]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub perturbed_dims: u32,
     /// Most parameter sets scored.
     #[arg(long, default_value_t = 4000)]

@@ -61,7 +61,7 @@ impl Default for SearchOptions {
             max_evaluations: 4000,
             budget: None,
             restarts: 16,
-            perturbed_dims: 2,
+            perturbed_dims: 3,
         }
     }
 }
