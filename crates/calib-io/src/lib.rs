@@ -236,8 +236,28 @@ pub fn load_calibration_with(
                 ),
             ));
         }
+        check_principal_points(&paths[0], &calib, given)?;
     }
     Ok(calib)
+}
+
+/// A file without an image size of its own (KITTI, some OpenCV files) takes the caller's;
+/// a principal point outside those images says the file was made for other images.
+fn check_principal_points(path: &Path, calib: &Calibration, size: ImageSize) -> Result<(), FormatError> {
+    let (w, h) = (f64::from(size.width), f64::from(size.height));
+    for (name, camera) in [("left", &calib.rig.left), ("right", &calib.rig.right)] {
+        let (cx, cy) = (camera.intrinsics.cx, camera.intrinsics.cy);
+        if !(0.0..=w).contains(&cx) || !(0.0..=h).contains(&cy) {
+            return Err(FormatError::invalid(
+                path,
+                format!(
+                    "the {name} camera's principal point ({cx:.1}, {cy:.1}) lies outside the {size} images: \
+                     this calibration was made for images of another size"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Write a calibration (every file atomically). Native and OpenCV YAML/XML take one file,

@@ -144,8 +144,24 @@ fn kitti_without_images_or_size_says_what_is_missing() {
         }),
         ..Default::default()
     };
-    let c = load_calibration_with(&[path], None, &opts).unwrap();
+    let c = load_calibration_with(std::slice::from_ref(&path), None, &opts).unwrap();
     assert!((c.rig.baseline_mm() - 537.166).abs() < 1e-3);
+    // The same file for images of another size: its principal point (607, 185) lies outside
+    // 320x240 images, so it was made for other images.
+    let small = LoadOptions {
+        image_size: Some(ImageSize {
+            width: 320,
+            height: 240,
+        }),
+        ..Default::default()
+    };
+    let e = load_calibration_with(&[path], None, &small)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("calib.txt") && e.contains("principal point") && e.contains("320x240"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -336,6 +336,29 @@ fn a_calibration_for_another_image_size_is_refused() {
     );
 }
 
+/// A KITTI `calib.txt` states no image size, so it takes the images': one made for 1241x376
+/// images (principal point at 607, 185) is refused on the 480x360 frames, naming the frame.
+#[test]
+fn a_kitti_calibration_for_larger_images_is_refused() {
+    let dir = small_copy(4);
+    let p = dir.path().join("calib.txt");
+    let row = |tx: &str| format!("7.188560e+02 0 6.071928e+02 {tx} 0 7.188560e+02 1.852157e+02 0 0 0 1 0");
+    std::fs::write(&p, format!("{}\n{}", row("0"), row("-3.861448e+02"))).expect("write");
+    let mut opts = options(dir.path());
+    opts.calib = vec![p];
+    let e = match run(&opts) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{:#}", anyhow::Error::from(e)),
+    };
+    assert!(
+        e.contains("calib.txt")
+            && e.contains("principal point")
+            && e.contains("480x360")
+            && e.contains("000000"),
+        "{e}"
+    );
+}
+
 /// The shared KITTI clip (51 frames, about 52 m): a regression bound on the figure
 /// docs/stereo-slam.md reports (the target is 0.5 %, not met yet).
 #[test]
