@@ -4,7 +4,7 @@
 # tools' pages) and the README's figures from it (scripts/bench_report.py). Took 30 min on a
 # 2-core machine (2026-12-23, the pip wheel installed and the forceps-track sweep's 15 videos
 # rendered in the run), before the tune searches gained their restarts and ran at three seeds:
-# those now take about 50 min of it (twelve searches, a budget of 9 min each), beside the
+# those now take about 50 min of it (eight searches, a budget of 9 min each), beside the
 # forceps-track sweeps and the stereo-slam disparity-offset analysis (about 8 min). Up to about
 # two hours on a busy machine.
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
@@ -29,7 +29,7 @@ echo "## stereo-calib on rendered circle grids, centroid correction off and on (
 BENCH_JSON="$PWD/docs/bench/circles.json" cargo run --release -q -p stereo-calib --example circle_sweep
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
 echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
-echo "## forceps-track, 20 seeds of the two jawed kinds"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --kinds bipolar-forceps,grasper --json docs/bench/sweep20.json
+echo "## forceps-track, 20 seeds of every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --json docs/bench/sweep20.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json
