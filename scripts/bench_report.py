@@ -328,6 +328,16 @@ def restarts(r):
     return f"{r['restarts']} of {r['restarts_max']} / {best}"
 
 
+def minimised(r):
+    """What one tune search minimised, for the tables."""
+    return f"{r['metric']} (`--gt`)" if r["score"] == "gt" else "self-supervised (`--score self`)"
+
+
+def tune_seeds(t):
+    """The seeds of a tune run, the first making the main table (older runs had one seed)."""
+    return t.get("seeds", [t["searches"][0]["seed"]])
+
+
 def tune_tables(t):
     lines = [
         f"Run {t['date']} on {t['cores']} cores (load average {t['load_before']:.1f} before the first search, "
@@ -339,11 +349,11 @@ def tune_tables(t):
         "| pair | what is minimised | error at start | error tuned | change | re-run: error / density | sets | rounds | restarts: run / best from | time | stop | load before / after |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    seeds = t.get("seeds", [t["searches"][0]["seed"]])
+    seeds = tune_seeds(t)
     first = [r for r in t["searches"] if r["seed"] == seeds[0]]
     lines[0] += f" Seed {seeds[0]}; the other seeds are in the table after it."  if len(seeds) > 1 else ""
     for r in first:
-        what = f"{r['metric']} (`--gt`)" if r["score"] == "gt" else "self-supervised (`--score self`)"
+        what = minimised(r)
         m, sec = divmod(r["time_s"], 60)
         lines.append(
             f"| {r['pair']} ({r['metric']}) | {what} | {r['error_start_pct']:.2f} % | {r['error_tuned_pct']:.2f} % | "
@@ -364,7 +374,7 @@ def tune_tables(t):
             if len(by_seed) < 2:
                 continue
             errs = [by_seed[x]["error_tuned_pct"] for x in seeds if x in by_seed]
-            what = f"{r0['metric']} (`--gt`)" if r0["score"] == "gt" else "self-supervised"
+            what = minimised(r0)
             m, sec = divmod(max(r["time_s"] for r in by_seed.values()), 60)
             lines.append(f"| {r0['pair']} ({r0['metric']}) | {what} | "
                          + " | ".join(f"{by_seed[x]['error_tuned_pct']:.2f} %" if x in by_seed else "-" for x in seeds)
@@ -388,7 +398,7 @@ def tune_tables(t):
 
 
 def tune_readme(t):
-    first = t.get("seeds", [t["searches"][0]["seed"]])[0]
+    first = tune_seeds(t)[0]
     by = {(r["pair"], r["score"]): r for r in t["searches"] if r["seed"] == first}
     g, s = by[("middlebury2003-cones", "gt")], by[("middlebury2003-cones", "self")]
     return (f"From `plain-sgbm` on cones ({g['error_start_pct']:.1f} % bad 1.0 over all pixels) it reaches "

@@ -126,20 +126,21 @@ pub struct TuneArgs {
     #[arg(long, default_value_t = 5)]
     pub segment_min_frames: usize,
     /// Seed of the search (the order of the dimensions, the restarts' changes).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = SearchOptions::default().seed)]
     pub seed: u64,
     /// Most rounds of one descent of coordinate descent.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = SearchOptions::default().max_rounds)]
     pub rounds: usize,
     /// Descents restarted from the best set with a few dimensions changed at random (0: one
     /// plain descent).
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = SearchOptions::default().restarts)]
     pub restarts: usize,
     /// How many dimensions each restart changes.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=8))]
+    #[arg(long, default_value_t = SearchOptions::default().perturbed_dims as u32,
+          value_parser = clap::value_parser!(u32).range(1..=8))]
     pub perturbed_dims: u32,
     /// Most parameter sets scored.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = SearchOptions::default().max_evaluations)]
     pub max_evals: usize,
     /// Time budget of one search, s: no new set is scored after it (0: none; with a budget
     /// the result can depend on the machine's speed).
