@@ -89,6 +89,20 @@ impl Ahead {
     }
 }
 
+impl Drop for Ahead {
+    /// A source dropped before its end (an error, an early stop) waits for the thread: it
+    /// may be inside the decoder, and a process that exits while another thread is inside
+    /// OpenCV can crash in OpenCV's teardown. Closing the channel first makes the thread's
+    /// next send fail, so this waits for one frame's decode at most.
+    fn drop(&mut self) {
+        let (_, closed) = sync_channel(0);
+        drop(std::mem::replace(&mut self.rx, closed));
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -144,6 +158,38 @@ mod tests {
             "{e}"
         );
         assert!(a.next_frame().unwrap().is_none());
+    }
+
+    /// Set when dropped: the decoding closure (and with it the thread) has ended.
+    struct Ended(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+    impl Drop for Ended {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+
+    #[test]
+    fn a_source_dropped_early_waits_for_its_decoding_thread() {
+        let ended = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let guard = Ended(ended.clone());
+        let mut n = 0;
+        let mut a = Ahead::start(
+            move || {
+                let _keep = &guard;
+                n += 1;
+                // A slow decode: the thread is inside it when the source is dropped.
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                Ok(Some(frame(n)))
+            },
+            1,
+        );
+        assert_eq!(a.next_frame().unwrap().unwrap().index, 1);
+        drop(a);
+        assert!(
+            ended.load(std::sync::atomic::Ordering::SeqCst),
+            "the decoding thread outlived its source"
+        );
     }
 
     #[test]
