@@ -31,10 +31,13 @@ ratio.
 Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
   /usr/bin/python3 crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
       [--kinds grasper,hook] [--seed-list 1,6,7] [--track-params FILE] [--out target/forceps-sweep]
-      [--paper] [--json sweep.json]
+      [--tool-args=ARGS] [--tag NAME] [--paper] [--json sweep.json]
 --track-params runs the tool with another parameter set of its own (configs/forceps-default.toml
 is the shipped one) and names the tracks after the file, so that two sets are compared on the
-same renders; --seed-list takes those seeds instead of --first-seed/--seeds.
+same renders; --seed-list takes those seeds instead of --first-seed/--seeds. --tool-args passes
+more options to forceps-track (for example --tool-args=--no-tip-offset) and --tag names the
+tracks (DIR-TAG.csv beside each render folder DIR instead of DIR.csv), so that runs do not
+overwrite each other.
 """
 import argparse
 import csv
@@ -175,6 +178,8 @@ def main():
     ap.add_argument("--paper", action="store_true")
     ap.add_argument("--seed-list", help="comma-separated seeds (instead of --first-seed and --seeds)")
     ap.add_argument("--track-params", help="the tool's --track-params (default: its shipped set)")
+    ap.add_argument("--tool-args", default="", help="more arguments for forceps-track, space-separated")
+    ap.add_argument("--tag", default="", help="suffix of the track files (default: the --track-params file's name)")
     ap.add_argument("--json")
     a = ap.parse_args()
     synth, tool = os.path.join(a.bin, "stereo-synth"), os.path.join(a.bin, "forceps-track")
@@ -191,11 +196,12 @@ def main():
             bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
             params = ["--track-params", a.track_params] if a.track_params else []
             tag = "-" + os.path.splitext(os.path.basename(a.track_params))[0] if a.track_params else ""
+            tag = "-" + a.tag if a.tag else tag
             track = vd + tag + ".csv"
             p = subprocess.run(
                 [tool, "--video", os.path.join(vd, "video.mp4"), "--layout", os.path.join(vd, "layout.toml"),
                  "--calib", os.path.join(vd, "calib.toml"), "--bbox", bbox, "-q", "--no-plot", "-o", track]
-                + params,
+                + params + a.tool_args.split(),
                 capture_output=True, text=True)
             if p.returncode != 0:
                 print(f"{kind} seed {seed}: forceps-track failed: {p.stderr.strip()}", file=sys.stderr)
