@@ -27,7 +27,9 @@
 //!    nearest to the centroid). Along the axis, the distal half of the mask is split across
 //!    the axis at the widest empty gap (at least [`TipParams::min_jaw_gap_px`]): two parts
 //!    are two open jaws, and the **tip** is the midpoint of their ends; otherwise the tip is
-//!    the end of the mask. An *end* is the mean of the pixels farthest along the axis (the
+//!    the end of the mask moved across the axis onto the distal half's centre line (the
+//!    middle of its across-axis extent, trimmed by [`TipParams::jaw_gap_trim_frac`] at each
+//!    side), where two jaws' midpoint lies too. An *end* is the mean of the pixels farthest along the axis (the
 //!    last [`TipParams::tip_quantile`] of the projections, at least
 //!    [`TipParams::end_min_px`]).
 //! 5. The tip disparity is the value at the tip of an affine fit `d = a + b u + c v` over the
@@ -64,7 +66,8 @@ pub struct TipParams {
     /// Smallest empty gap across the axis that separates two jaws, px.
     pub min_jaw_gap_px: f64,
     /// Share of the distal pixels' across-axis positions left out at each side before the
-    /// gap between the jaws is looked for.
+    /// gap between the jaws is looked for, and before the centre line of a tip without two
+    /// jaws is taken.
     pub jaw_gap_trim_frac: f64,
     /// Fewest distal pixels for the jaw split.
     pub jaw_split_min_px: usize,
@@ -648,8 +651,34 @@ fn tip_point(
             return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, Some([ea, eb]), dir);
         }
     }
+    // No two jaws: the tip is at the end's position along the axis, on the centre line of the
+    // distal half (the middle of its trimmed across-axis extent), where the midpoint of two
+    // jaws lies too; the end pixel itself lies at a corner of a wide or bent end.
     let e = end(&all);
-    (e.0, e.1, None, dir)
+    let along_end = e.0 * dir.0 + e.1 * dir.1;
+    let centre = across_centre(
+        &distal.iter().map(|&i| across[i]).collect::<Vec<_>>(),
+        p.jaw_gap_trim_frac,
+    )
+    .unwrap_or(e.0 * perp.0 + e.1 * perp.1);
+    (
+        along_end * dir.0 + centre * perp.0,
+        along_end * dir.1 + centre * perp.1,
+        None,
+        dir,
+    )
+}
+
+/// Middle of the `trim` and `1 - trim` quantiles of `values` (`None` when empty).
+fn across_centre(values: &[f64], trim: f64) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let quantile = |q: f64| {
+        v.get(((q * n as f64).floor() as usize).min(n.saturating_sub(1)))
+            .copied()
+    };
+    Some(0.5 * (quantile(trim)? + quantile(1.0 - trim)?))
 }
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
@@ -874,9 +903,37 @@ mod tests {
             "{with:?}"
         );
         assert!((with.disparity_px - 35.0).abs() < 0.01);
-        // Without the colours the filled gap hides the jaws: the tip is not found as well.
-        let err = |e: &TipEstimate| (e.tip_u - end_u).hypot(e.tip_v - 30.0);
-        assert!(err(&without) >= err(&with), "{without:?}");
+        // Without the colours the filled gap hides the jaws, so no pair is found; the tip on
+        // the centre line of the filled wedge is still the midpoint's.
+        assert!(!without.two_jaws(), "{without:?}");
+        assert!(
+            (without.tip_u - end_u).abs() <= TIP_TOL_PX && (without.tip_v - 30.0).abs() <= TIP_TOL_PX,
+            "{without:?}"
+        );
+    }
+
+    #[test]
+    fn without_two_jaws_the_tip_is_on_the_centre_line_not_at_a_corner() {
+        // 80x60 box: a bar 20 px wide (rows 20..40) from the left border whose end face is
+        // slanted: it ends at column 60 on row 20 and at column 50 on row 39. The farthest
+        // pixels are at the top corner; the tip is near their column (the mean of the last
+        // 3 % along the axis), midway across the bar.
+        let (w, h) = (80usize, 60usize);
+        let mut disp = vec![20.0f32; w * h];
+        for v in 20..40 {
+            let last = 60 - (v - 20) * 10 / 19;
+            for u in 0..=last {
+                disp[v * w + u] = 35.0;
+            }
+        }
+        let est = estimate_tip(&disp, None, w, h, &TipParams::default(), false).unwrap();
+        assert!(!est.two_jaws(), "{est:?}");
+        assert!(est.tip_u >= 56.0 && (est.tip_v - 29.5).abs() <= 1.0, "{est:?}");
+        // The end point stays a pixel of the bar.
+        assert!(
+            disp[est.end_v as usize * w + est.end_u as usize] == 35.0,
+            "{est:?}"
+        );
     }
 
     #[test]
