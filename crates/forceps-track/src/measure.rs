@@ -12,7 +12,7 @@ use crate::depth::Rectifier;
 use crate::error::TrackError;
 use crate::geometry::{BoxPx, Strip};
 use crate::matcher::{chroma_in, float_values_in, strip_of, StripMatcher};
-use crate::tip::{estimate_tip, TipEstimate, TipParams};
+use crate::tip::{estimate_tip_near, ExpectedPlane, TipEstimate, TipParams};
 
 /// The tip found in one window, view pixels: estimate, `u`, `v`.
 pub(crate) type Measured = (TipEstimate, f64, f64);
@@ -34,7 +34,7 @@ pub(crate) fn window_agrees(a: &BoxPx, b: &BoxPx, agree_frac: f64) -> bool {
 
 /// Disparity of the strip around `window` (full-resolution view pixels) of the rectified left
 /// view and the raw right one, then the tip rule (`first_frame`: the window is the user's
-/// box).
+/// box; `expected`: the instrument's disparity expected from the last frame, view pixels).
 pub(crate) fn measure_window(
     matcher: &mut StripMatcher,
     rectifier: &Rectifier,
@@ -42,7 +42,7 @@ pub(crate) fn measure_window(
     tip: &TipParams,
     (left, right_raw): (&Mat, &Mat),
     window: BoxPx,
-    first_frame: bool,
+    (first_frame, expected): (bool, Option<ExpectedPlane>),
 ) -> Result<Measurement, TrackError> {
     let t = Instant::now();
     let mut times = [0.0; 5];
@@ -67,13 +67,25 @@ pub(crate) fn measure_window(
     } else {
         None
     };
-    let est = estimate_tip(
+    let (ox, oy) = (
+        f64::from(strip.rect.x - strip.pad_left + bis.x),
+        f64::from(strip.rect.y + bis.y),
+    );
+    // The expected plane is given in view pixels: move it into the box's.
+    let expected = expected.map(|e| ExpectedPlane {
+        u0: e.u0 - ox,
+        v0: e.v0 - oy,
+        abc: e.abc,
+        min_px: e.min_px,
+    });
+    let est = estimate_tip_near(
         &values,
         chroma.as_deref(),
         bis.width as usize,
         bis.height as usize,
         tip,
         first_frame,
+        expected.as_ref(),
     );
     times[4] = t.elapsed().as_secs_f64() * 1e3;
     let tip = est.map(|mut e| {

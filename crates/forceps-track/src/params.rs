@@ -187,6 +187,7 @@ impl TrackParams {
             0.0,
             2.0,
         )?;
+        check.real("tip.band_frac", p.band_frac, 0.0, 1.0)?;
         check.int("tip.end_inset_px", p.end_inset_px, 0, 64)?;
         check.real("health.min_appearance_ncc", h.min_appearance_ncc, -1.0, 1.0)?;
         check.int("health.appearance_lost_after", h.appearance_lost_after, 1, 1000)?;
@@ -335,6 +336,7 @@ mod tests {
                 tip_radius_frac: 0.2,
                 tip_radius_min_px: 8,
                 first_frame_parts_radius_frac: 0.35,
+                band_frac: 0.05,
                 end_inset_px: 3,
             },
             health: HealthParams {

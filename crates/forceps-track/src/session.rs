@@ -22,6 +22,7 @@ use crate::output::{Row, Summary, Timing};
 use crate::settings::Settings;
 use crate::smooth::AlphaBeta;
 use crate::source::StereoFrame;
+use crate::tip::ExpectedPlane;
 use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d, TrackerKind};
 
 /// The state carried from frame to frame.
@@ -47,6 +48,9 @@ pub(crate) struct Session<'a> {
     pub(crate) box_offset: (f64, f64),
     /// The last two reported tips (newest first), view pixels; cleared by a loss.
     pub(crate) recent_tips: [Option<(f64, f64)>; 2],
+    /// The last measured affine disparity fit, in view pixels (around the rule's tip there),
+    /// and that tip; cleared by a loss.
+    pub(crate) last_plane: Option<ExpectedPlane>,
     /// Size of the last tracker box at full resolution, px.
     pub(crate) last_box_size: Option<(f64, f64)>,
     /// Frames whose tip came from the measurement made in parallel with the tracker.
@@ -132,6 +136,7 @@ impl<'a> Session<'a> {
             tip_offset: (0.0, 0.0),
             box_offset: (0.0, 0.0),
             recent_tips: [None, None],
+            last_plane: None,
             last_box_size: None,
             parallel_hits: 0,
             regrown: 0,
@@ -203,6 +208,7 @@ impl<'a> Session<'a> {
             self.matcher.widen_for_first_frame(self.view.width)?;
         }
         let predicted = self.predicted_window();
+        let expected = self.expected_plane();
         let (matcher, rectifier, view, tip) =
             (&mut self.matcher, &self.rectifier, self.view, &self.s.params.tip);
         let (tracker, map, kind) = (&mut self.tracker, self.map, self.s.tracker);
@@ -210,7 +216,9 @@ impl<'a> Session<'a> {
         let start = (f.index == 0).then(|| map.to_small(initial));
         let (tracked, track_ms, pre) = std::thread::scope(|sc| {
             let handle = predicted.map(|w| {
-                sc.spawn(move || measure_window(matcher, rectifier, view, tip, (left, right), w, false))
+                sc.spawn(move || {
+                    measure_window(matcher, rectifier, view, tip, (left, right), w, (false, expected))
+                })
             });
             let t = Instant::now();
             let tracked = follow(tracker, kind, &views.small, start);
@@ -269,7 +277,7 @@ impl<'a> Session<'a> {
                 self.parallel_hits += 1;
                 self.account(m)
             }
-            None => self.measure(&views.left, &f.right, window, f.index == 0)?,
+            None => self.measure(&views.left, &f.right, window, f.index == 0, true)?,
         };
         // One jaw seen and the instrument leaving the window a second time: the other jaw may
         // lie past the window, so measure in a larger one and keep it when it sees two jaws
@@ -277,7 +285,7 @@ impl<'a> Session<'a> {
         let regrow = self.s.params.measure.regrow;
         let measured = match measured {
             Some((est, u, v)) if f.index > 0 && regrow > 1.0 && !est.two_jaws() && est.border_runs >= 2 => {
-                let again = self.measure(&views.left, &f.right, window.grown(regrow), false)?;
+                let again = self.measure(&views.left, &f.right, window.grown(regrow), false, true)?;
                 // The jaw end seen first must be one of the two: the end found alone lies
                 // nearer to one of them than a quarter of the distance between them (not
                 // another instrument, or tissue, taken for a second jaw).
@@ -334,7 +342,7 @@ impl<'a> Session<'a> {
                 Some(b) => Judged {
                     status: Status::Reacquired,
                     box_small: Some(b),
-                    measured: self.measure(&views.left, &f.right, self.measure_box(b), false)?,
+                    measured: self.measure(&views.left, &f.right, self.measure_box(b), false, false)?,
                 },
                 None => Judged {
                     status: Status::Lost,
@@ -409,6 +417,15 @@ impl<'a> Session<'a> {
             ..Row::default()
         };
         row.instrument_end = measured.map(|(e, _, _)| [e.end_u, e.end_v]);
+        self.last_plane = match (&measured, status) {
+            (Some((e, u, v)), s) if s != Status::Lost => e.plane.map(|abc| ExpectedPlane {
+                u0: *u,
+                v0: *v,
+                abc,
+                min_px: e.instrument_px / 2,
+            }),
+            _ => None,
+        };
         let tip = measured.map(|m| self.place_tip(m, status, initial));
         if let Some(b) = box_small {
             let full = self.map.to_full(b);
@@ -501,14 +518,17 @@ impl<'a> Session<'a> {
             .grown(self.s.params.measure.growth)
     }
 
-    /// Measure the tip in `window` (full-resolution view pixels) on this thread.
+    /// Measure the tip in `window` (full-resolution view pixels) on this thread (`near_last`:
+    /// the instrument's pixels are looked for near the last frame's disparity fit).
     fn measure(
         &mut self,
         left: &Mat,
         right_raw: &Mat,
         window: BoxPx,
         first_frame: bool,
+        near_last: bool,
     ) -> Result<Option<Measured>, TrackError> {
+        let expected = if near_last { self.expected_plane() } else { None };
         let m = measure_window(
             &mut self.matcher,
             &self.rectifier,
@@ -516,7 +536,7 @@ impl<'a> Session<'a> {
             &self.s.params.tip,
             (left, right_raw),
             window,
-            first_frame,
+            (first_frame, expected),
         )?;
         Ok(self.account(m))
     }
@@ -530,6 +550,22 @@ impl<'a> Session<'a> {
         t.disparity_post += m.times[3];
         t.tip_and_health += m.times[4];
         m.tip
+    }
+
+    /// The instrument's disparity expected in this frame: the last frame's affine fit moved
+    /// by the tip's last motion (`None` without a fit).
+    fn expected_plane(&self) -> Option<ExpectedPlane> {
+        let e = self.last_plane?;
+        let (du, dv) = match self.recent_tips {
+            [Some(a), Some(b)] => (a.0 - b.0, a.1 - b.1),
+            _ => (0.0, 0.0),
+        };
+        Some(ExpectedPlane {
+            u0: e.u0 + du,
+            v0: e.v0 + dv,
+            abc: e.abc,
+            min_px: e.min_px,
+        })
     }
 
     /// Where the tip should be in this frame: the last reported tip moved by its last

@@ -91,6 +91,12 @@ pub struct TipParams {
     /// the window's smaller side of its centre (the window is the user's box grown by
     /// `measure.growth`) are kept (0: all).
     pub first_frame_parts_radius_frac: f64,
+    /// Later frames: the instrument's pixels are those whose disparity lies within this share
+    /// (at least [`TipParams::min_gap_px`]) of the last frame's affine fit, moved by the tip's
+    /// last motion, instead of the near class of step 2, so that a nearer instrument crossing
+    /// the window does not take the tracked one's place (0: the near class always). Used when
+    /// the band holds at least half as many pixels as the last frame's instrument.
+    pub band_frac: f64,
     /// The end point (`end_u`, `end_v`: a point of the instrument) is taken among the
     /// instrument pixels with no other measured surface (a valid disparity that is not the
     /// instrument's) in the square of side `2 r + 1` around them, so that the matcher's spread
@@ -237,6 +243,31 @@ pub fn estimate_tip(
     p: &TipParams,
     first_frame: bool,
 ) -> Option<TipEstimate> {
+    estimate_tip_near(values, chroma, width, height, p, first_frame, None)
+}
+
+/// The instrument's disparity where it is expected: `d(u, v) = a + b (u - u0) + c (v - v0)`
+/// in box pixels (the last frame's affine fit, moved by the tip's motion; see
+/// [`TipParams::band_frac`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExpectedPlane {
+    pub u0: f64,
+    pub v0: f64,
+    pub abc: [f64; 3],
+    /// Fewest pixels in the band for it to be used (half the last frame's instrument pixels).
+    pub min_px: usize,
+}
+
+/// [`estimate_tip`], with the instrument's pixels taken near `expected` when it is given.
+pub fn estimate_tip_near(
+    values: &[f32],
+    chroma: Option<&[u8]>,
+    width: usize,
+    height: usize,
+    p: &TipParams,
+    first_frame: bool,
+    expected: Option<&ExpectedPlane>,
+) -> Option<TipEstimate> {
     if width == 0 || height == 0 || values.len() != width * height {
         return None;
     }
@@ -253,6 +284,26 @@ pub fn estimate_tip(
             if is_valid(d) && d >= lower {
                 pts.push((u as f64, v as f64, d));
             }
+        }
+    }
+    if let (Some(e), true, false) = (expected, p.band_frac > 0.0, first_frame) {
+        let near = |u: f64, v: f64, d: f32| {
+            let want = e.abc[0] + e.abc[1] * (u - e.u0) + e.abc[2] * (v - e.v0);
+            (f64::from(d) - want).abs() <= (p.band_frac * want).max(f64::from(p.min_gap_px))
+        };
+        let mut banded = Vec::new();
+        for v in 0..height {
+            for u in 0..width {
+                let d = values[v * width + u];
+                if is_valid(d) && near(u as f64, v as f64, d) {
+                    banded.push((u as f64, v as f64, d));
+                }
+            }
+        }
+        // Too few pixels where the instrument was expected (it moved in depth faster than the
+        // band allows, or left the window): the near class stands.
+        if banded.len() >= p.min_valid_px.max(e.min_px) {
+            pts = banded;
         }
     }
     if pts.is_empty() {
@@ -770,6 +821,46 @@ mod tests {
             v[i] = if i % 2 == 0 { -1.0 } else { f32::INFINITY }; // invalid, never averaged in
         }
         v
+    }
+
+    #[test]
+    fn a_nearer_instrument_crossing_the_window_is_left_out_by_the_expected_disparity() {
+        // `scene(40)`: the shaft at 35 px ends at column 40. A nearer instrument (46 px, 30 %
+        // nearer) fills the window's right part, columns 44.. (a third of the window).
+        let (w, h) = (60usize, 40usize);
+        let mut v = scene(40);
+        for row in 0..h {
+            for col in 44..w {
+                v[row * w + col] = 46.0;
+            }
+        }
+        let p = TipParams::default();
+        let plain = estimate_tip(&v, None, w, h, &p, false).unwrap();
+        // The shaft's own disparity, expected where it was (a flat fit at its tip).
+        let expected = ExpectedPlane {
+            u0: 40.0,
+            v0: 19.5,
+            abc: [35.0, 0.0, 0.0],
+            min_px: 100,
+        };
+        let near = estimate_tip_near(&v, None, w, h, &p, false, Some(&expected)).unwrap();
+        assert!(
+            (near.tip_u - 40.0).abs() <= 1.5 && (near.tip_v - 19.5).abs() <= 1.5,
+            "{near:?}"
+        );
+        assert_eq!(near.disparity_px, 35.0);
+        // Without it the nearer instrument is in the instrument's class and moves the tip.
+        assert!((plain.tip_u - 40.0).hypot(plain.tip_v - 19.5) > 5.0, "{plain:?}");
+        // Too few pixels in the band (the shaft left it): the near class stands.
+        let moved = ExpectedPlane {
+            min_px: 10_000,
+            ..expected
+        };
+        let fallback = estimate_tip_near(&v, None, w, h, &p, false, Some(&moved)).unwrap();
+        assert_eq!(fallback, plain);
+        // And on the first frame the band is never used.
+        let first = estimate_tip_near(&v, None, w, h, &p, true, Some(&expected)).unwrap();
+        assert_eq!(first, estimate_tip(&v, None, w, h, &p, true).unwrap());
     }
 
     #[test]
