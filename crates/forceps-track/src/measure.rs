@@ -72,12 +72,7 @@ pub(crate) fn measure_window(
         f64::from(strip.rect.y + bis.y),
     );
     // The expected plane is given in view pixels: move it into the box's.
-    let expected = expected.map(|e| ExpectedPlane {
-        u0: e.u0 - ox,
-        v0: e.v0 - oy,
-        abc: e.abc,
-        min_px: e.min_px,
-    });
+    let expected = expected.map(|e| e.moved(-ox, -oy));
     let est = estimate_tip_near(
         &values,
         chroma.as_deref(),

@@ -560,12 +560,7 @@ impl<'a> Session<'a> {
             [Some(a), Some(b)] => (a.0 - b.0, a.1 - b.1),
             _ => (0.0, 0.0),
         };
-        Some(ExpectedPlane {
-            u0: e.u0 + du,
-            v0: e.v0 + dv,
-            abc: e.abc,
-            min_px: e.min_px,
-        })
+        Some(e.moved(du, dv))
     }
 
     /// Where the tip should be in this frame: the last reported tip moved by its last

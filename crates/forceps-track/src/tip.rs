@@ -258,6 +258,17 @@ pub struct ExpectedPlane {
     pub min_px: usize,
 }
 
+impl ExpectedPlane {
+    /// The same plane with its reference point moved by `(du, dv)` px.
+    pub fn moved(self, du: f64, dv: f64) -> Self {
+        Self {
+            u0: self.u0 + du,
+            v0: self.v0 + dv,
+            ..self
+        }
+    }
+}
+
 /// [`estimate_tip`], with the instrument's pixels taken near `expected` when it is given.
 pub fn estimate_tip_near(
     values: &[f32],
@@ -277,29 +288,19 @@ pub fn estimate_tip_near(
     }
     let threshold = split_near_far(&valid, p.min_gap_px, p.hist_bin_px);
     let lower = threshold.unwrap_or(f32::NEG_INFINITY);
-    let mut pts: Vec<(f64, f64, f32)> = Vec::new();
-    for v in 0..height {
-        for u in 0..width {
-            let d = values[v * width + u];
-            if is_valid(d) && d >= lower {
-                pts.push((u as f64, v as f64, d));
-            }
-        }
-    }
+    // The valid pixels `(u, v, d)` that `keep`, row by row.
+    let pixels = |keep: &dyn Fn(f64, f64, f32) -> bool| -> Vec<(f64, f64, f32)> {
+        (0..height)
+            .flat_map(|v| (0..width).map(move |u| (u as f64, v as f64, values[v * width + u])))
+            .filter(|&(u, v, d)| is_valid(d) && keep(u, v, d))
+            .collect()
+    };
+    let mut pts = pixels(&|_, _, d| d >= lower);
     if let (Some(e), true, false) = (expected, p.band_frac > 0.0, first_frame) {
-        let near = |u: f64, v: f64, d: f32| {
+        let banded = pixels(&|u, v, d| {
             let want = e.abc[0] + e.abc[1] * (u - e.u0) + e.abc[2] * (v - e.v0);
             (f64::from(d) - want).abs() <= (p.band_frac * want).max(f64::from(p.min_gap_px))
-        };
-        let mut banded = Vec::new();
-        for v in 0..height {
-            for u in 0..width {
-                let d = values[v * width + u];
-                if is_valid(d) && near(u as f64, v as f64, d) {
-                    banded.push((u as f64, v as f64, d));
-                }
-            }
-        }
+        });
         // Too few pixels where the instrument was expected (it moved in depth faster than the
         // band allows, or left the window): the near class stands.
         if banded.len() >= p.min_valid_px.max(e.min_px) {
@@ -694,7 +695,8 @@ fn tip_point(
     sorted_along.sort_by(f64::total_cmp);
     let mid = sorted_along[sorted_along.len() / 2];
     let distal: Vec<usize> = all.iter().copied().filter(|&i| along[i] >= mid).collect();
-    if let Some(split) = widest_gap(&distal.iter().map(|&i| across[i]).collect::<Vec<_>>(), p) {
+    let distal_across: Vec<f64> = distal.iter().map(|&i| across[i]).collect();
+    if let Some(split) = widest_gap(&distal_across, p) {
         let (a, b): (Vec<usize>, Vec<usize>) = distal.iter().partition(|&&i| across[i] < split);
         let min_part = ((p.jaw_min_frac * distal.len() as f64).floor() as usize).max(p.jaw_min_px);
         if a.len() >= min_part && b.len() >= min_part {
@@ -707,11 +709,8 @@ fn tip_point(
     // jaws lies too; the end pixel itself lies at a corner of a wide or bent end.
     let e = end(&all);
     let along_end = e.0 * dir.0 + e.1 * dir.1;
-    let centre = across_centre(
-        &distal.iter().map(|&i| across[i]).collect::<Vec<_>>(),
-        p.jaw_gap_trim_frac,
-    )
-    .unwrap_or(e.0 * perp.0 + e.1 * perp.1);
+    let centre = trimmed_range(&distal_across, p.jaw_gap_trim_frac)
+        .map_or(e.0 * perp.0 + e.1 * perp.1, |(lo, hi)| 0.5 * (lo + hi));
     (
         along_end * dir.0 + centre * perp.0,
         along_end * dir.1 + centre * perp.1,
@@ -720,8 +719,8 @@ fn tip_point(
     )
 }
 
-/// Middle of the `trim` and `1 - trim` quantiles of `values` (`None` when empty).
-fn across_centre(values: &[f64], trim: f64) -> Option<f64> {
+/// The `trim` and `1 - trim` quantiles of `values` (`None` when empty).
+fn trimmed_range(values: &[f64], trim: f64) -> Option<(f64, f64)> {
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -729,7 +728,7 @@ fn across_centre(values: &[f64], trim: f64) -> Option<f64> {
         v.get(((q * n as f64).floor() as usize).min(n.saturating_sub(1)))
             .copied()
     };
-    Some(0.5 * (quantile(trim)? + quantile(1.0 - trim)?))
+    Some((quantile(trim)?, quantile(1.0 - trim)?))
 }
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
@@ -770,11 +769,7 @@ fn widest_gap(values: &[f64], p: &TipParams) -> Option<f64> {
     if values.len() < p.jaw_split_min_px.max(1) {
         return None;
     }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let quantile = |q: f64| v[((q * n as f64).floor() as usize).min(n - 1)];
-    let (lo, hi) = (quantile(p.jaw_gap_trim_frac), quantile(1.0 - p.jaw_gap_trim_frac));
+    let (lo, hi) = trimmed_range(values, p.jaw_gap_trim_frac)?;
     let bins = (hi - lo).ceil() as usize + 1;
     if bins < 3 {
         return None;
