@@ -145,9 +145,10 @@ impl Matcher {
         p.check_image(w, h)?;
         let mut times = StageTimes::default();
 
-        // Pre-filtering: channels, bilateral, scale, left padding.
-        let mut l = prepare(left, p)?;
-        let mut r = prepare(right, p)?;
+        // Pre-filtering: channels, scale, bilateral (at the matching resolution: its window
+        // is in matched pixels, and it costs less there), left padding.
+        let mut l = channels(left, p)?;
+        let mut r = channels(right, p)?;
         let scaled = p.prefilter.scale < 1.0;
         if scaled {
             let sw = ((f64::from(w) * p.prefilter.scale).round() as i32).max(1);
@@ -155,6 +156,8 @@ impl Matcher {
             l = resize(&l, sw, sh, imgproc::INTER_AREA)?;
             r = resize(&r, sw, sh, imgproc::INTER_AREA)?;
         }
+        l = bilateral(l, p)?;
+        r = bilateral(r, p)?;
         let (min_d, num_d) = p.matching_range();
         let pad = if p.prefilter.pad_left {
             (min_d + num_d).max(0)
@@ -459,8 +462,8 @@ fn check_pair(left: &Mat, right: &Mat) -> Result<(), DepthError> {
     Ok(())
 }
 
-/// Convert to the channels the matcher wants and apply the bilateral filter.
-fn prepare(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
+/// Convert to the channels the matcher wants.
+fn channels(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
     let want = p.channels();
     let mut out = Mat::default();
     match (image.channels(), want) {
@@ -472,21 +475,26 @@ fn prepare(image: &Mat, p: &DepthParams) -> Result<Mat, DepthError> {
         }
         _ => out = image.try_clone().ctx("cloning input")?,
     }
-    let f = &p.prefilter;
-    if f.bilateral_diameter > 0 {
-        let mut smooth = Mat::default();
-        imgproc::bilateral_filter(
-            &out,
-            &mut smooth,
-            f.bilateral_diameter,
-            f.bilateral_sigma_color,
-            f.bilateral_sigma_space,
-            core::BORDER_DEFAULT,
-        )
-        .ctx("bilateralFilter")?;
-        out = smooth;
-    }
     Ok(out)
+}
+
+/// The bilateral pre-filter (`prefilter.bilateral_*`; `image` itself when it is off).
+fn bilateral(image: Mat, p: &DepthParams) -> Result<Mat, DepthError> {
+    let f = &p.prefilter;
+    if f.bilateral_diameter <= 0 {
+        return Ok(image);
+    }
+    let mut smooth = Mat::default();
+    imgproc::bilateral_filter(
+        &image,
+        &mut smooth,
+        f.bilateral_diameter,
+        f.bilateral_sigma_color,
+        f.bilateral_sigma_space,
+        core::BORDER_DEFAULT,
+    )
+    .ctx("bilateralFilter")?;
+    Ok(smooth)
 }
 
 /// An 8-bit image as one grey float channel (grey levels 0..=255).
