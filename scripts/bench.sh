@@ -30,6 +30,7 @@ BENCH_JSON="$PWD/docs/bench/circles.json" cargo run --release -q -p stereo-calib
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
 echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
 echo "## forceps-track, 20 seeds of every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --json docs/bench/sweep20.json
+echo "## forceps-track: cost and accuracy against the box's size"; /usr/bin/python3 crates/forceps-track/bench/box_sizes.py --first-seed 2 --seeds 3 --frames 40 --json docs/bench/box_sizes.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh
 echo "## stereo-slam"; bash crates/stereo-slam/bench/run_kitti.sh "" 3 docs/bench/slam.json

@@ -455,6 +455,31 @@ def uncalibrated_table(u):
     return "\n".join(lines)
 
 
+def box_sizes_table(b):
+    """forceps-track's cost and accuracy against the first box's size (crates/forceps-track/bench/box_sizes.py)."""
+    kinds = list(dict.fromkeys(r["kind"] for r in b["runs"]))
+    seeds = f"seeds {b['first_seed']}-{b['first_seed'] + b['seeds'] - 1}"
+    lines = [
+        f"Run {b['date']} on {b['cores']} cores (load average {b['load_before']:.1f} before, {b['load_after']:.1f} after): "
+        f"`box_sizes.py --first-seed {b['first_seed']} --seeds {b['seeds']} --frames {b['frames']}`, {seeds} of "
+        f"{', '.join(kinds)} ({len(kinds) * b['seeds']} videos), 2600x1000 side by side, the true calibration; a square "
+        "first box of each side centred on the first true tip. CPU is the tool's user + sys time over its frames "
+        "(the figure for the cost); frames/s is the tool's own. The paper-style pipeline (`paper_pipeline.py --fixed`, "
+        f"OpenCV {b['opencv_python']} Python) runs on the first seed of each kind at every side, alternating with the tool.",
+        "",
+        "| box side | videos | tip within 10 px: median / worst | CPU ms a frame (median) | CPU over the smallest box | frames/s (median) | paper frames/s | vs paper |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in b["summary"]:
+        paper = "-" if s["paper_fps"] is None else f"{s['paper_fps']:.1f}"
+        ratio = "-" if s["ratio_to_paper"] is None else f"{s['ratio_to_paper']:.1f}x"
+        lines.append(
+            f"| {s['side']} px | {s['videos']} | {100 * s['tip10_median']:.1f} / {100 * s['tip10_worst']:.1f} % | "
+            f"{s['cpu_ms_per_frame']:.1f} | {s['cpu_over_smallest']:.2f}x | {s['fps']:.1f} | {paper} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
 def calib_rendered_table(c):
     """stereo-calib against the truth of rendered sets (crates/stereo-calib/bench/rendered_bench.py)."""
     rows = c["rows"]
@@ -732,6 +757,10 @@ def main():
     if u:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))
         done.append("uncalibrated")
+    b = load("box_sizes")
+    if b:
+        replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "box-sizes", box_sizes_table(b))
+        done.append("box_sizes")
     a = load("slam_analysis")
     if a:
         page = os.path.join(ROOT, "docs", "stereo-slam.md")

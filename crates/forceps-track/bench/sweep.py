@@ -166,6 +166,15 @@ def evaluate(video_dir, track_csv, scale):
     }
 
 
+def write_json(path, out):
+    """Write a benchmark's JSON through a temporary file (no half-written file in its place)."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path + ".partial", "w") as f:
+        json.dump(out, f, indent=1)
+    os.replace(path + ".partial", path)
+    print(f"written to {path}; python3 scripts/bench_report.py makes its table", file=sys.stderr)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
@@ -241,11 +250,7 @@ def main():
         "runs": results,
     }
     if a.json:
-        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
-        with open(a.json + ".partial", "w") as f:
-            json.dump(out, f, indent=1)
-        os.replace(a.json + ".partial", a.json)
-        print(f"sweep written to {a.json}; python3 scripts/bench_report.py makes its table", file=sys.stderr)
+        write_json(a.json, out)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ fn main() {
         .unwrap();
     assert_eq!(frame.index, index, "the video has no frame {index}");
     let (left, right) = (frame.left, frame.right);
-    let p = forceps_track::matcher::load_params(None).unwrap();
+    let params_file = std::env::var_os("DEBUG_TIP_PARAMS").map(std::path::PathBuf::from);
+    let p = forceps_track::matcher::load_params(params_file.as_deref()).unwrap();
     let mut m = forceps_track::matcher::StripMatcher::new(&p).unwrap();
     m.widen_for_first_frame(layout.left.width).unwrap();
     let bx = forceps_track::geometry::BoxPx::new(b.x as f64, b.y as f64, b.width as f64, b.height as f64);

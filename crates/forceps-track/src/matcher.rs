@@ -34,6 +34,14 @@ pub struct StripParams {
     pub regrow_at_frac: f64,
     /// Rows/columns of context around the strip beyond the matcher's own windows, px.
     pub context_px: i32,
+    /// A window whose longer side exceeds this many px is matched at a lower resolution, so
+    /// that its longer side is at most this there (the scale a power of 2^(1/4), on top of
+    /// the set's `prefilter.scale`); its disparity is brought back to full resolution for the
+    /// tip rule (0: always at the set's own resolution).
+    pub max_window_px: u32,
+    /// ... but never below this share of the set's resolution (0.25..=1), so that a thin
+    /// jaw keeps a few matcher blocks across.
+    pub min_window_scale: f64,
 }
 
 impl Default for StripParams {
@@ -79,6 +87,8 @@ pub struct StripMatcher {
     inner: Matcher,
     /// `num_disparities` of the parameter set as given (the smallest range used).
     base_num: i32,
+    /// `prefilter.scale` of the parameter set as given (the finest resolution used).
+    base_scale: f64,
     rule: StripParams,
 }
 
@@ -100,19 +110,50 @@ impl StripMatcher {
         p.post.fill_holes = false;
         Ok(Self {
             base_num: p.matcher.num_disparities,
+            base_scale: p.prefilter.scale.min(1.0),
             inner: Matcher::new(&p)?,
             rule: rule.clone(),
         })
+    }
+
+    /// The resolution a window of `w x h` full-resolution px is matched at, as a share of
+    /// the set's own: 1, or the largest power of 2^(1/4) that brings the longer side to at
+    /// most [`StripParams::max_window_px`], but not below [`StripParams::min_window_scale`].
+    pub fn window_level(&self, w: f64, h: f64) -> f64 {
+        let max = f64::from(self.rule.max_window_px);
+        let longer = w.max(h) * self.base_scale;
+        if max <= 0.0 || longer <= max {
+            return 1.0;
+        }
+        let quarters = (4.0 * (longer / max).log2()).ceil();
+        (-quarters / 4.0).exp2().max(self.rule.min_window_scale).min(1.0)
+    }
+
+    /// Match the next strips at the resolution [`StripMatcher::window_level`] gives for a
+    /// window of `w x h` px (the matcher is rebuilt only when that resolution changes).
+    pub fn fit_scale_to(&mut self, w: f64, h: f64) -> Result<(), TrackError> {
+        // (stereo-depth matches at a quarter of the resolution at the least)
+        let scale = (self.base_scale * self.window_level(w, h)).max(self.base_scale.min(0.25));
+        if scale != self.inner.params().prefilter.scale.min(1.0) {
+            let mut p = self.inner.params().clone();
+            p.prefilter.scale = scale;
+            self.inner = Matcher::new(&p)?;
+        }
+        Ok(())
     }
 
     pub fn params(&self) -> &DepthParams {
         self.inner.params()
     }
 
-    /// Disparities searched to the left of a pixel: `min_disparity + num_disparities`.
+    /// Disparities searched to the left of a pixel, full-resolution px: `min_disparity +
+    /// num_disparities`, or with `prefilter.scale` below 1 the range OpenCV searches at that
+    /// scale (rounded up to 16 there) brought back to full resolution.
     pub fn search_range_px(&self) -> i32 {
-        let m = &self.inner.params().matcher;
-        (m.min_disparity + m.num_disparities).max(0)
+        let p = self.inner.params();
+        let (lo, num) = p.matching_range();
+        let scale = p.prefilter.scale.min(1.0);
+        (f64::from(lo + num) / scale).ceil().max(0.0) as i32
     }
 
     fn set_num(&mut self, num: i32) -> Result<(), TrackError> {
@@ -145,8 +186,9 @@ impl StripMatcher {
     /// and bilateral windows, and `context_px` of smoothing context).
     pub fn margin_px(&self) -> i32 {
         let p = self.inner.params();
-        p.matcher.block_size / 2
-            + p.post.median_size.max(0) / 2
+        // The block and the median work at the matching scale: their reach grows by 1 / scale.
+        let scaled = f64::from(p.matcher.block_size / 2 + p.post.median_size.max(0) / 2);
+        (scaled / p.prefilter.scale.min(1.0)).ceil() as i32
             + p.prefilter.bilateral_diameter.max(0) / 2
             + self.rule.context_px
     }
@@ -244,6 +286,123 @@ mod tests {
         assert_eq!(m.params().matcher.num_disparities, 144.max(base));
         m.fit_to(130.0, false).unwrap();
         assert_eq!(m.params().matcher.num_disparities, 208.max(base));
+    }
+
+    /// A textured colour view `w x h` and its right view: the same shifted `shift` px left
+    /// (disparity `shift` everywhere).
+    fn shifted_pair(w: i32, h: i32, shift: f64) -> (Mat, Mat) {
+        use opencv::core::{Size, BORDER_REPLICATE};
+        use opencv::imgproc;
+        opencv::core::set_rng_seed(11).unwrap();
+        let mut noise =
+            Mat::new_rows_cols_with_default(h, w, opencv::core::CV_8UC1, Scalar::all(0.0)).unwrap();
+        opencv::core::randu(&mut noise, &Scalar::all(0.0), &Scalar::all(255.0)).unwrap();
+        let mut grey = Mat::default();
+        imgproc::gaussian_blur(&noise, &mut grey, Size::new(5, 5), 1.2, 0.0, BORDER_REPLICATE).unwrap();
+        let mut left = Mat::default();
+        imgproc::cvt_color_def(&grey, &mut left, imgproc::COLOR_GRAY2BGR).unwrap();
+        let m = Mat::from_slice_2d(&[[1.0f64, 0.0, -shift], [0.0, 1.0, 0.0]]).unwrap();
+        let mut right = Mat::default();
+        imgproc::warp_affine(
+            &left,
+            &mut right,
+            &m,
+            Size::new(w, h),
+            imgproc::INTER_LINEAR,
+            BORDER_REPLICATE,
+            Scalar::default(),
+        )
+        .unwrap();
+        (left, right)
+    }
+
+    #[test]
+    fn a_large_window_is_matched_at_a_lower_resolution() {
+        let p = StripParams::default().depth_params(None).unwrap();
+        let rule = StripParams {
+            max_window_px: 128,
+            min_window_scale: 0.25,
+            ..StripParams::default()
+        };
+        let m = StripMatcher::with_rule(&p, &rule).unwrap();
+        assert_eq!(m.window_level(128.0, 90.0), 1.0);
+        assert_eq!(m.window_level(100.0, 256.0), 0.5);
+        for side in [129.0, 200.0, 300.0, 500.0] {
+            let level = m.window_level(side, side);
+            // At most max_window_px there, and within a quarter octave of it.
+            assert!(
+                level * side <= 128.0 + 1e-9 && level * side > 128.0 * (-0.25f64).exp2(),
+                "{side}: {level}"
+            );
+        }
+        assert_eq!(m.window_level(5000.0, 5000.0), 0.25);
+        let floored = StripParams {
+            min_window_scale: 0.5,
+            ..rule
+        };
+        assert_eq!(
+            StripMatcher::with_rule(&p, &floored)
+                .unwrap()
+                .window_level(300.0, 300.0),
+            0.5
+        );
+        let never = StripParams {
+            max_window_px: 0,
+            ..StripParams::default()
+        };
+        assert_eq!(
+            StripMatcher::with_rule(&p, &never)
+                .unwrap()
+                .window_level(5000.0, 5000.0),
+            1.0
+        );
+    }
+
+    #[test]
+    fn a_window_matched_at_a_lower_resolution_keeps_its_left_columns_and_its_disparity() {
+        // The strip must hold the range OpenCV searches at the lower resolution (rounded up
+        // to 16 there, so more than the full-resolution range / 2 at half size): else the
+        // box's first columns have no disparity.
+        let (left, right) = shifted_pair(480, 400, 70.0);
+        let p = StripParams::default().depth_params(None).unwrap();
+        let rule = StripParams {
+            max_window_px: 128,
+            min_window_scale: 0.25,
+            ..StripParams::default()
+        };
+        let mut m = StripMatcher::with_rule(&p, &rule).unwrap();
+        m.fit_to(70.0, true).unwrap();
+        assert_eq!(m.params().matcher.num_disparities, 112);
+        let window = crate::geometry::BoxPx::new(150.0, 60.0, 256.0, 256.0);
+        m.fit_scale_to(window.w, window.h).unwrap();
+        assert_eq!(m.params().prefilter.scale, 0.5);
+        assert_eq!(m.search_range_px(), 128, "64 disparities searched at half size");
+        let size = camera_model::ImageSize {
+            width: 480,
+            height: 400,
+        };
+        let strip = crate::geometry::Strip::plan(window, size, m.search_range_px(), m.margin_px()).unwrap();
+        assert_eq!(strip.pad_left, 0);
+        let l = strip_of(&left, strip.rect, strip.pad_left).unwrap();
+        let r = strip_of(&right, strip.rect, strip.pad_left).unwrap();
+        let (disp, _) = m.compute(&l, &r).unwrap();
+        let bis = strip.box_in_strip;
+        let values = float_values_in(&disp, bis).unwrap();
+        let (w, h) = (bis.width as usize, bis.height as usize);
+        for u in 0..4 {
+            let valid = (0..h).filter(|v| values[v * w + u].is_finite()).count();
+            assert!(valid as f64 >= 0.8 * h as f64, "column {u}: {valid} of {h} valid");
+        }
+        let mut good: Vec<f32> = values.iter().copied().filter(|d| d.is_finite()).collect();
+        assert!(
+            good.len() as f64 >= 0.9 * (w * h) as f64,
+            "{} of {}",
+            good.len(),
+            w * h
+        );
+        good.sort_by(f32::total_cmp);
+        let median = good[good.len() / 2];
+        assert!((median - 70.0).abs() <= 1.0, "median disparity {median}");
     }
 
     #[test]

@@ -17,11 +17,13 @@ use crate::tip::{estimate_tip_near, ExpectedPlane, TipEstimate, TipParams};
 /// The tip found in one window, view pixels: estimate, `u`, `v`.
 pub(crate) type Measured = (TipEstimate, f64, f64);
 
-/// A measurement and its stage times, ms: disparity total, its prefilter, match and post
-/// parts, and the tip rule.
+/// A measurement, its stage times, ms (disparity total, its prefilter, match and post
+/// parts, and the tip rule), and the resolution the strip was matched at (share of the
+/// matcher set's own, [`StripMatcher::window_level`]).
 pub(crate) struct Measurement {
     pub(crate) tip: Option<Measured>,
     pub(crate) times: [f64; 5],
+    pub(crate) scale: f64,
 }
 
 /// Two windows agree when their centres are within `agree_frac` (`measure.agree_frac`) of
@@ -46,8 +48,14 @@ pub(crate) fn measure_window(
 ) -> Result<Measurement, TrackError> {
     let t = Instant::now();
     let mut times = [0.0; 5];
+    matcher.fit_scale_to(window.w, window.h)?;
+    let scale = matcher.window_level(window.w, window.h);
     let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
-        return Ok(Measurement { tip: None, times });
+        return Ok(Measurement {
+            tip: None,
+            times,
+            scale,
+        });
     };
     let l = strip_of(left, strip.rect, strip.pad_left)?;
     let mut r = rectifier.right_part(right_raw, strip.rect)?;
@@ -100,5 +108,5 @@ pub(crate) fn measure_window(
         }
         (e, e.tip_u + du, e.tip_v + dv)
     });
-    Ok(Measurement { tip, times })
+    Ok(Measurement { tip, times, scale })
 }

@@ -202,6 +202,11 @@ pub struct Summary {
     /// Frames whose tip came from a window grown because a jaw had opened past the first one
     /// (`measure.regrow`).
     pub regrown_measurements: usize,
+    /// Measurements whose window was longer than `matcher.max_window_px`, so matched at a
+    /// lower resolution, and the lowest resolution used (share of the depth parameter set's
+    /// own; 1 when every window was matched at it).
+    pub coarse_measurements: usize,
+    pub lowest_match_scale: f64,
     /// Where the time went, ms per frame (tracking and disparity overlap in time).
     pub timing_ms_per_frame: Timing,
 }

@@ -50,6 +50,10 @@ pub enum ParamsError {
 pub struct TrackTable {
     /// Width of the downscaled left view the tracker runs on, px (`--track-width` overrides).
     pub width_px: u32,
+    /// The tracking image is made narrower than `width_px` when the first box's longer side
+    /// would be longer than this there, so that the tracker's cost does not grow with the
+    /// box (never so narrow that the box's shorter side falls below 16 px; 0: never).
+    pub max_box_px: u32,
 }
 
 /// The `[measure]` table: where the tip is measured.
@@ -156,6 +160,14 @@ impl TrackParams {
         let check = Check { origin };
         let (t, m, p, h) = (&self.track, &self.measure, &self.tip, &self.health);
         check.int("track.width_px", t.width_px, 16, 100_000)?;
+        check.int("track.max_box_px", t.max_box_px, 0, 100_000)?;
+        if (1..16).contains(&t.max_box_px) {
+            return check.bad(
+                "track.max_box_px",
+                t.max_box_px.to_string(),
+                "0 (never) or at least 16 px: a tracker needs a box of a few cells",
+            );
+        }
         check.real("measure.growth", m.growth, 1.0, 4.0)?;
         check.share_open("measure.agree_frac", m.agree_frac)?;
         check.real("measure.regrow", m.regrow, 1.0, 4.0)?;
@@ -228,6 +240,15 @@ impl TrackParams {
         check.real("matcher.range_per_disparity", m.range_per_disparity, 1.0, 10.0)?;
         check.share_open("matcher.regrow_at_frac", m.regrow_at_frac)?;
         check.int("matcher.context_px", m.context_px, 0, 256)?;
+        check.int("matcher.max_window_px", m.max_window_px, 0, 100_000)?;
+        check.real("matcher.min_window_scale", m.min_window_scale, 0.25, 1.0)?;
+        if (1..32).contains(&m.max_window_px) {
+            return check.bad(
+                "matcher.max_window_px",
+                m.max_window_px.to_string(),
+                "0 (never downscale) or at least 32 px: a smaller window leaves the matcher too few pixels",
+            );
+        }
         Ok(())
     }
 
@@ -302,7 +323,10 @@ mod tests {
     fn old_defaults() -> TrackParams {
         TrackParams {
             description: String::new(),
-            track: TrackTable { width_px: 600 },
+            track: TrackTable {
+                width_px: 600,
+                max_box_px: 96,
+            },
             measure: MeasureParams {
                 growth: 1.25,
                 agree_frac: 0.2,
@@ -315,6 +339,8 @@ mod tests {
                 range_per_disparity: 1.5,
                 regrow_at_frac: 0.8,
                 context_px: 8,
+                max_window_px: 192,
+                min_window_scale: 0.5,
             },
             tip: TipParams {
                 min_valid_px: 16,

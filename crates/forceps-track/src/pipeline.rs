@@ -4,6 +4,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use camera_model::ImageSize;
 use opencv::core::{Mat, Size};
 
 use crate::annotate::Annotator;
@@ -30,6 +31,25 @@ pub fn request_stop() {
 /// asserts on a 1x1 box and MIL's feature sampling never ends on a 4x4 one (5x5 starts);
 /// 8 px keeps a margin.
 pub const MIN_TRACK_BOX_PX: f64 = 8.0;
+
+/// The tracking image's width: `track.width_px`, narrower when the first box's longer side
+/// would exceed `track.max_box_px` there (the box's shorter side kept at 16 px or more).
+pub fn tracking_width(view: ImageSize, initial: BoxPx, t: &crate::params::TrackTable) -> u32 {
+    let longer = initial.w.max(initial.h);
+    let shorter = initial.w.min(initial.h);
+    if t.max_box_px == 0 || longer <= 0.0 || shorter <= 0.0 {
+        return t.width_px;
+    }
+    let vw = f64::from(view.width);
+    let cap = vw * f64::from(t.max_box_px) / longer;
+    let floor = vw * 2.0 * MIN_TRACK_BOX_PX / shorter;
+    let cap = cap.max(floor).ceil();
+    if cap < f64::from(t.width_px) {
+        cap as u32
+    } else {
+        t.width_px
+    }
+}
 
 /// What a finished run returns.
 #[derive(Debug, Clone)]
@@ -111,7 +131,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     s.matcher
         .check_image(view.width as i32, view.height as i32)
         .map_err(TrackError::from)?;
-    let map = ScaleMap::for_width(view, s.params.track.width_px)?;
+    let map = ScaleMap::for_width(view, tracking_width(view, initial, &s.params.track))?;
     let small = map.to_small(initial);
     if small.w < MIN_TRACK_BOX_PX || small.h < MIN_TRACK_BOX_PX {
         return Err(TrackError::invalid(
@@ -369,4 +389,37 @@ fn select_box(left: &Mat) -> Result<BoxPx, TrackError> {
         return Err(TrackError::invalid("--bbox", "no box was drawn"));
     }
     Ok(BoxPx::from_rect(r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::TrackTable;
+
+    #[test]
+    fn a_large_first_box_narrows_the_tracking_image_and_a_small_one_does_not() {
+        let view = ImageSize {
+            width: 1200,
+            height: 750,
+        };
+        let t = TrackTable {
+            width_px: 600,
+            max_box_px: 96,
+        };
+        // 150 px is 75 px in the 600 px image: kept.
+        assert_eq!(tracking_width(view, BoxPx::new(0.0, 0.0, 150.0, 120.0), &t), 600);
+        // 300 px would be 150 px there: the image narrows until it is 96.
+        let w = tracking_width(view, BoxPx::new(0.0, 0.0, 300.0, 300.0), &t);
+        assert_eq!(w, 384);
+        assert!((300.0 * f64::from(w) / 1200.0 - 96.0).abs() < 1.0);
+        // A long thin box keeps its shorter side at 16 px or more.
+        let w = tracking_width(view, BoxPx::new(0.0, 0.0, 600.0, 40.0), &t);
+        assert!(40.0 * f64::from(w) / 1200.0 >= 16.0 - 1e-9, "{w}");
+        // 0: never.
+        let off = TrackTable { max_box_px: 0, ..t };
+        assert_eq!(
+            tracking_width(view, BoxPx::new(0.0, 0.0, 900.0, 700.0), &off),
+            600
+        );
+    }
 }

@@ -57,6 +57,10 @@ pub(crate) struct Session<'a> {
     pub(crate) parallel_hits: usize,
     /// Frames whose tip came from a grown window (`measure.regrow`).
     pub(crate) regrown: usize,
+    /// Measurements matched below the set's resolution (`matcher.max_window_px`), and the
+    /// lowest resolution used (share of the set's).
+    pub(crate) coarse: usize,
+    pub(crate) lowest_scale: f64,
     pub(crate) timing: Timing,
 }
 
@@ -140,6 +144,8 @@ impl<'a> Session<'a> {
             last_box_size: None,
             parallel_hits: 0,
             regrown: 0,
+            coarse: 0,
+            lowest_scale: 1.0,
             timing: Timing {
                 decode: decode0_ms,
                 ..Timing::default()
@@ -549,6 +555,10 @@ impl<'a> Session<'a> {
         t.disparity_match += m.times[2];
         t.disparity_post += m.times[3];
         t.tip_and_health += m.times[4];
+        if m.scale < 1.0 {
+            self.coarse += 1;
+            self.lowest_scale = self.lowest_scale.min(m.scale);
+        }
         m.tip
     }
 
@@ -626,6 +636,8 @@ impl<'a> Session<'a> {
             error: None,
             parallel_measurements: self.parallel_hits,
             regrown_measurements: self.regrown,
+            coarse_measurements: self.coarse,
+            lowest_match_scale: self.lowest_scale,
             timing_ms_per_frame: Timing {
                 decode: t.decode / n,
                 rectify_and_resize: t.rectify_and_resize / n,

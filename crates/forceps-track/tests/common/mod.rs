@@ -107,9 +107,24 @@ pub fn track_rendered_video(
     seed: u64,
     centre: impl Fn(&stereo_synth::video::FrameTruth) -> (f64, f64),
 ) -> (Vec<stereo_synth::video::FrameTruth>, Vec<CsvRow>) {
+    track_rendered_video_boxed(dir, scene, seed, centre, 1.0)
+}
+
+/// [`track_rendered_video`] with the first box `box_factor` times the jaw box's size.
+pub fn track_rendered_video_boxed(
+    dir: &Path,
+    scene: &stereo_synth::video::VideoScene,
+    seed: u64,
+    centre: impl Fn(&stereo_synth::video::FrameTruth) -> (f64, f64),
+    box_factor: f64,
+) -> (Vec<stereo_synth::video::FrameTruth>, Vec<CsvRow>) {
     let truth = stereo_synth::video::write_video(dir, scene, seed).unwrap();
     let t0 = &truth[0];
     let [_, _, w, h] = t0.jaw_box;
+    let (w, h) = (
+        (f64::from(w) * box_factor).round() as i32,
+        (f64::from(h) * box_factor).round() as i32,
+    );
     let (cu, cv) = centre(t0);
     let bx = (cu + 0.5 - f64::from(w) / 2.0).round() as i32;
     let by = (cv + 0.5 - f64::from(h) / 2.0).round() as i32;
