@@ -54,6 +54,9 @@ pub struct TrackTable {
     /// would be longer than this there, so that the tracker's cost does not grow with the
     /// box (never so narrow that the box's shorter side falls below 16 px; 0: never).
     pub max_box_px: u32,
+    /// CSRT scales its patch (the box padded 3x, tracking-image pixels) down to this side
+    /// when it is larger, which bounds its cost (OpenCV's default: 200).
+    pub csrt_template_px: f32,
 }
 
 /// The `[measure]` table: where the tip is measured.
@@ -161,6 +164,12 @@ impl TrackParams {
         let (t, m, p, h) = (&self.track, &self.measure, &self.tip, &self.health);
         check.int("track.width_px", t.width_px, 16, 100_000)?;
         check.int("track.max_box_px", t.max_box_px, 0, 100_000)?;
+        check.real(
+            "track.csrt_template_px",
+            f64::from(t.csrt_template_px),
+            32.0,
+            1000.0,
+        )?;
         if (1..16).contains(&t.max_box_px) {
             return check.bad(
                 "track.max_box_px",
@@ -326,6 +335,7 @@ mod tests {
             track: TrackTable {
                 width_px: 600,
                 max_box_px: 96,
+                csrt_template_px: 200.0,
             },
             measure: MeasureParams {
                 growth: 1.25,

@@ -217,7 +217,8 @@ impl<'a> Session<'a> {
         let expected = self.expected_plane();
         let (matcher, rectifier, view, tip) =
             (&mut self.matcher, &self.rectifier, self.view, &self.s.params.tip);
-        let (tracker, map, kind) = (&mut self.tracker, self.map, self.s.tracker);
+        let (tracker, map) = (&mut self.tracker, self.map);
+        let kind = (self.s.tracker, self.s.params.track.csrt_template_px);
         let (left, right): (&Mat, &Mat) = (&views.left, &f.right);
         let start = (f.index == 0).then(|| map.to_small(initial));
         let (tracked, track_ms, pre) = std::thread::scope(|sc| {
@@ -382,7 +383,12 @@ impl<'a> Session<'a> {
         if score < h.reacquire_min_score {
             return Ok(None);
         }
-        self.tracker = Some(Tracker2d::start(self.s.tracker, small, found.to_rect_round())?);
+        self.tracker = Some(Tracker2d::start(
+            self.s.tracker,
+            self.s.params.track.csrt_template_px,
+            small,
+            found.to_rect_round(),
+        )?);
         self.health.reset();
         if let Some(sm) = self.smoother.as_mut() {
             sm.reset();
@@ -657,13 +663,13 @@ impl<'a> Session<'a> {
 /// its box into `small` (`ok: false` and no box without a tracker, after a loss).
 fn follow(
     tracker: &mut Option<Tracker2d>,
-    kind: TrackerKind,
+    (kind, csrt_template_px): (TrackerKind, f32),
     small: &Mat,
     start: Option<BoxPx>,
 ) -> Result<Tracked, TrackError> {
     if let Some(b) = start {
         let r = b.to_rect_round();
-        *tracker = Some(Tracker2d::start(kind, small, r)?);
+        *tracker = Some(Tracker2d::start(kind, csrt_template_px, small, r)?);
         return Ok(Tracked {
             ok: true,
             box_small: Some(BoxPx::from_rect(r)),

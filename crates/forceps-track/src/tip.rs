@@ -295,18 +295,19 @@ pub fn estimate_tip_near(
             .filter(|&(u, v, d)| is_valid(d) && keep(u, v, d))
             .collect()
     };
-    let mut pts = pixels(&|_, _, d| d >= lower);
-    if let (Some(e), true, false) = (expected, p.band_frac > 0.0, first_frame) {
-        let banded = pixels(&|u, v, d| {
-            let want = e.abc[0] + e.abc[1] * (u - e.u0) + e.abc[2] * (v - e.v0);
-            (f64::from(d) - want).abs() <= (p.band_frac * want).max(f64::from(p.min_gap_px))
-        });
-        // Too few pixels where the instrument was expected (it moved in depth faster than the
-        // band allows, or left the window): the near class stands.
-        if banded.len() >= p.min_valid_px.max(e.min_px) {
-            pts = banded;
+    let banded = match (expected, p.band_frac > 0.0, first_frame) {
+        (Some(e), true, false) => {
+            let banded = pixels(&|u, v, d| {
+                let want = e.abc[0] + e.abc[1] * (u - e.u0) + e.abc[2] * (v - e.v0);
+                (f64::from(d) - want).abs() <= (p.band_frac * want).max(f64::from(p.min_gap_px))
+            });
+            // Too few pixels where the instrument was expected (it moved in depth faster than
+            // the band allows, or left the window): the near class stands.
+            Some(banded).filter(|b| b.len() >= p.min_valid_px.max(e.min_px))
         }
-    }
+        _ => None,
+    };
+    let mut pts = banded.unwrap_or_else(|| pixels(&|_, _, d| d >= lower));
     if pts.is_empty() {
         return None;
     }

@@ -30,12 +30,20 @@ pub struct Tracker2d {
 
 impl Tracker2d {
     /// Create a tracker and initialise it on `image` with `rect` (tracking-image pixels).
-    pub fn start(kind: TrackerKind, image: &Mat, rect: Rect) -> Result<Self, TrackError> {
+    /// `csrt_template_px`: the side CSRT scales its patch (the box padded 3x) down to when the
+    /// patch is larger (`track.csrt_template_px`; OpenCV's default is 200).
+    pub fn start(
+        kind: TrackerKind,
+        csrt_template_px: f32,
+        image: &Mat,
+        rect: Rect,
+    ) -> Result<Self, TrackError> {
         let mut inner: Ptr<video::Tracker> = match kind {
             TrackerKind::Csrt => {
-                let params = cv(tracking::TrackerCSRT_Params::default(), || {
+                let mut params = cv(tracking::TrackerCSRT_Params::default(), || {
                     "CSRT parameters".into()
                 })?;
+                params.set_template_size(csrt_template_px);
                 cv(tracking::TrackerCSRT::create(&params), || {
                     "creating the CSRT tracker".into()
                 })?
@@ -231,7 +239,7 @@ mod tests {
     fn each_tracker_follows_a_moving_object() {
         const TOL_PX: f64 = 4.0;
         for kind in [TrackerKind::Csrt, TrackerKind::Kcf, TrackerKind::Mil] {
-            let mut t = Tracker2d::start(kind, &scene(0), Rect::new(110, 88, 44, 36)).unwrap();
+            let mut t = Tracker2d::start(kind, 200.0, &scene(0), Rect::new(110, 88, 44, 36)).unwrap();
             let mut last = (true, Rect::default());
             for dx in 1..=10 {
                 last = t.update(&scene(2 * dx)).unwrap();
