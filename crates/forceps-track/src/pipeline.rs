@@ -32,10 +32,8 @@ pub fn request_stop() {
 /// 8 px keeps a margin.
 pub const MIN_TRACK_BOX_PX: f64 = 8.0;
 
-/// The tracking image's width: `track.width_px`, or narrower when the first box's longer
-/// side would exceed `track.max_box_px` there: then the view's width over a whole number, so
-/// that `INTER_AREA` averages whole blocks of pixels, the largest such width that keeps the
-/// box within `max_box_px` (but the box's shorter side at 16 px or more).
+/// The tracking image's width: `track.width_px`, narrower when the first box's longer side
+/// would exceed `track.max_box_px` there (the box's shorter side kept at 16 px or more).
 pub fn tracking_width(view: ImageSize, initial: BoxPx, t: &crate::params::TrackTable) -> u32 {
     let longer = initial.w.max(initial.h);
     let shorter = initial.w.min(initial.h);
@@ -45,15 +43,12 @@ pub fn tracking_width(view: ImageSize, initial: BoxPx, t: &crate::params::TrackT
     let vw = f64::from(view.width);
     let cap = vw * f64::from(t.max_box_px) / longer;
     let floor = vw * 2.0 * MIN_TRACK_BOX_PX / shorter;
-    if cap.max(floor) >= f64::from(t.width_px) {
-        return t.width_px;
-    }
-    let k = if floor >= cap {
-        (vw / floor).floor().max(1.0)
+    let cap = cap.max(floor).ceil();
+    if cap < f64::from(t.width_px) {
+        cap as u32
     } else {
-        (vw / cap).ceil()
-    };
-    ((vw / k).round() as u32).min(t.width_px)
+        t.width_px
+    }
 }
 
 /// What a finished run returns.
@@ -414,12 +409,10 @@ mod tests {
         };
         // 150 px is 75 px in the 600 px image: kept.
         assert_eq!(tracking_width(view, BoxPx::new(0.0, 0.0, 150.0, 120.0), &t), 600);
-        // 300 px would be 150 px there: the image narrows to a quarter of the view, where
-        // the box is 75 px (a third, 400 px, would give 100).
+        // 300 px would be 150 px there: the image narrows until it is 96.
         let w = tracking_width(view, BoxPx::new(0.0, 0.0, 300.0, 300.0), &t);
-        assert_eq!(w, 300);
-        // 240 px: a third of the view, 80 px there.
-        assert_eq!(tracking_width(view, BoxPx::new(0.0, 0.0, 240.0, 200.0), &t), 400);
+        assert_eq!(w, 384);
+        assert!((300.0 * f64::from(w) / 1200.0 - 96.0).abs() < 1.0);
         // A long thin box keeps its shorter side at 16 px or more.
         let w = tracking_width(view, BoxPx::new(0.0, 0.0, 600.0, 40.0), &t);
         assert!(40.0 * f64::from(w) / 1200.0 >= 16.0 - 1e-9, "{w}");
