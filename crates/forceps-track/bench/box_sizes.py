@@ -5,7 +5,8 @@ paper-style full-frame pipeline run beside it).
 
 For each kind and seed, the sweep's render (bench/sweep.py, reused when it is cached) is
 tracked from square first boxes of each side (--sides, centred on the first true tip and
-moved inside the view). Each run's CPU time (user + sys of the child process, so it does
+moved inside the view; box_off_tip_px says how far a moved box's centre is from the tip, which
+the tool takes as the user's point). Each run's CPU time (user + sys of the child process, so it does
 not depend on how busy the other core is) and the tool's own frame rate are taken, and its
 track is scored like the sweep's (tip within 10 px of the true tip). The paper pipeline
 (paper_pipeline.py --fixed) runs on the first seed of each kind at every side, alternating
@@ -25,6 +26,7 @@ import argparse
 import csv
 import datetime
 import json
+import math
 import os
 import resource
 import statistics
@@ -43,21 +45,23 @@ def child_cpu_s():
     return r.ru_utime + r.ru_stime
 
 
-def first_tip(video_dir):
+def first_tip_and_view(video_dir):
+    """The first true tip (u, v) and the left view's size (w, h) of a render."""
     with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
         row = next(csv.DictReader(f))
-    return float(row["tip_u"]), float(row["tip_v"])
-
-
-def square_box(video_dir, side):
-    """A `side` px square centred on the first true tip, moved inside the left view."""
-    u, v = first_tip(video_dir)
     with open(os.path.join(video_dir, "layout.toml"), "rb") as f:
         lay = tomllib.load(f)
-    w, h = lay["left"]["width"], lay["left"]["height"]
+    return (float(row["tip_u"]), float(row["tip_v"])), (lay["left"]["width"], lay["left"]["height"])
+
+
+def square_box(tip, view, side):
+    """A `side` px square centred on `tip`, moved inside the view, and how far its centre is
+    from the tip then (px): the tool takes the box centre as the user's point."""
+    (u, v), (w, h) = tip, view
     x = min(max(round(u - side / 2), 0), w - side)
     y = min(max(round(v - side / 2), 0), h - side)
-    return f"{x},{y},{side},{side}"
+    off = math.hypot(x + side / 2 - 0.5 - u, y + side / 2 - 0.5 - v)
+    return f"{x},{y},{side},{side}", off
 
 
 def main():
@@ -83,8 +87,9 @@ def main():
         for seed in range(a.first_seed, a.first_seed + a.seeds):
             vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x1")
             sweep.render(synth, vd, kind, seed, a.frames, 1.0)
+            tip, view = first_tip_and_view(vd)
             for side in sides:
-                bbox = square_box(vd, side)
+                bbox, off_tip = square_box(tip, view, side)
                 track = f"{vd}-box{side}.csv"
                 c0 = child_cpu_s()
                 p = subprocess.run(
@@ -98,7 +103,7 @@ def main():
                     runs.append({"kind": kind, "seed": seed, "side": side, "error": p.stderr.strip()})
                     continue
                 e = sweep.evaluate(vd, track, 1.0)
-                e.update(kind=kind, seed=seed, side=side, box_px=bbox,
+                e.update(kind=kind, seed=seed, side=side, box_px=bbox, box_off_tip_px=off_tip,
                          fps=json.load(open(track[:-4] + ".json"))["frames_per_s"],
                          cpu_ms_per_frame=1e3 * cpu / max(e["frames"], 1))
                 if seed == a.first_seed:

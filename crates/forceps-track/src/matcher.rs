@@ -130,16 +130,18 @@ impl StripMatcher {
     }
 
     /// Match the next strips at the resolution [`StripMatcher::window_level`] gives for a
-    /// window of `w x h` px (the matcher is rebuilt only when that resolution changes).
-    pub fn fit_scale_to(&mut self, w: f64, h: f64) -> Result<(), TrackError> {
+    /// window of `w x h` px (the matcher is rebuilt only when that resolution changes);
+    /// returns that level.
+    pub fn fit_scale_to(&mut self, w: f64, h: f64) -> Result<f64, TrackError> {
+        let level = self.window_level(w, h);
         // (stereo-depth matches at a quarter of the resolution at the least)
-        let scale = (self.base_scale * self.window_level(w, h)).max(self.base_scale.min(0.25));
+        let scale = (self.base_scale * level).max(self.base_scale.min(0.25));
         if scale != self.inner.params().prefilter.scale.min(1.0) {
             let mut p = self.inner.params().clone();
             p.prefilter.scale = scale;
             self.inner = Matcher::new(&p)?;
         }
-        Ok(())
+        Ok(level)
     }
 
     pub fn params(&self) -> &DepthParams {

@@ -48,8 +48,7 @@ pub(crate) fn measure_window(
 ) -> Result<Measurement, TrackError> {
     let t = Instant::now();
     let mut times = [0.0; 5];
-    matcher.fit_scale_to(window.w, window.h)?;
-    let scale = matcher.window_level(window.w, window.h);
+    let scale = matcher.fit_scale_to(window.w, window.h)?;
     let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
         return Ok(Measurement {
             tip: None,
@@ -75,6 +74,7 @@ pub(crate) fn measure_window(
     } else {
         None
     };
+    // The box's origin in view pixels.
     let (ox, oy) = (
         f64::from(strip.rect.x - strip.pad_left + bis.x),
         f64::from(strip.rect.y + bis.y),
@@ -92,21 +92,17 @@ pub(crate) fn measure_window(
     );
     times[4] = t.elapsed().as_secs_f64() * 1e3;
     let tip = est.map(|mut e| {
-        let (du, dv) = (
-            f64::from(strip.rect.x - strip.pad_left + bis.x),
-            f64::from(strip.rect.y + bis.y),
-        );
         // The end point and the jaw ends in view pixels too (the estimate's tip stays in
         // window pixels).
-        e.end_u += du;
-        e.end_v += dv;
+        e.end_u += ox;
+        e.end_v += oy;
         if let Some(j) = e.jaw_ends.as_mut() {
             for p in j {
-                p.0 += du;
-                p.1 += dv;
+                p.0 += ox;
+                p.1 += oy;
             }
         }
-        (e, e.tip_u + du, e.tip_v + dv)
+        (e, e.tip_u + ox, e.tip_v + oy)
     });
     Ok(Measurement { tip, times, scale })
 }

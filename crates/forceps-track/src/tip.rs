@@ -259,6 +259,11 @@ pub struct ExpectedPlane {
 }
 
 impl ExpectedPlane {
+    /// The expected disparity at box pixel `(u, v)`.
+    pub fn at(&self, u: f64, v: f64) -> f64 {
+        self.abc[0] + self.abc[1] * (u - self.u0) + self.abc[2] * (v - self.v0)
+    }
+
     /// The same plane with its reference point moved by `(du, dv)` px.
     pub fn moved(self, du: f64, dv: f64) -> Self {
         Self {
@@ -298,7 +303,7 @@ pub fn estimate_tip_near(
     let banded = match (expected, p.band_frac > 0.0, first_frame) {
         (Some(e), true, false) => {
             let banded = pixels(&|u, v, d| {
-                let want = e.abc[0] + e.abc[1] * (u - e.u0) + e.abc[2] * (v - e.v0);
+                let want = e.at(u, v);
                 (f64::from(d) - want).abs() <= (p.band_frac * want).max(f64::from(p.min_gap_px))
             });
             // Too few pixels where the instrument was expected (it moved in depth faster than
