@@ -6,7 +6,8 @@
 # rendered in the run), before the tune searches gained their restarts and ran at three seeds:
 # those now take about 50 min of it (eight searches, a budget of 9 min each), beside the
 # forceps-track sweeps and the stereo-slam disparity-offset analysis (about 8 min). Up to about
-# two hours on a busy machine.
+# two hours on a busy machine. The forceps-track sweeps through other optics render 200 more
+# videos the first time (about 25 min), and reuse them after.
 # The default Python peer is Debian's python3-opencv (the same OpenCV build as the tools),
 # installed here when missing; the pip wheel (opencv-contrib-python-headless, a newer OpenCV)
 # is set up in target/bench-venv (scripts/bench_wheel.sh) and each peer runs a second time on
@@ -30,6 +31,9 @@ BENCH_JSON="$PWD/docs/bench/circles.json" cargo run --release -q -p stereo-calib
 echo "## forceps-track"; PYTHON="${PYTHON:-/usr/bin/python3}" bash crates/forceps-track/bench/run.sh
 echo "## forceps-track on every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 3 --frames 40 --paper --json docs/bench/sweep.json
 echo "## forceps-track, 20 seeds of every instrument kind"; /usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --json docs/bench/sweep20.json
+echo "## forceps-track, the same scenes through other optics"
+/usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --focal-px 900 --baseline-mm 5 --json docs/bench/sweep_f900.json
+/usr/bin/python3 crates/forceps-track/bench/sweep.py --seeds 20 --frames 40 --focal-px 1400 --baseline-mm 4 --json docs/bench/sweep_f1400.json
 echo "## forceps-track: cost and accuracy against the box's size"; /usr/bin/python3 crates/forceps-track/bench/box_sizes.py --first-seed 2 --seeds 3 --frames 40 --json docs/bench/box_sizes.json
 echo "## forceps-track without calibration"; /usr/bin/python3 crates/forceps-track/bench/uncalibrated_sweep.py --seeds 5 --frames 30 --json docs/bench/uncalibrated.json
 echo "## stereo-synth"; bash crates/stereo-synth/bench/render_bench.sh

@@ -15,6 +15,7 @@ Usage: python3 scripts/bench_report.py [--check]   (from anywhere)
 test suite runs this, so a table typed over or a JSON committed without its tables fails).
 """
 import json
+import math
 import os
 import re
 import statistics
@@ -513,16 +514,21 @@ def calib_rendered_table(c):
     return "\n".join(lines)
 
 
-def sweep_table(w):
+def sweep_table(w, ref=None):
     """forceps-track over seeds of every instrument kind (crates/forceps-track/bench/sweep.py)."""
     runs = w["runs"]
     kinds = list(dict.fromkeys(r["kind"] for r in runs))
     kinds_arg = "" if len(kinds) == 5 else f" --kinds {','.join(kinds)}"
     size = "2600x1000 side by side" + ("" if w["scale"] == 1 else f" scaled by {w['scale']:g}")
+    optics = w.get("focal_px") is not None
+    optics_arg = f" --focal-px {w['focal_px']:g} --baseline-mm {w['baseline_mm']:g}" if optics else ""
+    if optics:
+        size += (f", rendered through a focal length of {w['focal_px']:g} px and a baseline of "
+                 f"{w['baseline_mm']:g} mm (the other tables: 1000 px, 5 mm)")
     lines = [
         f"Run {w['date']} on {w['cores']} cores (load average {w['load_before']:.1f} before, {w['load_after']:.1f} "
         f"after): `sweep.py --seeds {w['seeds']} --frames {w['frames']} --scale {w['scale']:g}"
-        f"{' --paper' if w['paper'] else ''}{kinds_arg}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
+        f"{' --paper' if w['paper'] else ''}{kinds_arg}{optics_arg}`, seeds {w['first_seed']}-{w['first_seed'] + w['seeds'] - 1} of each kind, "
         f"{size}, the true calibration; tip within 10 px (x scale) of the true tip; "
         + (f"\"vs paper\": the tool's frames/s over the paper-style pipeline's (`paper_pipeline.py --fixed`, OpenCV "
            f"{w['opencv_python']} Python) on the first seed's video in the same run. The machine is shared: frame rates "
@@ -559,7 +565,24 @@ def sweep_table(w):
         lines += ["", "Failed runs (forceps-track's error): " + "; ".join(
             f"{r['kind']} seed {r['seed']}: \"{r['error'].removeprefix('forceps-track: error: ').replace('`', '')}\""
             for r in failed) + "."]
+    if ref is not None:
+        lines += ["", paired_with(runs, ref)]
     return "\n".join(lines)
+
+
+def paired_with(runs, ref):
+    """The tip figure of `runs` against the same kinds and seeds in the sweep `ref`, video by video."""
+    base = {(r["kind"], r["seed"]): r["tip10"] for r in ref["runs"] if "error" not in r}
+    pairs = [(r["tip10"], base[(r["kind"], r["seed"])]) for r in runs
+             if "error" not in r and (r["kind"], r["seed"]) in base]
+    if len(pairs) < 2:
+        return "No video of this run is in the default optics' sweep (`sweep20.json`) to compare with."
+    d = [100 * (a - b) for a, b in pairs]
+    se = statistics.stdev(d) / math.sqrt(len(d))
+    return (f"Against the same scenes through the default optics (`sweep20.json`, video by video, "
+            f"{len(d)} videos): the tip within 10 px changed by {statistics.mean(d):+.1f} points on average "
+            f"(standard error {se:.1f}); {sum(x > 5 for x in d)} videos went up and {sum(x < -5 for x in d)} "
+            f"down by more than 5 points.")
 
 
 def median_worst(values, worst=max):
@@ -749,10 +772,12 @@ def main():
     if w:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "sweep", sweep_table(w))
         done.append("sweep")
-    w = load("sweep20")
-    if w:
-        replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "sweep20", sweep_table(w))
-        done.append("sweep20")
+    for name in ("sweep20", "sweep_f900", "sweep_f1400"):
+        w = load(name)
+        if w:
+            ref = load("sweep20") if name != "sweep20" else None
+            replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), name.replace("_", "-"), sweep_table(w, ref))
+            done.append(name)
     u = load("uncalibrated")
     if u:
         replace_block(os.path.join(ROOT, "docs", "forceps-track.md"), "uncalibrated", uncalibrated_table(u))

@@ -31,13 +31,16 @@ ratio.
 Usage, from the repository root (after cargo build --release -p stereo-synth -p forceps-track):
   /usr/bin/python3 crates/forceps-track/bench/sweep.py [--seeds 20] [--frames 60] [--scale 1.0]
       [--kinds grasper,hook] [--seed-list 1,6,7] [--track-params FILE] [--out target/forceps-sweep]
-      [--tool-args=ARGS] [--tag NAME] [--paper] [--json sweep.json]
+      [--tool-args=ARGS] [--tag NAME] [--paper] [--focal-px F --baseline-mm B] [--json sweep.json]
 --track-params runs the tool with another parameter set of its own (configs/forceps-default.toml
 is the shipped one) and names the tracks after the file, so that two sets are compared on the
 same renders; --seed-list takes those seeds instead of --first-seed/--seeds. --tool-args passes
 more options to forceps-track (for example --tool-args=--no-tip-offset) and --tag names the
 tracks (DIR-TAG.csv beside each render folder DIR instead of DIR.csv), so that runs do not
-overwrite each other.
+overwrite each other. --focal-px and --baseline-mm render the same scenes (the instrument's
+path, the finish and the nuisances are the seed's, in mm) through other optics, so that the
+instrument's size in pixels and its disparity differ from the defaults' (1000 px, 5 mm) that
+every other figure uses; those renders go to folders of their own (DIR-fF-bB).
 """
 import argparse
 import csv
@@ -78,12 +81,15 @@ def draw_nuisances(seed):
     return n
 
 
-def render(synth, out, kind, seed, frames, scale):
+def render(synth, out, kind, seed, frames, scale, optics=None):
+    """Render (or reuse) the seed's video in `out`; `optics`: (focal px, baseline mm) instead
+    of stereo-synth's defaults."""
     finish = FINISHES[seed % len(FINISHES)]
     nuis = draw_nuisances(seed)
     os.makedirs(out, exist_ok=True)
-    cfg = os.path.join(out, "..", f"scene-{kind}-{seed}.toml")
-    text = "[nuisances]\n" + "".join(f"{k} = {v}\n" for k, v in nuis.items())
+    cfg = os.path.join(out, "..", f"scene-{os.path.basename(out)}.toml")
+    text = "" if optics is None else f"focal_px = {optics[0]:.6g}\nbaseline_mm = {optics[1]:.6g}\n"
+    text += "[nuisances]\n" + "".join(f"{k} = {v}\n" for k, v in nuis.items())
     with open(cfg, "w") as f:
         f.write(text)
     # A video in `out` is reused only when it was rendered with these nuisances.
@@ -189,8 +195,15 @@ def main():
     ap.add_argument("--track-params", help="the tool's --track-params (default: its shipped set)")
     ap.add_argument("--tool-args", default="", help="more arguments for forceps-track, space-separated")
     ap.add_argument("--tag", default="", help="suffix of the track files (default: the --track-params file's name)")
+    ap.add_argument("--focal-px", type=float, help="render with this focal length (stereo-synth's default: 1000 px)")
+    ap.add_argument("--baseline-mm", type=float, help="... and this baseline (default 5 mm); both or neither")
     ap.add_argument("--json")
     a = ap.parse_args()
+    if (a.focal_px is None) != (a.baseline_mm is None):
+        sys.exit("--focal-px and --baseline-mm go together")
+    optics = None if a.focal_px is None else (a.focal_px, a.baseline_mm)
+    # Renders with other optics get their own folders (the defaults keep the old names).
+    suffix = "" if optics is None else f"-f{optics[0]:g}-b{optics[1]:g}"
     synth, tool = os.path.join(a.bin, "stereo-synth"), os.path.join(a.bin, "forceps-track")
     here = os.path.dirname(os.path.abspath(__file__))
     results = []
@@ -200,8 +213,8 @@ def main():
             sys.exit(f"--kinds: unknown kind {kind!r}, one of {', '.join(KINDS)}")
         seeds = [int(x) for x in a.seed_list.split(",")] if a.seed_list else range(a.first_seed, a.first_seed + a.seeds)
         for seed in seeds:
-            vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}")  # a render is reused only as made
-            finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale)
+            vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}{suffix}")  # a render is reused only as made
+            finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale, optics)
             bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
             params = ["--track-params", a.track_params] if a.track_params else []
             tag = "-" + os.path.splitext(os.path.basename(a.track_params))[0] if a.track_params else ""
@@ -244,6 +257,8 @@ def main():
         "first_seed": a.first_seed,
         "frames": a.frames,
         "scale": a.scale,
+        "focal_px": None if optics is None else optics[0],
+        "baseline_mm": None if optics is None else optics[1],
         "paper": a.paper,
         "python": sys.executable,
         "opencv_python": cv2.__version__,
