@@ -567,7 +567,39 @@ def sweep_table(w, ref=None):
             for r in failed) + "."]
     if ref is not None:
         lines += ["", paired_with(runs, ref)]
+    edge = edge_split(runs, ref)
+    if edge:
+        lines += ["", edge]
     return "\n".join(lines)
+
+
+def edge_split(runs, ref):
+    """The tip figure split by whether the true jaws reach the view's edge (sweep.py's
+    jaws_at_edge_from; runs made before it have no such field: None)."""
+    ok = [r for r in runs if "error" not in r and "jaws_at_edge_from" in r]
+    if not ok:
+        return None
+    base = {} if ref is None else {(r["kind"], r["seed"]): r["tip10"] for r in ref["runs"] if "error" not in r}
+    inside = [r for r in ok if r["jaws_at_edge_from"] is None]
+    first = [r for r in ok if r["jaws_at_edge_from"] == 0]
+    later = [r for r in ok if r["jaws_at_edge_from"] not in (None, 0)]
+    med = lambda rs, k="tip10": statistics.median(r[k] for r in rs)
+    parts = []
+    if inside:
+        same = [base[(r["kind"], r["seed"])] for r in inside if (r["kind"], r["seed"]) in base]
+        parts.append(f"{len(inside)} videos whose true jaw box stays more than 10 px inside the view in every "
+                     f"frame: tip within 10 px {100 * med(inside):.1f} % at the median"
+                     + (f" (the same videos through the default optics: {100 * statistics.median(same):.1f} %)"
+                        if same and ref is not None else ""))
+    if first:
+        parts.append(f"{len(first)} whose jaws reach the edge on the first frame: {100 * med(first):.1f} % (the first "
+                     f"box, cut to the view, has its centre, which the tool takes as the user's point, a median "
+                     f"{med(first, 'box_off_tip_px'):.1f} px from the true tip)")
+    if later:
+        parts.append(f"{len(later)} whose jaws reach it later (from frame "
+                     f"{statistics.median(r['jaws_at_edge_from'] for r in later):.0f} at the median): "
+                     f"{100 * med(later):.1f} %")
+    return "Split by the view's edge: " + "; ".join(parts) + "."
 
 
 def paired_with(runs, ref):

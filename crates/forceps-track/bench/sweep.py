@@ -18,6 +18,9 @@ the track is compared with the truth:
   end10, end_on_mask  the same two figures for the instrument's end point (end_x, end_y)
   truth_on_mask       share of frames whose TRUE tip pixel lies on the mask (the midpoint
             of open jaws lies between them: the two targets conflict there)
+  jaws_at_edge_from   the first frame whose true jaw box comes within 10 px of the view's
+            edge (None: never), and box_off_tip_px how far the first box's centre is from the
+            first true tip (more than 0.5 px only when the box was cut to the view)
   depth     median relative error of depth_mm against tip_z_mm
   fps       the tool's whole run (track.json frames_per_s)
 
@@ -59,6 +62,8 @@ import cv2
 KINDS = ["bipolar-forceps", "grasper", "scissors", "needle-driver", "hook"]
 FINISHES = ["marked", "bright-metal", "black-coated"]
 NEAR_PX = 10.0
+# A jaw box closer than this to the view's edge counts as leaving the view (px, x scale).
+EDGE_PX = 10.0
 
 
 def draw_nuisances(seed):
@@ -160,7 +165,19 @@ def evaluate(video_dir, track_csv, scale):
             tz = float(t["tip_z_mm"])
             derr.append(abs(z - tz) / tz)
     n = max(len(rows), 1)
+    # The first frame whose true jaw box comes within EDGE_PX of the view's edge (None: never).
+    with open(os.path.join(video_dir, "layout.toml"), "rb") as f:
+        left = tomllib.load(f)["left"]
+    w, h = left["width"] * 1.0, left["height"] * 1.0
+
+    def at_edge(t):
+        x, y, bw, bh = (float(t[k]) for k in ("box_x", "box_y", "box_w", "box_h"))
+        m = EDGE_PX * scale
+        return x < m or y < m or x + bw > w - m or y + bh > h - m
+
+    edge = [i for i in sorted(truth) if at_edge(truth[i])]
     return {
+        "jaws_at_edge_from": edge[0] if edge else None,
         "frames": len(rows),
         "tip10": near / n,
         "point10": point_near / n,
@@ -170,6 +187,15 @@ def evaluate(video_dir, track_csv, scale):
         "truth_on_mask": truth_on / n,
         "depth": statistics.median(derr) if derr else None,
     }
+
+
+def box_off_tip(video_dir, bbox):
+    """How far the first box's centre lies from the first true tip, px: 0.5 or less unless
+    the box was cut to the view (the tool takes the box centre as the user's point)."""
+    with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
+        t = next(csv.DictReader(f))
+    x, y, w, h = (float(v) for v in bbox.split(","))
+    return math.hypot(x + w / 2 - 0.5 - float(t["tip_u"]), y + h / 2 - 0.5 - float(t["tip_v"]))
 
 
 def write_json(path, out):
@@ -231,7 +257,8 @@ def main():
                 continue
             e = evaluate(vd, track, a.scale)
             e["fps"] = json.load(open(track[:-4] + ".json"))["frames_per_s"]
-            e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox)
+            e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox,
+                     box_off_tip_px=box_off_tip(vd, bbox))
             if a.paper and seed == seeds[0]:
                 focal, baseline = focal_baseline(os.path.join(vd, "calib.toml"))
                 pp = subprocess.run(
