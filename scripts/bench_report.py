@@ -593,8 +593,9 @@ def edge_split(runs, ref):
                         if same and ref is not None else ""))
     if first:
         parts.append(f"{len(first)} whose jaws reach the edge on the first frame: {100 * med(first):.1f} % (the first "
-                     f"box, cut to the view, has its centre, which the tool takes as the user's point, a median "
-                     f"{med(first, 'box_off_tip_px'):.1f} px from the true tip)")
+                     f"box's centre, which the tool takes as the user's point, a median "
+                     f"{med(first, 'box_off_tip_px'):.1f} px from the true tip: the box reaches past the view's "
+                     f"edge, except where the tip itself is out of the view)")
     if later:
         parts.append(f"{len(later)} whose jaws reach it later (from frame "
                      f"{statistics.median(r['jaws_at_edge_from'] for r in later):.0f} at the median): "

@@ -5,7 +5,8 @@ For each kind and seed: stereo-synth renders a 2600x1000 side-by-side video (the
 picks the shaft finish and draws the nuisances: smoke, blood tint, auto-exposure swings,
 highlights, motion blur, a second instrument crossing; see draw_nuisances), forceps-track runs on it with the true calibration and the
 first box of init_bbox.txt (the first jaw box's size centred on the first true tip, cut to
-the view), and
+the view; where it was cut, a box of the first truth jaw box's size centred on the tip
+again, reaching past the view's edge, see first_box), and
 the track is compared with the truth:
 
   tip10     share of frames whose reported tip (tip_x, tip_y) is within 10 px (x scale) of
@@ -189,6 +190,25 @@ def evaluate(video_dir, track_csv, scale):
     }
 
 
+def first_box(video_dir):
+    """The first box the user draws: init_bbox.txt (the first jaw box's size centred on the
+    first true tip, cut to the view), or, when that was cut and the tip lies in the view, a
+    box of the first truth jaw box's size centred on the tip, reaching past the view's edge
+    (forceps-track tracks the part inside and keeps the centre as the user's point)."""
+    bbox = open(os.path.join(video_dir, "init_bbox.txt")).read().strip()
+    if box_off_tip(video_dir, bbox) <= 0.5:
+        return bbox
+    with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
+        t = next(csv.DictReader(f))
+    with open(os.path.join(video_dir, "layout.toml"), "rb") as f:
+        left = tomllib.load(f)["left"]
+    u, v = float(t["tip_u"]), float(t["tip_v"])
+    if not (0 <= u <= left["width"] - 1 and 0 <= v <= left["height"] - 1):
+        return bbox  # the tip is out of the view: the user boxes what is in it
+    w, h = int(float(t["box_w"])), int(float(t["box_h"]))
+    return f"{math.floor(u + 1 - w / 2)},{math.floor(v + 1 - h / 2)},{w},{h}"
+
+
 def box_off_tip(video_dir, bbox):
     """How far the first box's centre lies from the first true tip, px: 0.5 or less unless
     the box was cut to the view (the tool takes the box centre as the user's point)."""
@@ -241,7 +261,7 @@ def main():
         for seed in seeds:
             vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}{suffix}")  # a render is reused only as made
             finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale, optics)
-            bbox = open(os.path.join(vd, "init_bbox.txt")).read().strip()
+            bbox = first_box(vd)
             params = ["--track-params", a.track_params] if a.track_params else []
             tag = "-" + os.path.splitext(os.path.basename(a.track_params))[0] if a.track_params else ""
             tag = "-" + a.tag if a.tag else tag

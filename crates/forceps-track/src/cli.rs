@@ -56,9 +56,12 @@ pub struct Args {
     #[arg(long, value_name = "TOPIC", requires = "bag")]
     pub right_topic: Option<String>,
     /// Box around the instrument's tip in left-view pixels (after the crop, rectified when
-    /// --calib is given). Without it the box is drawn on the first frame (needs a display).
-    #[arg(long, value_name = "X,Y,W,H", value_parser = CropRect::parse)]
-    pub bbox: Option<CropRect>,
+    /// --calib is given). It may reach past the view's edge (X or Y below 0, say, for a tip at
+    /// the edge): the tracker gets the part inside the view, and the box's centre, which must
+    /// lie in the view, stays the point the user means. Without it the box is drawn on the
+    /// first frame (needs a display).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = parse_box, allow_hyphen_values = true)]
+    pub bbox: Option<[i64; 4]>,
     /// Output CSV, one row per frame.
     #[arg(short, long, value_name = "FILE")]
     pub output: PathBuf,
@@ -257,8 +260,8 @@ pub fn settings(a: &Args) -> anyhow::Result<Settings> {
         bail!("--frames must be at least 1");
     }
     let initial_box = match a.bbox {
-        Some(b) if b.width == 0 || b.height == 0 => bail!("--bbox {}x{} is empty", b.width, b.height),
-        Some(b) => InitialBox::Given(BoxPx::from_pixel_rect(b.to_pixel_rect())),
+        Some([_, _, w, h]) if w <= 0 || h <= 0 => bail!("--bbox {w}x{h} is empty"),
+        Some([x, y, w, h]) => InitialBox::Given(BoxPx::new(x as f64, y as f64, w as f64, h as f64)),
         None => InitialBox::Select,
     };
     Ok(Settings {
@@ -326,4 +329,20 @@ pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
         s.csv.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `X,Y,W,H` of `--bbox`: four integers, X and Y may be negative (a box past the view's left
+/// or top edge).
+fn parse_box(text: &str) -> Result<[i64; 4], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(format!("expected X,Y,W,H (four integers), got '{text}'"));
+    }
+    let mut v = [0i64; 4];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        *slot = p
+            .parse()
+            .map_err(|_| format!("expected an integer, got '{p}' in '{text}'"))?;
+    }
+    Ok(v)
 }

@@ -117,16 +117,27 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
         InitialBox::Given(b) => b,
         InitialBox::Select => select_box(&*rectifier.left(&first.left)?)?,
     };
-    if !initial.fits_in(view) {
+    // A box may reach past the view's edge; its centre, the user's point, may not. The
+    // tracker starts on the part inside the view, and the user's point is kept as an offset
+    // from that part's centre, in shares of its size.
+    let (cu, cv) = initial.centre_uv();
+    if !(cu >= 0.0 && cv >= 0.0 && cu <= f64::from(view.width) - 1.0 && cv <= f64::from(view.height) - 1.0) {
         return Err(TrackError::invalid(
             "--bbox",
             format!(
-                "box x={} y={} {}x{} is not inside the {view} left image",
+                "box x={} y={} {}x{}: its centre ({cu:.1}, {cv:.1}) is not inside the {view} left image (a box may reach past the view's edge, its centre may not)",
                 initial.x, initial.y, initial.w, initial.h
             ),
         )
         .into());
     }
+    let (initial, point_rel) = if initial.fits_in(view) {
+        (initial, (0.0, 0.0))
+    } else {
+        let inside = initial.clipped(view);
+        let (iu, iv) = inside.centre_uv();
+        (inside, ((cu - iu) / inside.w, (cv - iv) / inside.h))
+    };
     // The depth matcher's range and block against the view, before any OpenCV call.
     s.matcher
         .check_image(view.width as i32, view.height as i32)
@@ -157,6 +168,7 @@ pub fn run(s: &Settings) -> Result<RunReport, RunError> {
     let announced = source.announced_len();
     let mut source = crate::source::Prefetch::start(source, 3);
     let mut session = Session::new(s, view, map, rectifier, depth, decode0 * 1e3)?;
+    session.point_rel = point_rel;
     let notes = column_notes(s, &session, fps);
     // Frame 0 before any output: a tracker that cannot start on the box, or a matcher that
     // refuses the view, is a setup error and writes nothing.

@@ -43,6 +43,10 @@ pub(crate) struct Session<'a> {
     pub(crate) reference_patch: Option<Mat>,
     pub(crate) last_good_small: Option<BoxPx>,
     pub(crate) lost_run: usize,
+    /// The user's point (the centre of `--bbox`) from the centre of the box the tracker
+    /// started on, in shares of its width and height: (0, 0) unless `--bbox` reached past the
+    /// view's edge and was cut to it.
+    pub(crate) point_rel: (f64, f64),
     /// Frame-0 offset from the rule's tip to the user's box centre, (along, across) the shaft.
     pub(crate) tip_offset: (f64, f64),
     /// Last offset from the tracker's box centre to the reported tip, px.
@@ -151,6 +155,7 @@ impl<'a> Session<'a> {
             reference_patch: None,
             last_good_small: None,
             lost_run: 0,
+            point_rel: (0.0, 0.0),
             tip_offset: (0.0, 0.0),
             box_offset: (0.0, 0.0),
             recent_tips: [None, None],
@@ -515,9 +520,11 @@ impl<'a> Session<'a> {
         };
         if let Some(b) = box_small {
             let full = self.map.to_full(b);
-            // The tracker was started on the user's box, so its centre is the user's point.
+            // The tracker was started on the user's box, so its centre is the user's point
+            // (moved by `point_rel` when the box was cut to the view).
             let (u, v) = full.centre_uv();
-            row.chosen_point = Some([u, v]);
+            let (ru, rv) = self.point_rel;
+            row.chosen_point = Some([u + ru * full.w, v + rv * full.h]);
             row.bbox = Some(self.report_box(full, tip.as_ref()));
         }
         self.last_point = match (box_small, status) {
@@ -562,6 +569,10 @@ impl<'a> Session<'a> {
         let (a, p) = (est.axis, (-est.axis.1, est.axis.0));
         if status == Status::Init && self.s.tip_offset {
             let (cu, cv) = initial.centre_uv();
+            let (cu, cv) = (
+                cu + self.point_rel.0 * initial.w,
+                cv + self.point_rel.1 * initial.h,
+            );
             let (du, dv) = (cu - u, cv - v);
             self.tip_offset = (du * a.0 + dv * a.1, du * p.0 + dv * p.1);
         }

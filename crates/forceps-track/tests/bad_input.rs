@@ -113,6 +113,49 @@ fn box_outside_the_image_is_refused() {
     assert!(!csv.exists());
 }
 
+/// A box may reach past the view's edge (a tip at the edge): the tracker gets the part
+/// inside the view, and the box's centre stays the user's point, so frame 0 reports it.
+#[test]
+fn box_past_the_edge_keeps_its_centre_as_the_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = draw_video(dir.path(), 3, 0.5);
+    let t = v.truth[0];
+    let (tu, tv) = (t.tip_u.round() as i64, t.tip_v.round() as i64);
+    // Odd sides: the centre (x + w/2 - 0.5) is the tip pixel; x is below 0.
+    let (w, h) = (2 * tu + 21, 41);
+    let bbox = format!("{},{},{w},{h}", tu - w / 2, tv - h / 2);
+    assert!(tu - w / 2 < 0, "{bbox}");
+    let csv = dir.path().join("t.csv");
+    let (ok, err) = run_tool(&[
+        "--video",
+        s(&v.video),
+        "--layout",
+        s(&v.layout),
+        "--bbox",
+        &bbox,
+        "-o",
+        s(&csv),
+        "-q",
+    ]);
+    assert!(ok, "{err}");
+    let (_, rows) = read_csv(&csv);
+    let r = &rows[0];
+    // The tip is placed on the user's point exactly; the point follows the tracker's box,
+    // which the tracking image's whole pixels move by a fraction of a pixel.
+    for (key, want, tol) in [
+        ("tip_x", tu, 0.01),
+        ("tip_y", tv, 0.01),
+        ("point_x", tu, 1.0),
+        ("point_y", tv, 1.0),
+    ] {
+        let got = r.f(key).unwrap();
+        assert!(
+            (got - want as f64).abs() < tol,
+            "{key}: {got} against {want} ({bbox})"
+        );
+    }
+}
+
 #[test]
 fn video_that_ends_early_keeps_the_rows() {
     let dir = tempfile::tempdir().unwrap();
