@@ -50,16 +50,7 @@ impl CropRect {
 
     /// Parse `X,Y,W,H` (as given on a command line).
     pub fn parse(text: &str) -> Result<Self, String> {
-        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-        if parts.len() != 4 {
-            return Err(format!("expected X,Y,W,H (four integers), got '{text}'"));
-        }
-        let mut v = [0u32; 4];
-        for (slot, p) in v.iter_mut().zip(&parts) {
-            *slot = p
-                .parse()
-                .map_err(|_| format!("expected a non-negative integer, got '{p}' in '{text}'"))?;
-        }
+        let v: [u32; 4] = parse_xywh(text, "a non-negative integer")?;
         Ok(Self {
             x: v[0],
             y: v[1],
@@ -67,6 +58,21 @@ impl CropRect {
             height: v[3],
         })
     }
+}
+
+/// `X,Y,W,H` as four numbers of type `T` (`what` names it in the error: "an integer").
+pub fn parse_xywh<T: std::str::FromStr + Default + Copy>(text: &str, what: &str) -> Result<[T; 4], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(format!("expected X,Y,W,H (four integers), got '{text}'"));
+    }
+    let mut v = [T::default(); 4];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        *slot = p
+            .parse()
+            .map_err(|_| format!("expected {what}, got '{p}' in '{text}'"))?;
+    }
+    Ok(v)
 }
 
 /// Where the left and right views sit in a side-by-side frame.

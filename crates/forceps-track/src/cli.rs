@@ -334,15 +334,5 @@ pub fn main_with(args: Args) -> anyhow::Result<ExitCode> {
 /// `X,Y,W,H` of `--bbox`: four integers, X and Y may be negative (a box past the view's left
 /// or top edge).
 fn parse_box(text: &str) -> Result<[i64; 4], String> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 4 {
-        return Err(format!("expected X,Y,W,H (four integers), got '{text}'"));
-    }
-    let mut v = [0i64; 4];
-    for (slot, p) in v.iter_mut().zip(&parts) {
-        *slot = p
-            .parse()
-            .map_err(|_| format!("expected an integer, got '{p}' in '{text}'"))?;
-    }
-    Ok(v)
+    camera_model::layout::parse_xywh(text, "an integer")
 }
