@@ -579,7 +579,7 @@ def edge_split(runs, ref):
     ok = [r for r in runs if "error" not in r and "jaws_at_edge_from" in r]
     if not ok:
         return None
-    base = {} if ref is None else {(r["kind"], r["seed"]): r["tip10"] for r in ref["runs"] if "error" not in r}
+    base = {} if ref is None else tip10_by_video(ref)
     inside = [r for r in ok if r["jaws_at_edge_from"] is None]
     first = [r for r in ok if r["jaws_at_edge_from"] == 0]
     later = [r for r in ok if r["jaws_at_edge_from"] not in (None, 0)]
@@ -590,7 +590,7 @@ def edge_split(runs, ref):
         parts.append(f"{len(inside)} videos whose true jaw box stays more than 10 px inside the view in every "
                      f"frame: tip within 10 px {100 * med(inside):.1f} % at the median"
                      + (f" (the same videos through the default optics: {100 * statistics.median(same):.1f} %)"
-                        if same and ref is not None else ""))
+                        if same else ""))
     if first:
         parts.append(f"{len(first)} whose jaws reach the edge on the first frame: {100 * med(first):.1f} % (the first "
                      f"box's centre, which the tool takes as the user's point, a median "
@@ -603,9 +603,14 @@ def edge_split(runs, ref):
     return "Split by the view's edge: " + "; ".join(parts) + "."
 
 
+def tip10_by_video(sweep):
+    """A sweep's tip figure per (kind, seed), failed runs left out."""
+    return {(r["kind"], r["seed"]): r["tip10"] for r in sweep["runs"] if "error" not in r}
+
+
 def paired_with(runs, ref):
     """The tip figure of `runs` against the same kinds and seeds in the sweep `ref`, video by video."""
-    base = {(r["kind"], r["seed"]): r["tip10"] for r in ref["runs"] if "error" not in r}
+    base = tip10_by_video(ref)
     pairs = [(r["tip10"], base[(r["kind"], r["seed"])]) for r in runs
              if "error" not in r and (r["kind"], r["seed"]) in base]
     if len(pairs) < 2:

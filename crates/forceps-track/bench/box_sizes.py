@@ -23,16 +23,13 @@ Usage, from the repository root (after cargo build --release -p stereo-synth -p 
       [--tool-args=ARGS] [--json box_sizes.json]
 """
 import argparse
-import csv
 import datetime
 import json
-import math
 import os
 import resource
 import statistics
 import subprocess
 import sys
-import tomllib
 
 import cv2
 
@@ -45,23 +42,14 @@ def child_cpu_s():
     return r.ru_utime + r.ru_stime
 
 
-def first_tip_and_view(video_dir):
-    """The first true tip (u, v) and the left view's size (w, h) of a render."""
-    with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
-        row = next(csv.DictReader(f))
-    with open(os.path.join(video_dir, "layout.toml"), "rb") as f:
-        lay = tomllib.load(f)
-    return (float(row["tip_u"]), float(row["tip_v"])), (lay["left"]["width"], lay["left"]["height"])
-
-
 def square_box(tip, view, side):
     """A `side` px square centred on `tip`, moved inside the view, and how far its centre is
     from the tip then (px): the tool takes the box centre as the user's point."""
     (u, v), (w, h) = tip, view
     x = min(max(round(u - side / 2), 0), w - side)
     y = min(max(round(v - side / 2), 0), h - side)
-    off = math.hypot(x + side / 2 - 0.5 - u, y + side / 2 - 0.5 - v)
-    return f"{x},{y},{side},{side}", off
+    bbox = f"{x},{y},{side},{side}"
+    return bbox, sweep.off_tip(bbox, tip)
 
 
 def main():
@@ -87,7 +75,7 @@ def main():
         for seed in range(a.first_seed, a.first_seed + a.seeds):
             vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x1")
             sweep.render(synth, vd, kind, seed, a.frames, 1.0)
-            tip, view = first_tip_and_view(vd)
+            tip, view = sweep.first_tip_and_view(vd)
             for side in sides:
                 bbox, off_tip = square_box(tip, view, side)
                 track = f"{vd}-box{side}.csv"

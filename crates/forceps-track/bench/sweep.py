@@ -190,32 +190,38 @@ def evaluate(video_dir, track_csv, scale):
     }
 
 
-def first_box(video_dir):
-    """The first box the user draws: init_bbox.txt (the first jaw box's size centred on the
-    first true tip, cut to the view), or, when that was cut and the tip lies in the view, a
-    box of the first truth jaw box's size centred on the tip, reaching past the view's edge
-    (forceps-track tracks the part inside and keeps the centre as the user's point)."""
-    bbox = open(os.path.join(video_dir, "init_bbox.txt")).read().strip()
-    if box_off_tip(video_dir, bbox) <= 0.5:
-        return bbox
+def first_tip_and_view(video_dir):
+    """The first true tip (u, v) and the left view's size (w, h) of a render."""
     with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
-        t = next(csv.DictReader(f))
+        row = next(csv.DictReader(f))
     with open(os.path.join(video_dir, "layout.toml"), "rb") as f:
-        left = tomllib.load(f)["left"]
-    u, v = float(t["tip_u"]), float(t["tip_v"])
-    if not (0 <= u <= left["width"] - 1 and 0 <= v <= left["height"] - 1):
-        return bbox  # the tip is out of the view: the user boxes what is in it
-    w, h = int(float(t["box_w"])), int(float(t["box_h"]))
-    return f"{math.floor(u + 1 - w / 2)},{math.floor(v + 1 - h / 2)},{w},{h}"
+        lay = tomllib.load(f)
+    return (float(row["tip_u"]), float(row["tip_v"])), (lay["left"]["width"], lay["left"]["height"])
 
 
-def box_off_tip(video_dir, bbox):
-    """How far the first box's centre lies from the first true tip, px: 0.5 or less unless
-    the box was cut to the view (the tool takes the box centre as the user's point)."""
+def off_tip(bbox, tip):
+    """How far the centre of box `x,y,w,h` lies from `tip`, px (the tool takes the box centre
+    as the user's point; pixel-centre convention, the centre is at x + w/2 - 0.5)."""
+    x, y, w, h = (float(v) for v in bbox.split(","))
+    return math.hypot(x + w / 2 - 0.5 - tip[0], y + h / 2 - 0.5 - tip[1])
+
+
+def first_box(video_dir):
+    """The first box the user draws and its centre's distance from the first true tip:
+    init_bbox.txt (the first jaw box's size centred on the first true tip, cut to the view),
+    or, when that was cut and the tip lies in the view, a box of the first truth jaw box's
+    size centred on the tip, reaching past the view's edge (forceps-track tracks the part
+    inside and keeps the centre as the user's point)."""
+    bbox = open(os.path.join(video_dir, "init_bbox.txt")).read().strip()
+    (u, v), (vw, vh) = first_tip_and_view(video_dir)
+    off = off_tip(bbox, (u, v))
+    if off <= 0.5 or not (0 <= u <= vw - 1 and 0 <= v <= vh - 1):
+        return bbox, off  # not cut, or the tip is out of the view: the user boxes what is in it
     with open(os.path.join(video_dir, "ground_truth.csv"), newline="") as f:
         t = next(csv.DictReader(f))
-    x, y, w, h = (float(v) for v in bbox.split(","))
-    return math.hypot(x + w / 2 - 0.5 - float(t["tip_u"]), y + h / 2 - 0.5 - float(t["tip_v"]))
+    w, h = int(float(t["box_w"])), int(float(t["box_h"]))
+    bbox = f"{math.floor(u + 1 - w / 2)},{math.floor(v + 1 - h / 2)},{w},{h}"
+    return bbox, off_tip(bbox, (u, v))
 
 
 def write_json(path, out):
@@ -261,7 +267,7 @@ def main():
         for seed in seeds:
             vd = os.path.join(a.out, f"{kind}-{seed}-{a.frames}f-x{a.scale:g}{suffix}")  # a render is reused only as made
             finish, nuis = render(synth, vd, kind, seed, a.frames, a.scale, optics)
-            bbox = first_box(vd)
+            bbox, box_off = first_box(vd)
             params = ["--track-params", a.track_params] if a.track_params else []
             tag = "-" + os.path.splitext(os.path.basename(a.track_params))[0] if a.track_params else ""
             tag = "-" + a.tag if a.tag else tag
@@ -278,7 +284,7 @@ def main():
             e = evaluate(vd, track, a.scale)
             e["fps"] = json.load(open(track[:-4] + ".json"))["frames_per_s"]
             e.update(kind=kind, seed=seed, finish=finish, nuisances=nuis, box_px=bbox,
-                     box_off_tip_px=box_off_tip(vd, bbox))
+                     box_off_tip_px=box_off)
             if a.paper and seed == seeds[0]:
                 focal, baseline = focal_baseline(os.path.join(vd, "calib.toml"))
                 pp = subprocess.run(
