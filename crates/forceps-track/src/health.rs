@@ -15,9 +15,14 @@
 //! A lost frame triggers a re-acquisition: the last good patch is searched (template
 //! matching, normalised correlation) in a window [`HealthParams::search_factor`] times the
 //! box around the last good position (see [`HealthParams::search_factor_after`] for how it
-//! grows while the loss lasts); a match above [`HealthParams::reacquire_min_score`]
-//! restarts the tracker there and the frame is **reacquired**; otherwise it stays **lost**
-//! (no box, no depth) and the search is repeated on the next frame.
+//! grows while the loss lasts). The best [`HealthParams::reacquire_candidates`] matches
+//! above [`HealthParams::reacquire_min_score`] are tried, best first: the tip is measured in
+//! each, and the first whose tip disparity is within the jump bound of the last good frame's
+//! (while the loss is at most [`HealthParams::reacquire_depth_frames`] frames old; a
+//! candidate without a disparity is not refused) restarts the tracker there and the frame
+//! is **reacquired**; otherwise it stays **lost** (no box, no depth) and the search is
+//! repeated on the next frame. The depth check is what tells a second instrument that
+//! crossed in front, or one like the template at another depth, from the one that was lost.
 
 use serde::{Deserialize, Serialize};
 
@@ -79,6 +84,13 @@ pub struct HealthParams {
     pub search_max_growth: f64,
     /// Normalised template score (-1..1) at which the tracker is restarted.
     pub reacquire_min_score: f64,
+    /// The best this many matches of the search (each a template's size from the others)
+    /// are candidates, tried best first.
+    pub reacquire_candidates: usize,
+    /// While the loss has lasted at most this many frames, a candidate whose tip disparity
+    /// differs from the last good frame's by more than `max(jump_px, jump_frac * last)` is
+    /// refused: another instrument, or tissue, at another depth (0: never refused).
+    pub reacquire_depth_frames: usize,
 }
 
 impl Default for HealthParams {
@@ -89,6 +101,18 @@ impl Default for HealthParams {
 }
 
 impl HealthParams {
+    /// Whether a re-acquisition candidate with tip disparity `d` fits the last good frame's
+    /// `last` on the `lost_run`-th lost frame in a row (see
+    /// [`HealthParams::reacquire_depth_frames`]).
+    pub fn reacquire_depth_fits(&self, last: Option<f64>, d: Option<f64>, lost_run: usize) -> bool {
+        match (last, d) {
+            (Some(r), Some(d)) if lost_run <= self.reacquire_depth_frames => {
+                (d - r).abs() <= self.jump_px.max(self.jump_frac * r)
+            }
+            _ => true,
+        }
+    }
+
     /// The search window's factor on the `lost_run`-th lost frame in a row (1, 2, ...):
     /// `search_factor * min(1 + search_growth_per_frame * (lost_run - 1), search_max_growth)`.
     pub fn search_factor_after(&self, lost_run: usize) -> f64 {
@@ -232,6 +256,40 @@ mod tests {
         };
         let factors: Vec<f64> = (1..=5).map(|n| p.search_factor_after(n)).collect();
         assert_eq!(factors, vec![3.0, 4.5, 6.0, 6.0, 6.0]);
+    }
+
+    #[test]
+    fn reacquisition_refuses_another_depth_while_the_loss_is_recent() {
+        let p = HealthParams {
+            jump_px: 4.0,
+            jump_frac: 0.25,
+            reacquire_depth_frames: 20,
+            ..HealthParams::default()
+        };
+        // Last good at 70 px: the bound is 17.5 px.
+        assert!(p.reacquire_depth_fits(Some(70.0), Some(80.0), 1));
+        assert!(
+            !p.reacquire_depth_fits(Some(70.0), Some(97.0), 1),
+            "a crossing instrument"
+        );
+        assert!(
+            !p.reacquire_depth_fits(Some(70.0), Some(50.0), 20),
+            "the tissue behind"
+        );
+        // A longer loss, no reference or no measured tip: not refused.
+        assert!(p.reacquire_depth_fits(Some(70.0), Some(97.0), 21));
+        assert!(p.reacquire_depth_fits(None, Some(97.0), 1));
+        assert!(p.reacquire_depth_fits(Some(70.0), None, 1));
+        // Small disparities: at least jump_px.
+        assert!(p.reacquire_depth_fits(Some(8.0), Some(11.5), 1));
+        let off = HealthParams {
+            reacquire_depth_frames: 0,
+            ..p
+        };
+        assert!(
+            off.reacquire_depth_fits(Some(70.0), Some(97.0), 1),
+            "0: never refused"
+        );
     }
 
     #[test]

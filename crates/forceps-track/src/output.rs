@@ -202,6 +202,9 @@ pub struct Summary {
     /// Frames whose tip came from a window grown because a jaw had opened past the first one
     /// (`measure.regrow`).
     pub regrown_measurements: usize,
+    /// Re-acquisition candidates refused because their tip lay at another depth than the
+    /// last good frame's (`health.reacquire_depth_frames`).
+    pub refused_reacquisitions: usize,
     /// Frames whose measured tip jumped away from the tracker's motion and its own, so the
     /// last tip moved with the tracker was reported instead (status suspect, confidence 0;
     /// `measure.max_tip_jump_frac`).

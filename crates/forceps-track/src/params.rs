@@ -235,6 +235,13 @@ impl TrackParams {
         )?;
         check.real("health.search_max_growth", h.search_max_growth, 1.0, 100.0)?;
         check.real("health.reacquire_min_score", h.reacquire_min_score, -1.0, 1.0)?;
+        check.int("health.reacquire_candidates", h.reacquire_candidates, 1, 100)?;
+        check.int(
+            "health.reacquire_depth_frames",
+            h.reacquire_depth_frames,
+            0,
+            1_000_000,
+        )?;
         check.share_open("smooth.alpha", self.smooth.alpha)?;
         Ok(())
     }
@@ -398,6 +405,8 @@ mod tests {
                 search_growth_per_frame: 0.5,
                 search_max_growth: 2.0,
                 reacquire_min_score: 0.5,
+                reacquire_candidates: 3,
+                reacquire_depth_frames: 20,
             },
             smooth: SmoothParams { alpha: 0.5 },
         }

@@ -57,6 +57,9 @@ pub(crate) struct Session<'a> {
     /// reported frame; cleared by a loss.
     pub(crate) last_point: Option<(f64, f64)>,
     pub(crate) last_disparity: Option<f64>,
+    /// The tip disparity of the last good (init, tracked or reacquired) measured frame; kept
+    /// through a loss, for the re-acquisition's depth check.
+    pub(crate) last_good_disparity: Option<f64>,
     /// Frames in a row whose tip was held (`measure.max_tip_jump_frac`), and all of them.
     pub(crate) held_run: usize,
     pub(crate) held: usize,
@@ -69,6 +72,8 @@ pub(crate) struct Session<'a> {
     pub(crate) parallel_hits: usize,
     /// Frames whose tip came from a grown window (`measure.regrow`).
     pub(crate) regrown: usize,
+    /// Re-acquisition candidates refused for their depth (`health.reacquire_depth_frames`).
+    pub(crate) refused: usize,
     /// Measurements matched below the set's resolution (`matcher.max_window_px`), and the
     /// lowest resolution used (share of the set's).
     pub(crate) coarse: usize,
@@ -161,12 +166,14 @@ impl<'a> Session<'a> {
             recent_tips: [None, None],
             last_point: None,
             last_disparity: None,
+            last_good_disparity: None,
             held_run: 0,
             held: 0,
             last_plane: None,
             last_box_size: None,
             parallel_hits: 0,
             regrown: 0,
+            refused: 0,
             coarse: 0,
             lowest_scale: 1.0,
             timing: Timing {
@@ -407,13 +414,13 @@ impl<'a> Session<'a> {
         let judged = if status == Status::Lost {
             self.tracker = None;
             self.lost_run += 1;
-            let found = self.reacquire(&views.small, &views.grey)?;
+            let candidates = self.reacquire_candidates(&views.grey)?;
             self.timing.tip_and_health += ms_since(t);
-            match found {
-                Some(b) => Judged {
+            match self.reacquire(f, views, candidates)? {
+                Some((b, measured)) => Judged {
                     status: Status::Reacquired,
                     box_small: Some(b),
-                    measured: self.measure(&views.left, &f.right, self.measure_box(b), false, false)?,
+                    measured,
                     held: None,
                 },
                 None => Judged {
@@ -436,20 +443,47 @@ impl<'a> Session<'a> {
     }
 
     /// Search the last good patch around the last good box (the window grows while the loss
-    /// lasts); a match scoring at least `health.reacquire_min_score` restarts the tracker
-    /// there and forgets the disparity reference and the smoother's state.
-    fn reacquire(&mut self, small: &Mat, grey: &Mat) -> Result<Option<BoxPx>, TrackError> {
+    /// lasts): the best `health.reacquire_candidates` matches scoring at least
+    /// `health.reacquire_min_score`, best first.
+    fn reacquire_candidates(&self, grey: &Mat) -> Result<Vec<BoxPx>, TrackError> {
         let (Some(tpl), Some(last)) = (&self.template, self.last_good_small) else {
-            return Ok(None);
+            return Ok(Vec::new());
         };
         let h = &self.s.params.health;
         let factor = h.search_factor_after(self.lost_run);
-        let Some((found, score)) = search_around(grey, tpl, last, factor)? else {
-            return Ok(None);
-        };
-        if score < h.reacquire_min_score {
-            return Ok(None);
+        let found = search_around(grey, tpl, last, factor, h.reacquire_candidates)?;
+        Ok(found
+            .into_iter()
+            .filter(|&(_, score)| score >= h.reacquire_min_score)
+            .map(|(b, _)| b)
+            .collect())
+    }
+
+    /// The first of the `candidates` whose tip, measured there, keeps the last good frame's
+    /// depth ([`crate::health::HealthParams::reacquire_depth_fits`]), with that measurement;
+    /// the tracker is restarted on it.
+    fn reacquire(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        candidates: Vec<BoxPx>,
+    ) -> Result<Option<(BoxPx, Option<Measured>)>, TrackError> {
+        let h = self.s.params.health;
+        for b in candidates {
+            let m = self.measure(&views.left, &f.right, self.measure_box(b), false, false)?;
+            let d = m.as_ref().map(|m| f64::from(m.0.disparity_px));
+            if h.reacquire_depth_fits(self.last_good_disparity, d, self.lost_run) {
+                self.restart(&views.small, b)?;
+                return Ok(Some((b, m)));
+            }
+            self.refused += 1;
         }
+        Ok(None)
+    }
+
+    /// Restart the tracker on the re-acquired box `found` and forget the disparity reference
+    /// and the smoother's state.
+    fn restart(&mut self, small: &Mat, found: BoxPx) -> Result<(), TrackError> {
         self.tracker = Some(Tracker2d::start(
             self.s.tracker,
             self.s.params.track.csrt_template_px,
@@ -460,7 +494,7 @@ impl<'a> Session<'a> {
         if let Some(sm) = self.smoother.as_mut() {
             sm.reset();
         }
-        Ok(Some(found))
+        Ok(())
     }
 
     /// After a good frame: its box becomes the reference for the appearance check and the
@@ -533,6 +567,9 @@ impl<'a> Session<'a> {
             (_, Status::Lost) | (None, _) => None,
             (Some(t), _) => Some(t.disparity_px),
         };
+        if let (Some(t), Status::Init | Status::Tracked | Status::Reacquired, None) = (&tip, status, held) {
+            self.last_good_disparity = Some(t.disparity_px);
+        }
         // Remember the reported tips for the next frame's prediction.
         self.recent_tips = match (&tip, status) {
             (_, Status::Lost | Status::Reacquired) | (None, _) => [None, None],
@@ -743,6 +780,7 @@ impl<'a> Session<'a> {
             error: None,
             parallel_measurements: self.parallel_hits,
             regrown_measurements: self.regrown,
+            refused_reacquisitions: self.refused,
             held_tips: self.held,
             coarse_measurements: self.coarse,
             lowest_match_scale: self.lowest_scale,

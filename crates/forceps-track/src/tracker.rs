@@ -128,18 +128,21 @@ pub fn appearance_ncc(a: &Mat, b: &Mat) -> Result<f64, TrackError> {
 }
 
 /// Search `template` (grey, tracking-image pixels) in a window `factor` times the size of
-/// `last` around it; returns the best box and its normalised correlation score.
+/// `last` around it; returns up to `count` matches, best first, each with its normalised
+/// correlation score. Each next match is the best one at least the template's size from every
+/// match before it (the score map is blanked there), so that two candidates are two places.
 pub fn search_around(
     grey: &Mat,
     template: &Mat,
     last: BoxPx,
     factor: f64,
-) -> Result<Option<(BoxPx, f64)>, TrackError> {
+    count: usize,
+) -> Result<Vec<(BoxPx, f64)>, TrackError> {
     let size: ImageSize = mat_size(grey);
     let window = last.grown(factor).clipped(size).to_rect_outer();
     let (tw, th) = (template.cols(), template.rows());
     if window.width < tw || window.height < th || tw == 0 || th == 0 {
-        return Ok(None);
+        return Ok(Vec::new());
     }
     let roi = cv(Mat::roi(grey, window), || "search window".into())?;
     let mut res = Mat::default();
@@ -153,28 +156,42 @@ pub fn search_around(
         ),
         || "template search".into(),
     )?;
-    let (mut best, mut at) = (0.0f64, Point::default());
-    cv(
-        opencv::core::min_max_loc(
-            &res,
-            None,
-            Some(&mut best),
-            None,
-            Some(&mut at),
-            &opencv::core::no_array(),
-        ),
-        || "template search maximum".into(),
-    )?;
-    if !best.is_finite() {
-        return Ok(None);
+    let mut found = Vec::new();
+    while found.len() < count {
+        let (mut best, mut at) = (0.0f64, Point::default());
+        cv(
+            opencv::core::min_max_loc(
+                &res,
+                None,
+                Some(&mut best),
+                None,
+                Some(&mut at),
+                &opencv::core::no_array(),
+            ),
+            || "template search maximum".into(),
+        )?;
+        if !best.is_finite() || best <= -1.0 {
+            break;
+        }
+        found.push((
+            BoxPx::new(
+                f64::from(window.x + at.x),
+                f64::from(window.y + at.y),
+                f64::from(tw),
+                f64::from(th),
+            ),
+            best,
+        ));
+        // Blank every position whose box would overlap this one.
+        let blank = Rect::new(at.x - tw + 1, at.y - th + 1, 2 * tw - 1, 2 * th - 1)
+            & Rect::new(0, 0, res.cols(), res.rows());
+        let mut part = cv(Mat::roi_mut(&mut res, blank), || "template search".into())?;
+        cv(
+            part.set_to(&opencv::core::Scalar::all(-2.0), &opencv::core::no_array()),
+            || "template search".into(),
+        )?;
     }
-    let found = BoxPx::new(
-        f64::from(window.x + at.x),
-        f64::from(window.y + at.y),
-        f64::from(tw),
-        f64::from(th),
-    );
-    Ok(Some((found, best)))
+    Ok(found)
 }
 
 /// The grey image of a BGR one.
@@ -263,9 +280,21 @@ mod tests {
         let g1 = to_grey(&scene(15)).unwrap();
         let last = BoxPx::new(110.0, 88.0, 44.0, 36.0);
         let tpl = Mat::roi(&g0, last.to_rect_round()).unwrap().try_clone().unwrap();
-        let (found, score) = search_around(&g1, &tpl, last, 3.0).unwrap().unwrap();
+        let found = search_around(&g1, &tpl, last, 3.0, 3).unwrap();
+        let (best, score) = found[0];
         assert!(score > 0.9, "{score}");
-        assert_eq!((found.x, found.y), (125.0, 88.0));
+        assert_eq!((best.x, best.y), (125.0, 88.0));
+        // The next candidates are other places, each scoring no more than the one before.
+        assert!(found.len() > 1);
+        for w in found.windows(2) {
+            assert!(w[1].1 <= w[0].1);
+        }
+        for (b, _) in &found[1..] {
+            assert!(
+                (b.x - best.x).abs() >= best.w || (b.y - best.y).abs() >= best.h,
+                "{b:?}"
+            );
+        }
     }
 
     #[test]

@@ -30,27 +30,6 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// Share of the `rows` whose tip is within [`NEAR_PX`] of the truth.
-fn near_share(rows: &[CsvRow], truth: &[stereo_synth::video::FrameTruth]) -> f64 {
-    assert_eq!(rows.len(), FRAMES);
-    let near = rows
-        .iter()
-        .zip(truth)
-        .filter(|(r, t)| match (r.f("tip_x"), r.f("tip_y")) {
-            (Some(u), Some(v)) => (u - t.tip_px.x).hypot(v - t.tip_px.y) <= NEAR_PX,
-            _ => false,
-        })
-        .count();
-    near as f64 / FRAMES as f64
-}
-
-/// The summary's count of held tips of the run that wrote `dir/NAME.csv`.
-fn held_tips(dir: &Path, name: &str) -> u64 {
-    let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
-    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
-    summary["held_tips"].as_u64().unwrap()
-}
-
 #[test]
 fn a_tip_that_jumps_to_a_crossing_instrument_is_held() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,9 +63,15 @@ fn a_tip_that_jumps_to_a_crossing_instrument_is_held() {
     )
     .unwrap();
 
-    let (with_hold, held) = (near_share(&rows, &truth), held_tips(dir.path(), "track"));
+    let (with_hold, held) = (
+        near_share(&rows, &truth, NEAR_PX),
+        summary_count(dir.path(), "track", "held_tips"),
+    );
     let rows_off = track_render(dir.path(), &bbox, "no-hold", &["--track-params", s(&off)]);
-    let (without, held_off) = (near_share(&rows_off, &truth), held_tips(dir.path(), "no-hold"));
+    let (without, held_off) = (
+        near_share(&rows_off, &truth, NEAR_PX),
+        summary_count(dir.path(), "no-hold", "held_tips"),
+    );
     eprintln!(
         "tip within {NEAR_PX} px: {:.1} % with the hold ({held} frames held), {:.1} % without",
         100.0 * with_hold,

@@ -158,3 +158,26 @@ pub fn track_rendered_video_boxed(
     assert_eq!(rows.len(), truth.len());
     (truth, rows)
 }
+
+/// Share of the `rows` whose tip is within `near_px` of the rendered truth's tip.
+pub fn near_share(rows: &[CsvRow], truth: &[stereo_synth::video::FrameTruth], near_px: f64) -> f64 {
+    assert_eq!(rows.len(), truth.len());
+    let near = rows
+        .iter()
+        .zip(truth)
+        .filter(|(r, t)| match (r.f("tip_x"), r.f("tip_y")) {
+            (Some(u), Some(v)) => (u - t.tip_px.x).hypot(v - t.tip_px.y) <= near_px,
+            _ => false,
+        })
+        .count();
+    near as f64 / rows.len() as f64
+}
+
+/// A count `key` of the JSON summary of the run that wrote `dir/NAME.csv`.
+pub fn summary_count(dir: &Path, name: &str, key: &str) -> u64 {
+    let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    summary[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{name}.json has no count {key}"))
+}
