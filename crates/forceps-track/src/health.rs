@@ -21,8 +21,9 @@
 //! (while the loss is at most [`HealthParams::reacquire_depth_frames`] frames old; a
 //! candidate without a disparity is not refused) restarts the tracker there and the frame
 //! is **reacquired**; otherwise it stays **lost** (no box, no depth) and the search is
-//! repeated on the next frame. The depth check is what tells a second instrument that
-//! crossed in front, or one like the template at another depth, from the one that was lost.
+//! repeated on the next frame. The depth check is what tells the lost instrument from a
+//! second one that crossed in front of it, or from anything else that looks like the
+//! template at another depth.
 
 use serde::{Deserialize, Serialize};
 
