@@ -102,13 +102,19 @@ impl Default for HealthParams {
 }
 
 impl HealthParams {
+    /// The largest change from the disparity `r` that is not a jump:
+    /// `max(jump_px, jump_frac * r)`.
+    pub fn jump_bound(&self, r: f64) -> f64 {
+        self.jump_px.max(self.jump_frac * r)
+    }
+
     /// Whether a re-acquisition candidate with tip disparity `d` fits the last good frame's
     /// `last` on the `lost_run`-th lost frame in a row (see
     /// [`HealthParams::reacquire_depth_frames`]).
     pub fn reacquire_depth_fits(&self, last: Option<f64>, d: Option<f64>, lost_run: usize) -> bool {
         match (last, d) {
             (Some(r), Some(d)) if lost_run <= self.reacquire_depth_frames => {
-                (d - r).abs() <= self.jump_px.max(self.jump_frac * r)
+                (d - r).abs() <= self.jump_bound(r)
             }
             _ => true,
         }
@@ -180,7 +186,7 @@ impl HealthMonitor {
             return Verdict::Good;
         };
         match self.reference_px {
-            Some(r) if (d - r).abs() > p.jump_px.max(p.jump_frac * r) => {
+            Some(r) if (d - r).abs() > p.jump_bound(r) => {
                 self.suspect_run += 1;
                 if self.suspect_run >= p.accept_after {
                     self.reference_px = Some(d);
