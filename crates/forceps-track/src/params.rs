@@ -207,6 +207,7 @@ impl TrackParams {
         check.real("tip.jaw_min_frac", p.jaw_min_frac, 0.0, 0.5)?;
         check.share_open("tip.tip_quantile", f64::from(p.tip_quantile))?;
         check.int("tip.end_min_px", p.end_min_px, 1, 1_000_000)?;
+        check.real("tip.jaw_end_inner_quantile", p.jaw_end_inner_quantile, 0.0, 0.5)?;
         // Three unknowns: fewer points than that cannot fit a plane.
         check.int("tip.plane_min_px", p.plane_min_px, 3, 1_000_000)?;
         check.positive("tip.plane_outlier_px", p.plane_outlier_px, 1000.0)?;
@@ -386,6 +387,7 @@ mod tests {
                 jaw_min_frac: 0.1,
                 tip_quantile: 0.03,
                 end_min_px: 3,
+                jaw_end_inner_quantile: 0.1,
                 plane_min_px: 30,
                 plane_outlier_px: 1.5,
                 tip_radius_frac: 0.2,

@@ -26,7 +26,9 @@
 //!    mask does not touch the border: the mask's principal axis, pointed away from the border
 //!    nearest to the centroid). Along the axis, the distal half of the mask is split across
 //!    the axis at the widest empty gap (at least [`TipParams::min_jaw_gap_px`]): two parts
-//!    are two open jaws, and the **tip** is the midpoint of their ends; otherwise the tip is
+//!    are two open jaws, and the **tip** is the midpoint of their ends, moved along the axis
+//!    by the mean of the shifts that take each end onto its jaw's inner edge
+//!    ([`TipParams::jaw_end_inner_quantile`]); otherwise the tip is
 //!    the end of the mask moved across the axis onto the distal half's centre line (the
 //!    middle of its across-axis extent, trimmed by [`TipParams::jaw_gap_trim_frac`] at each
 //!    side), where two jaws' midpoint lies too. An *end* is the mean of the pixels farthest along the axis (the
@@ -79,6 +81,11 @@ pub struct TipParams {
     pub tip_quantile: f32,
     /// Fewest pixels averaged into an end.
     pub end_min_px: usize,
+    /// Two open jaws' ends are taken on their inner edges, where the jaws meet when they
+    /// close: across its own axis, a jaw's end is this quantile of its end pixels (the
+    /// [`TipParams::tip_quantile`] farthest along the jaw), counted from the other jaw's
+    /// side; along it, their mean. 0.5: the end pixels' mean (the end face's centre).
+    pub jaw_end_inner_quantile: f64,
     /// Fewest instrument pixels for the affine disparity fit.
     pub plane_min_px: usize,
     /// The affine fit is redone without the pixels whose residual exceeds this, px.
@@ -719,8 +726,19 @@ fn tip_point(
         let (a, b): (Vec<usize>, Vec<usize>) = distal.iter().partition(|&&i| across[i] < split);
         let min_part = ((p.jaw_min_frac * distal.len() as f64).floor() as usize).max(p.jaw_min_px);
         if a.len() >= min_part && b.len() >= min_part {
-            let (ea, eb) = (jaw_end(pts, &a, dir, p), jaw_end(pts, &b, dir, p));
-            return ((ea.0 + eb.0) / 2.0, (ea.1 + eb.1) / 2.0, Some([ea, eb]), dir);
+            // `a` lies on the lower side across the axis: its inner side is `+perp`.
+            let (ea, eb) = (
+                jaw_end(pts, &a, dir, perp, p),
+                jaw_end(pts, &b, dir, (-perp.0, -perp.1), p),
+            );
+            // Only the inner edges' shift along the shaft moves the tip: across it the two
+            // shifts cancel for a symmetric pair, and what is left of them is noise.
+            let forward = ((ea.2 .0 + eb.2 .0) * dir.0 + (ea.2 .1 + eb.2 .1) * dir.1) / 2.0;
+            let tip = (
+                (ea.0 + eb.0) / 2.0 + forward * dir.0,
+                (ea.1 + eb.1) / 2.0 + forward * dir.1,
+            );
+            return (tip.0, tip.1, Some([(ea.0, ea.1), (eb.0, eb.1)]), dir);
         }
     }
     // No two jaws: the tip is at the end's position along the axis, on the centre line of the
@@ -751,8 +769,20 @@ fn trimmed_range(values: &[f64], trim: f64) -> Option<(f64, f64)> {
 }
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
-/// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face.
-fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), p: &TipParams) -> (f64, f64) {
+/// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face, and the shift
+/// from there across the jaw to its inner edge (towards `inner`, the other jaw's side): the
+/// [`TipParams::jaw_end_inner_quantile`] of those pixels' positions across the jaw, counted
+/// from that side (zero at 0.5). The jaws' inner edges meet when they close, so the midpoint
+/// of the inner edges' ends is the closed tip's point at every opening, whereas the end
+/// faces' centres lie half a jaw's width outwards, that is behind it along the shaft once
+/// the jaws open.
+fn jaw_end(
+    pts: &[(f64, f64, f32)],
+    idx: &[usize],
+    dir: (f64, f64),
+    inner: (f64, f64),
+    p: &TipParams,
+) -> (f64, f64, (f64, f64)) {
     let n = idx.len() as f64;
     let cx = idx.iter().map(|&i| pts[i].0).sum::<f64>() / n;
     let cy = idx.iter().map(|&i| pts[i].1).sum::<f64>() / n;
@@ -769,12 +799,28 @@ fn jaw_end(pts: &[(f64, f64, f32)], idx: &[usize], dir: (f64, f64), p: &TipParam
         axis = (-axis.0, -axis.1);
     }
     let k = ((f64::from(p.tip_quantile) * n).ceil() as usize).clamp(p.end_min_px.min(idx.len()), idx.len());
-    let (sx, sy) = largest_k(idx.len(), k, |j| pts[idx[j]].0 * axis.0 + pts[idx[j]].1 * axis.1)
+    let band: Vec<(f64, f64)> = largest_k(idx.len(), k, |j| pts[idx[j]].0 * axis.0 + pts[idx[j]].1 * axis.1)
         .into_iter()
-        .fold((0.0, 0.0), |acc, j| {
-            (acc.0 + pts[idx[j]].0, acc.1 + pts[idx[j]].1)
-        });
-    (sx / k as f64, sy / k as f64)
+        .map(|j| (pts[idx[j]].0, pts[idx[j]].1))
+        .collect();
+    let (mx, my) = band.iter().fold((0.0, 0.0), |acc, q| (acc.0 + q.0, acc.1 + q.1));
+    let (mx, my) = (mx / k as f64, my / k as f64);
+    if p.jaw_end_inner_quantile >= 0.5 {
+        return (mx, my, (0.0, 0.0));
+    }
+    // Across the jaw, towards the other jaw.
+    let mut normal = (-axis.1, axis.0);
+    if normal.0 * inner.0 + normal.1 * inner.1 < 0.0 {
+        normal = (-normal.0, -normal.1);
+    }
+    let mut across: Vec<f64> = band
+        .iter()
+        .map(|q| (q.0 - mx) * normal.0 + (q.1 - my) * normal.1)
+        .collect();
+    // The quantile from the inner side is the (1 - q) quantile of the positions.
+    let at = (((1.0 - p.jaw_end_inner_quantile) * k as f64).floor() as usize).min(k - 1);
+    let shift = nth_smallest(&mut across, at);
+    (mx, my, (shift * normal.0, shift * normal.1))
 }
 
 /// Centre of the widest run of empty 1 px bins (the pixel grid's; at least
@@ -1012,6 +1058,65 @@ mod tests {
             (without.tip_u - end_u).abs() <= TIP_TOL_PX && (without.tip_v - 30.0).abs() <= TIP_TOL_PX,
             "{without:?}"
         );
+    }
+
+    /// A shaft from the left border to a hinge at (20, 70) and two plate jaws, `t` px thick
+    /// and 80 px long, opened by `half_deg` each side of the axis. Each jaw's inner edge runs
+    /// from the hinge; the plate lies outside it (as the renderer's jaws do), so the inner
+    /// edges meet on the axis when the jaws close, where the tip then is.
+    fn plate_jaws(half_deg: f64, t: f64) -> (Vec<f32>, usize, usize) {
+        let (w, h) = (140usize, 140usize);
+        let (hu, hv, len) = (20.0, 70.0, 80.0);
+        let (s, c) = half_deg.to_radians().sin_cos();
+        let mut disp = vec![20.0f32; w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let (x, y) = (u as f64 - hu, v as f64 - hv);
+                let shaft = x <= 0.0 && y.abs() <= t;
+                let jaw = |side: f64| {
+                    let along = x * c + y * side * s;
+                    let out = -x * side * s + y * c;
+                    (0.0..=len).contains(&along) && (0.0..=t).contains(&(side * out))
+                };
+                if shaft || jaw(1.0) || jaw(-1.0) {
+                    disp[v * w + u] = 35.0;
+                }
+            }
+        }
+        (disp, w, h)
+    }
+
+    #[test]
+    fn open_jaws_give_the_tip_where_their_inner_edges_meet_when_closed() {
+        const TOL_PX: f64 = 1.0;
+        let p = TipParams::default();
+        let (closed, w, h) = plate_jaws(0.0, 12.0);
+        let closed = estimate_tip(&closed, None, w, h, &p, false).unwrap();
+        assert!(!closed.two_jaws(), "{closed:?}");
+        for half in [20.0, 30.0, 40.0] {
+            let (disp, w, h) = plate_jaws(half, 12.0);
+            let open = estimate_tip(&disp, None, w, h, &p, false).unwrap();
+            assert!(open.two_jaws(), "{half}: {open:?}");
+            // The inner edges' ends are at the hinge + 80 px along each jaw.
+            let expect_u = 20.0 + 80.0 * f64::to_radians(half).cos();
+            // Both rules put the end a fraction of a pixel inside the last pixels; the
+            // closed bar's end is its own reference for that.
+            let bias = closed.tip_u - 100.0;
+            assert!(
+                (open.tip_u - (expect_u + bias)).abs() <= TOL_PX && (open.tip_v - 70.0).abs() <= TOL_PX,
+                "{half}: {open:?}, closed {closed:?}"
+            );
+            // The end faces' centres lie half a jaw's thickness (6 px) outward, that is
+            // 6 sin(half) px behind along the shaft: the old rule's error.
+            let mut centres = p;
+            centres.jaw_end_inner_quantile = 0.5;
+            let old = estimate_tip(&disp, None, w, h, &centres, false).unwrap();
+            let behind = 6.0 * f64::to_radians(half).sin();
+            assert!(
+                (expect_u + bias - old.tip_u - behind).abs() <= TOL_PX,
+                "{half}: {old:?}"
+            );
+        }
     }
 
     #[test]
