@@ -82,9 +82,11 @@ pub struct TipParams {
     /// Fewest pixels averaged into an end.
     pub end_min_px: usize,
     /// Two open jaws' ends are taken on their inner edges, where the jaws meet when they
-    /// close: across its own axis, a jaw's end is this quantile of its end pixels (the
-    /// [`TipParams::tip_quantile`] farthest along the jaw), counted from the other jaw's
-    /// side; along it, their mean. 0.5: the end pixels' mean (the end face's centre).
+    /// close: each end (the mean of the [`TipParams::tip_quantile`] of the jaw's pixels
+    /// farthest along it) is shifted across its jaw to this quantile of those pixels'
+    /// positions, counted from the other jaw's side, and the tip moves along the shaft by
+    /// the mean of the two shifts' components along it. 0.5: no shift (the end faces'
+    /// centres).
     pub jaw_end_inner_quantile: f64,
     /// Fewest instrument pixels for the affine disparity fit.
     pub plane_min_px: usize,
