@@ -729,18 +729,18 @@ fn tip_point(
         let min_part = ((p.jaw_min_frac * distal.len() as f64).floor() as usize).max(p.jaw_min_px);
         if a.len() >= min_part && b.len() >= min_part {
             // `a` lies on the lower side across the axis: its inner side is `+perp`.
-            let (ea, eb) = (
+            let ((ea, fa), (eb, fb)) = (
                 jaw_end(pts, &a, dir, perp, p),
                 jaw_end(pts, &b, dir, (-perp.0, -perp.1), p),
             );
             // Only the inner edges' shift along the shaft moves the tip: across it the two
             // shifts cancel for a symmetric pair, and what is left of them is noise.
-            let forward = ((ea.2 .0 + eb.2 .0) * dir.0 + (ea.2 .1 + eb.2 .1) * dir.1) / 2.0;
+            let forward = (fa + fb) / 2.0;
             let tip = (
                 (ea.0 + eb.0) / 2.0 + forward * dir.0,
                 (ea.1 + eb.1) / 2.0 + forward * dir.1,
             );
-            return (tip.0, tip.1, Some([(ea.0, ea.1), (eb.0, eb.1)]), dir);
+            return (tip.0, tip.1, Some([ea, eb]), dir);
         }
     }
     // No two jaws: the tip is at the end's position along the axis, on the centre line of the
@@ -771,20 +771,20 @@ fn trimmed_range(values: &[f64], trim: f64) -> Option<(f64, f64)> {
 }
 
 /// End of one jaw: the mean of its pixels farthest along the jaw's own principal axis
-/// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face, and the shift
-/// from there across the jaw to its inner edge (towards `inner`, the other jaw's side): the
-/// [`TipParams::jaw_end_inner_quantile`] of those pixels' positions across the jaw, counted
-/// from that side (zero at 0.5). The jaws' inner edges meet when they close, so the midpoint
-/// of the inner edges' ends is the closed tip's point at every opening, whereas the end
-/// faces' centres lie half a jaw's width outwards, that is behind it along the shaft once
-/// the jaws open.
+/// (oriented like the shaft axis `dir`), i.e. the centre of the jaw's end face, and the
+/// component along `dir` of the shift from there across the jaw to its inner edge (towards
+/// `inner`, the other jaw's side): the [`TipParams::jaw_end_inner_quantile`] of those pixels'
+/// positions across the jaw, counted from that side (zero at 0.5). The jaws' inner edges
+/// meet when they close, so the midpoint of the inner edges' ends is the closed tip's point
+/// at every opening, whereas the end faces' centres lie half a jaw's width outwards, that is
+/// behind it along the shaft once the jaws open.
 fn jaw_end(
     pts: &[(f64, f64, f32)],
     idx: &[usize],
     dir: (f64, f64),
     inner: (f64, f64),
     p: &TipParams,
-) -> (f64, f64, (f64, f64)) {
+) -> ((f64, f64), f64) {
     let n = idx.len() as f64;
     let cx = idx.iter().map(|&i| pts[i].0).sum::<f64>() / n;
     let cy = idx.iter().map(|&i| pts[i].1).sum::<f64>() / n;
@@ -808,7 +808,7 @@ fn jaw_end(
     let (mx, my) = band.iter().fold((0.0, 0.0), |acc, q| (acc.0 + q.0, acc.1 + q.1));
     let (mx, my) = (mx / k as f64, my / k as f64);
     if p.jaw_end_inner_quantile >= 0.5 {
-        return (mx, my, (0.0, 0.0));
+        return ((mx, my), 0.0);
     }
     // Across the jaw, towards the other jaw.
     let mut normal = (-axis.1, axis.0);
@@ -822,7 +822,7 @@ fn jaw_end(
     // The quantile from the inner side is the (1 - q) quantile of the positions.
     let at = (((1.0 - p.jaw_end_inner_quantile) * k as f64).floor() as usize).min(k - 1);
     let shift = nth_smallest(&mut across, at);
-    (mx, my, (shift * normal.0, shift * normal.1))
+    ((mx, my), shift * (normal.0 * dir.0 + normal.1 * dir.1))
 }
 
 /// Centre of the widest run of empty 1 px bins (the pixel grid's; at least
