@@ -92,6 +92,19 @@ pub struct HealthParams {
     /// differs from the last good frame's by more than `max(jump_px, jump_frac * last)` is
     /// refused: another instrument, or tissue, at another depth (0: never refused).
     pub reacquire_depth_frames: usize,
+    /// When no template candidate is taken, also look for the instrument by its depth: the
+    /// tip of the search window's pixels within the jump bound of the last good disparity,
+    /// taken when it keeps that disparity, its shaft axis turned by at most
+    /// `reacquire_max_turn_deg` from the last good frame's, and nothing nearer fills more
+    /// than `reacquire_max_nearer_frac` of its window.
+    pub reacquire_by_depth: bool,
+    /// See `reacquire_by_depth`, degrees (0..=180).
+    pub reacquire_max_turn_deg: f64,
+    /// A candidate found by depth is refused when more than this share of its window's
+    /// valid pixels are nearer than its tip ([`crate::tip::TipEstimate::nearer_share`]):
+    /// something in front may hide the instrument's end, and the end found would be the
+    /// edge of what hides it.
+    pub reacquire_max_nearer_frac: f64,
 }
 
 impl Default for HealthParams {
@@ -117,6 +130,16 @@ impl HealthParams {
                 (d - r).abs() <= self.jump_bound(r)
             }
             _ => true,
+        }
+    }
+
+    /// Whether a re-acquisition by depth whose shaft axis is `axis` keeps the last good
+    /// frame's axis `last` (unit vectors pointing towards the tip) within
+    /// [`HealthParams::reacquire_max_turn_deg`]; never without both axes.
+    pub fn axis_fits(&self, last: Option<(f64, f64)>, axis: Option<(f64, f64)>) -> bool {
+        match (last, axis) {
+            (Some(a), Some(b)) => a.0 * b.0 + a.1 * b.1 >= self.reacquire_max_turn_deg.to_radians().cos(),
+            _ => false,
         }
     }
 
@@ -308,5 +331,19 @@ mod tests {
             disparity_px: None,
         };
         assert_eq!(h.judge(&o), Verdict::Good);
+    }
+
+    #[test]
+    fn a_depth_candidate_must_keep_the_shaft_direction() {
+        let p = HealthParams::default();
+        assert_eq!(p.reacquire_max_turn_deg, 25.0);
+        let at = |deg: f64| Some((deg.to_radians().cos(), deg.to_radians().sin()));
+        assert!(p.axis_fits(at(40.0), at(40.0)));
+        assert!(p.axis_fits(at(40.0), at(64.0)), "24 degrees");
+        assert!(!p.axis_fits(at(40.0), at(66.0)), "26 degrees");
+        assert!(!p.axis_fits(at(40.0), at(220.0)), "the other way");
+        // Without both axes nothing says it is the same shaft.
+        assert!(!p.axis_fits(None, at(40.0)));
+        assert!(!p.axis_fits(at(40.0), None));
     }
 }

@@ -205,6 +205,11 @@ pub struct Summary {
     /// Re-acquisition candidates refused because their tip lay at another depth than the
     /// last good frame's (`health.reacquire_depth_frames`).
     pub refused_reacquisitions: usize,
+    /// Frames re-acquired by depth, not by the template (`health.reacquire_by_depth`).
+    pub depth_reacquisitions: usize,
+    /// Candidates found by depth and refused: another disparity, or a shaft axis turned
+    /// more than `health.reacquire_max_turn_deg`.
+    pub refused_depth_candidates: usize,
     /// Frames whose measured tip jumped away from the tracker's motion and its own, so the
     /// last tip moved with the tracker was reported instead (status suspect, confidence 0;
     /// `measure.max_tip_jump_frac`).

@@ -243,6 +243,18 @@ impl TrackParams {
             0,
             1_000_000,
         )?;
+        check.real(
+            "health.reacquire_max_turn_deg",
+            h.reacquire_max_turn_deg,
+            0.0,
+            180.0,
+        )?;
+        check.real(
+            "health.reacquire_max_nearer_frac",
+            h.reacquire_max_nearer_frac,
+            0.0,
+            1.0,
+        )?;
         check.share_open("smooth.alpha", self.smooth.alpha)?;
         Ok(())
     }
@@ -409,6 +421,9 @@ mod tests {
                 reacquire_min_score: 0.5,
                 reacquire_candidates: 3,
                 reacquire_depth_frames: 20,
+                reacquire_by_depth: true,
+                reacquire_max_turn_deg: 25.0,
+                reacquire_max_nearer_frac: 0.2,
             },
             smooth: SmoothParams { alpha: 0.5 },
         }

@@ -60,6 +60,8 @@ pub(crate) struct Session<'a> {
     /// The tip disparity of the last good (init, tracked or reacquired) measured frame; kept
     /// through a loss, for the re-acquisition's depth check.
     pub(crate) last_good_disparity: Option<f64>,
+    /// The shaft axis (unit, towards the tip) of that frame's measurement.
+    last_good_axis: Option<(f64, f64)>,
     /// Frames in a row whose tip was held (`measure.max_tip_jump_frac`), and all of them.
     pub(crate) held_run: usize,
     pub(crate) held: usize,
@@ -74,6 +76,9 @@ pub(crate) struct Session<'a> {
     pub(crate) regrown: usize,
     /// Re-acquisition candidates refused for their depth (`health.reacquire_depth_frames`).
     pub(crate) refused: usize,
+    /// Re-acquisitions by depth (`health.reacquire_by_depth`), and its candidates refused.
+    depth_found: usize,
+    depth_refused: usize,
     /// Measurements matched below the set's resolution (`matcher.max_window_px`), and the
     /// lowest resolution used (share of the set's).
     pub(crate) coarse: usize,
@@ -167,6 +172,7 @@ impl<'a> Session<'a> {
             last_point: None,
             last_disparity: None,
             last_good_disparity: None,
+            last_good_axis: None,
             held_run: 0,
             held: 0,
             last_plane: None,
@@ -174,6 +180,8 @@ impl<'a> Session<'a> {
             parallel_hits: 0,
             regrown: 0,
             refused: 0,
+            depth_found: 0,
+            depth_refused: 0,
             coarse: 0,
             lowest_scale: 1.0,
             timing: Timing {
@@ -478,7 +486,67 @@ impl<'a> Session<'a> {
             }
             self.refused += 1;
         }
+        if h.reacquire_by_depth {
+            if let Some(b) = self.depth_candidate(f, views)? {
+                let m = self.measure(&views.left, &f.right, self.measure_box(b), false, false)?;
+                let d = m.as_ref().map(|m| f64::from(m.0.disparity_px));
+                // Nothing but the depth, the shaft's direction and an end that nothing nearer
+                // hides says this is the instrument: all three are checked, however long the
+                // loss has lasted.
+                if d.is_some()
+                    && m.as_ref()
+                        .is_some_and(|m| m.0.nearer_share <= h.reacquire_max_nearer_frac)
+                    && h.axis_fits(self.last_good_axis, m.as_ref().map(|m| m.0.axis))
+                    && h.reacquire_depth_fits(self.last_good_disparity, d, 0)
+                {
+                    self.restart(&views.small, b)?;
+                    self.depth_found += 1;
+                    return Ok(Some((b, m)));
+                }
+                self.depth_refused += 1;
+            }
+        }
         Ok(None)
+    }
+
+    /// A re-acquisition candidate found by depth, not appearance: the tip of the pixels
+    /// within the jump bound of the last good disparity in the search window, as a tracker
+    /// box of the last good size placed so that its measuring window centres on that tip.
+    fn depth_candidate(&mut self, f: &StereoFrame, views: &Views<'_>) -> Result<Option<BoxPx>, TrackError> {
+        let (Some(last), Some(d)) = (
+            self.last_good_small,
+            self.last_good_disparity.filter(|d| *d > 0.0),
+        ) else {
+            return Ok(None);
+        };
+        let h = self.s.params.health;
+        let window = self.map.to_full(
+            last.grown(h.search_factor_after(self.lost_run))
+                .clipped(self.map.small),
+        );
+        let mut tip = self.s.params.tip;
+        tip.band_frac = h.jump_bound(d) / d;
+        let plane = ExpectedPlane {
+            u0: 0.0,
+            v0: 0.0,
+            abc: [d, 0.0, 0.0],
+            min_px: tip.min_valid_px,
+        };
+        let m = measure_window(
+            &mut self.matcher,
+            &self.rectifier,
+            self.view,
+            &tip,
+            (&views.left, &f.right),
+            window,
+            (false, Some(plane)),
+        )?;
+        let Some((_, u, v)) = self.account(m) else {
+            return Ok(None);
+        };
+        let full = self.map.to_full(last);
+        let b = full.centred_at(u - self.box_offset.0, v - self.box_offset.1);
+        Ok(Some(self.map.to_small(b)))
     }
 
     /// Restart the tracker on the re-acquired box `found` and forget the disparity reference
@@ -531,6 +599,7 @@ impl<'a> Session<'a> {
             ..Row::default()
         };
         row.instrument_end = measured.map(|(e, _, _)| [e.end_u, e.end_v]);
+        let axis = measured.map(|(e, _, _)| e.axis);
         self.last_plane = match (&measured, status, held, self.recent_tips[0]) {
             // A held tip keeps the last fit, moved as the tip was.
             (_, _, Some(h), Some(last)) => self.last_plane.map(|e| e.moved(h.0 - last.0, h.1 - last.1)),
@@ -569,6 +638,7 @@ impl<'a> Session<'a> {
         };
         if let (Some(t), Status::Init | Status::Tracked | Status::Reacquired, None) = (&tip, status, held) {
             self.last_good_disparity = Some(t.disparity_px);
+            self.last_good_axis = axis;
         }
         // Remember the reported tips for the next frame's prediction.
         self.recent_tips = match (&tip, status) {
@@ -781,6 +851,8 @@ impl<'a> Session<'a> {
             parallel_measurements: self.parallel_hits,
             regrown_measurements: self.regrown,
             refused_reacquisitions: self.refused,
+            depth_reacquisitions: self.depth_found,
+            refused_depth_candidates: self.depth_refused,
             held_tips: self.held,
             coarse_measurements: self.coarse,
             lowest_match_scale: self.lowest_scale,

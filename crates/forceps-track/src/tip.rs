@@ -158,6 +158,10 @@ pub struct TipEstimate {
     pub border_runs: usize,
     /// The two jaw ends when two jaws were found (box pixels, like the tip).
     pub jaw_ends: Option<JawEnds>,
+    /// Share of the window's valid pixels nearer than the tip by more than
+    /// `max(min_gap_px, band_frac x disparity_px)`: a surface in front of the instrument,
+    /// which may hide its end.
+    pub nearer_share: f64,
 }
 
 /// The ends of two open jaws, `(u, v)` each.
@@ -369,6 +373,7 @@ pub fn estimate_tip_near(
         }
     };
     Some(TipEstimate {
+        nearer_share: nearer_share(values, f64::from(disparity_px), p),
         disparity_px,
         tip_u,
         tip_v,
@@ -385,6 +390,23 @@ pub fn estimate_tip_near(
         border_runs: border_runs(&pts, width, height),
         jaw_ends,
     })
+}
+
+/// Of the valid pixels of `values` (row-major `width x height`), the share whose disparity
+/// exceeds the tip's `d` by more than `max(min_gap_px, band_frac x d)`: a surface nearer than
+/// the instrument, which may hide part of it (0 without valid pixels).
+fn nearer_share(values: &[f32], d: f64, p: &TipParams) -> f64 {
+    let above = d + (p.band_frac * d).max(f64::from(p.min_gap_px));
+    let (mut valid, mut nearer) = (0usize, 0usize);
+    for &x in values.iter().filter(|x| is_valid(**x)) {
+        valid += 1;
+        nearer += usize::from(f64::from(x) > above);
+    }
+    if valid == 0 {
+        0.0
+    } else {
+        nearer as f64 / valid as f64
+    }
 }
 
 /// The points of `pts` (box pixels) with no *other* valid pixel of `values` (row-major
@@ -1223,5 +1245,32 @@ mod tests {
         let t = split_near_far(&v, 1.5, 0.25).unwrap();
         assert!(t > 10.0 && t <= 18.0);
         assert!(split_near_far(&[5.0, 5.5, 6.0], 1.5, 0.25).is_none());
+    }
+
+    #[test]
+    fn a_surface_in_front_of_the_instrument_is_counted() {
+        let p = TipParams::default();
+        let (w, h) = (60, 40);
+        let alone = scene(40);
+        let est = estimate_tip(&alone, None, w, h, &p, false).unwrap();
+        assert_eq!(est.nearer_share, 0.0, "tissue behind only");
+        // A crossing shaft at 50 px over the right third of the window (columns 40..60).
+        let mut covered = alone.clone();
+        for row in 0..h {
+            for col in 40..w {
+                if is_valid(covered[row * w + col]) {
+                    covered[row * w + col] = 50.0;
+                }
+            }
+        }
+        let share = nearer_share(&covered, 35.0, &p);
+        let valid = covered.iter().filter(|d| is_valid(**d)).count() as f64;
+        let nearer = covered.iter().filter(|d| is_valid(**d) && **d > 36.75).count() as f64;
+        assert!(
+            (share - nearer / valid).abs() < 1e-12 && (share - 1.0 / 3.0).abs() < 0.02,
+            "{share}"
+        );
+        // Within max(min_gap_px, band_frac x d) of the tip: the instrument itself, not in front.
+        assert_eq!(nearer_share(&covered, 49.0, &p), 0.0);
     }
 }

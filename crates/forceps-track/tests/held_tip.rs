@@ -13,11 +13,7 @@
 
 mod common;
 
-use std::path::Path;
-
 use common::*;
-use stereo_synth::forceps::{InstrumentKind, ShaftFinish};
-use stereo_synth::video::{Nuisances, VideoScene};
 
 const FRAMES: usize = 24;
 const SCALE: f64 = 0.5;
@@ -26,48 +22,23 @@ const NEAR_PX: f64 = 10.0 * SCALE;
 /// The shipped run keeps the tip near the truth in at least this share of the frames more.
 const MIN_GAIN: f64 = 0.2;
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 #[test]
 fn a_tip_that_jumps_to_a_crossing_instrument_is_held() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = VideoScene {
-        frames: FRAMES,
-        scale: SCALE,
-        instrument: InstrumentKind::Grasper,
-        finish: ShaftFinish::BrightMetal,
-        nuisances: Nuisances {
-            exposure_swing: 0.263,
-            specular_gain: 1.801,
-            crossings: 1.0,
-            ..Nuisances::default()
-        },
-        ..VideoScene::default()
-    };
+    let scene = grasper_crossed_as_seed_1(FRAMES, SCALE);
     // The shipped set, from the jaw box centred on the first true tip (`track.csv`).
     let (truth, rows) = track_rendered_video(dir.path(), &scene, 1, |t| (t.tip_px.x, t.tip_px.y));
-    let b = stereo_synth::video::initial_box(&truth[0]);
-    let bbox = format!("{},{},{},{}", b[0], b[1], b[2], b[3]);
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/forceps-default.toml");
-    let text = std::fs::read_to_string(&shipped).unwrap();
-    assert!(
-        text.contains("\nmax_tip_jump_frac = 0.15 "),
-        "the shipped key moved"
-    );
-    let off = dir.path().join("no-hold.toml");
-    std::fs::write(
-        &off,
-        text.replace("\nmax_tip_jump_frac = 0.15 ", "\nmax_tip_jump_frac = 0 "),
-    )
-    .unwrap();
-
     let (with_hold, held) = (
         near_share(&rows, &truth, NEAR_PX),
         summary_count(dir.path(), "track", "held_tips"),
     );
-    let rows_off = track_render(dir.path(), &bbox, "no-hold", &["--track-params", s(&off)]);
+    let rows_off = track_with_shipped_line(
+        dir.path(),
+        &truth,
+        "\nmax_tip_jump_frac = 0.15 ",
+        "\nmax_tip_jump_frac = 0 ",
+        "no-hold",
+    );
     let (without, held_off) = (
         near_share(&rows_off, &truth, NEAR_PX),
         summary_count(dir.path(), "no-hold", "held_tips"),

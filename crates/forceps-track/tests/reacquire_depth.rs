@@ -14,8 +14,6 @@
 
 mod common;
 
-use std::path::Path;
-
 use common::*;
 use stereo_synth::forceps::{InstrumentKind, ShaftFinish};
 use stereo_synth::video::{Nuisances, VideoScene};
@@ -45,26 +43,17 @@ fn a_lost_instrument_is_not_reacquired_on_one_at_another_depth() {
         ..VideoScene::default()
     };
     let (truth, rows) = track_rendered_video(dir.path(), &scene, 16, |t| (t.tip_px.x, t.tip_px.y));
-    let b = stereo_synth::video::initial_box(&truth[0]);
-    let bbox = format!("{},{},{},{}", b[0], b[1], b[2], b[3]);
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/forceps-default.toml");
-    let text = std::fs::read_to_string(&shipped).unwrap();
-    let key = "\nreacquire_depth_frames = 20 ";
-    assert!(text.contains(key), "the shipped key moved");
-    let off = dir.path().join("no-depth-check.toml");
-    std::fs::write(&off, text.replace(key, "\nreacquire_depth_frames = 0 ")).unwrap();
-    let off = off.to_str().unwrap();
-    let rows_off = track_render(dir.path(), &bbox, "no-depth-check", &["--track-params", off]);
-
+    let rows_off = track_with_shipped_line(
+        dir.path(),
+        &truth,
+        "\nreacquire_depth_frames = 20 ",
+        "\nreacquire_depth_frames = 0 ",
+        "no-depth-check",
+    );
     let (with_check, without) = (
         near_share(&rows, &truth, NEAR_PX),
         near_share(&rows_off, &truth, NEAR_PX),
     );
-    let statuses = |rows: &[CsvRow]| -> String {
-        rows.iter()
-            .map(|r| r.s("status").chars().next().unwrap_or('-'))
-            .collect()
-    };
     eprintln!(
         "tip within {NEAR_PX} px: {:.1} % with the depth check ({}), {:.1} % without ({})",
         100.0 * with_check,

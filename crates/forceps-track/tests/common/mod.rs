@@ -159,6 +159,52 @@ pub fn track_rendered_video_boxed(
     (truth, rows)
 }
 
+/// Track the render in `dir` again from the box `track_rendered_video` used (the first jaw
+/// box centred on the first true tip), with the shipped parameter set's `line` (its start,
+/// `\nkey = value `) replaced by `replacement`; writes `dir/NAME.csv` and returns its rows.
+pub fn track_with_shipped_line(
+    dir: &Path,
+    truth: &[stereo_synth::video::FrameTruth],
+    line: &str,
+    replacement: &str,
+    name: &str,
+) -> Vec<CsvRow> {
+    let b = stereo_synth::video::initial_box(&truth[0]);
+    let bbox = format!("{},{},{},{}", b[0], b[1], b[2], b[3]);
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/forceps-default.toml");
+    let text = std::fs::read_to_string(&shipped).unwrap();
+    assert!(text.contains(line), "the shipped key moved: {line:?}");
+    let params = dir.join(format!("{name}.toml"));
+    std::fs::write(&params, text.replace(line, replacement)).unwrap();
+    track_render(dir, &bbox, name, &["--track-params", params.to_str().unwrap()])
+}
+
+/// The first letter of each row's status (`-` for none): `itttsllr...`.
+pub fn statuses(rows: &[CsvRow]) -> String {
+    rows.iter()
+        .map(|r| r.s("status").chars().next().unwrap_or('-'))
+        .collect()
+}
+
+/// A grasper with bright metal and the nuisances that `bench/sweep.py` draws for seed 1 (an
+/// exposure swing, highlights, a second instrument crossing in front), to be rendered with
+/// seed 1: `frames` frames at `scale` of the full size.
+pub fn grasper_crossed_as_seed_1(frames: usize, scale: f64) -> stereo_synth::video::VideoScene {
+    stereo_synth::video::VideoScene {
+        frames,
+        scale,
+        instrument: stereo_synth::forceps::InstrumentKind::Grasper,
+        finish: stereo_synth::forceps::ShaftFinish::BrightMetal,
+        nuisances: stereo_synth::video::Nuisances {
+            exposure_swing: 0.263,
+            specular_gain: 1.801,
+            crossings: 1.0,
+            ..stereo_synth::video::Nuisances::default()
+        },
+        ..stereo_synth::video::VideoScene::default()
+    }
+}
+
 /// Share of the `rows` whose tip is within `near_px` of the rendered truth's tip.
 pub fn near_share(rows: &[CsvRow], truth: &[stereo_synth::video::FrameTruth], near_px: f64) -> f64 {
     assert_eq!(rows.len(), truth.len());
