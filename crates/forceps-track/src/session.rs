@@ -510,7 +510,8 @@ impl<'a> Session<'a> {
     }
 
     /// A re-acquisition candidate found by depth, not appearance: the tip of the pixels
-    /// within the jump bound of the last good disparity in the search window, as a tracker
+    /// within the jump bound of the last good disparity in a window `search_factor` times the
+    /// last good box around it, as a tracker
     /// box of the last good size placed so that its measuring window centres on that tip.
     fn depth_candidate(&mut self, f: &StereoFrame, views: &Views<'_>) -> Result<Option<BoxPx>, TrackError> {
         let (Some(last), Some(d)) = (
@@ -520,10 +521,11 @@ impl<'a> Session<'a> {
             return Ok(None);
         };
         let h = self.s.params.health;
-        let window = self.map.to_full(
-            last.grown(h.search_factor_after(self.lost_run))
-                .clipped(self.map.small),
-        );
+        // The window stays `search_factor` times the box: the template search's growing one
+        // found nothing more on the sweeps and cost a third more (the strip over it).
+        let window = self
+            .map
+            .to_full(last.grown(h.search_factor).clipped(self.map.small));
         let mut tip = self.s.params.tip;
         tip.band_frac = h.jump_bound(d) / d;
         let plane = ExpectedPlane {
