@@ -207,8 +207,9 @@ pub struct Summary {
     pub refused_reacquisitions: usize,
     /// Frames re-acquired by depth, not by the template (`health.reacquire_by_depth`).
     pub depth_reacquisitions: usize,
-    /// Candidates found by depth and refused: another disparity, or a shaft axis turned
-    /// more than `health.reacquire_max_turn_deg`.
+    /// Candidates found by depth and refused: another disparity, a shaft axis turned more
+    /// than `health.reacquire_max_turn_deg`, or more than `health.reacquire_max_nearer_frac`
+    /// of the window nearer than the tip.
     pub refused_depth_candidates: usize,
     /// Frames whose measured tip jumped away from the tracker's motion and its own, so the
     /// last tip moved with the tracker was reported instead (status suspect, confidence 0;

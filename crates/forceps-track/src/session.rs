@@ -489,16 +489,19 @@ impl<'a> Session<'a> {
         if h.reacquire_by_depth {
             if let Some(b) = self.depth_candidate(f, views)? {
                 let m = self.measure(&views.left, &f.right, self.measure_box(b), false, false)?;
-                let d = m.as_ref().map(|m| f64::from(m.0.disparity_px));
                 // Nothing but the depth, the shaft's direction and an end that nothing nearer
                 // hides says this is the instrument: all three are checked, however long the
                 // loss has lasted.
-                if d.is_some()
-                    && m.as_ref()
-                        .is_some_and(|m| m.0.nearer_share <= h.reacquire_max_nearer_frac)
-                    && h.axis_fits(self.last_good_axis, m.as_ref().map(|m| m.0.axis))
-                    && h.reacquire_depth_fits(self.last_good_disparity, d, 0)
-                {
+                let taken = m.as_ref().is_some_and(|(e, _, _)| {
+                    e.nearer_share <= h.reacquire_max_nearer_frac
+                        && h.axis_fits(self.last_good_axis, Some(e.axis))
+                        && h.reacquire_depth_fits(
+                            self.last_good_disparity,
+                            Some(f64::from(e.disparity_px)),
+                            0,
+                        )
+                });
+                if taken {
                     self.restart(&views.small, b)?;
                     self.depth_found += 1;
                     return Ok(Some((b, m)));

@@ -373,7 +373,7 @@ pub fn estimate_tip_near(
         }
     };
     Some(TipEstimate {
-        nearer_share: nearer_share(values, f64::from(disparity_px), p),
+        nearer_share: nearer_share(&valid, f64::from(disparity_px), p),
         disparity_px,
         tip_u,
         tip_v,
@@ -392,21 +392,16 @@ pub fn estimate_tip_near(
     })
 }
 
-/// Of the valid pixels of `values` (row-major `width x height`), the share whose disparity
-/// exceeds the tip's `d` by more than `max(min_gap_px, band_frac x d)`: a surface nearer than
-/// the instrument, which may hide part of it (0 without valid pixels).
-fn nearer_share(values: &[f32], d: f64, p: &TipParams) -> f64 {
+/// Of the window's `valid` disparities, the share that exceeds the tip's `d` by more than
+/// `max(min_gap_px, band_frac x d)`: a surface nearer than the instrument, which may hide part
+/// of it (0 without valid pixels).
+fn nearer_share(valid: &[f32], d: f64, p: &TipParams) -> f64 {
+    if valid.is_empty() {
+        return 0.0;
+    }
     let above = d + (p.band_frac * d).max(f64::from(p.min_gap_px));
-    let (mut valid, mut nearer) = (0usize, 0usize);
-    for &x in values.iter().filter(|x| is_valid(**x)) {
-        valid += 1;
-        nearer += usize::from(f64::from(x) > above);
-    }
-    if valid == 0 {
-        0.0
-    } else {
-        nearer as f64 / valid as f64
-    }
+    let nearer = valid.iter().filter(|&&x| f64::from(x) > above).count();
+    nearer as f64 / valid.len() as f64
 }
 
 /// The points of `pts` (box pixels) with no *other* valid pixel of `values` (row-major
@@ -1263,14 +1258,15 @@ mod tests {
                 }
             }
         }
-        let share = nearer_share(&covered, 35.0, &p);
-        let valid = covered.iter().filter(|d| is_valid(**d)).count() as f64;
+        let valid_px: Vec<f32> = covered.iter().copied().filter(|d| is_valid(*d)).collect();
+        let share = nearer_share(&valid_px, 35.0, &p);
+        let valid = valid_px.len() as f64;
         let nearer = covered.iter().filter(|d| is_valid(**d) && **d > 36.75).count() as f64;
         assert!(
             (share - nearer / valid).abs() < 1e-12 && (share - 1.0 / 3.0).abs() < 0.02,
             "{share}"
         );
         // Within max(min_gap_px, band_frac x d) of the tip: the instrument itself, not in front.
-        assert_eq!(nearer_share(&covered, 49.0, &p), 0.0);
+        assert_eq!(nearer_share(&valid_px, 49.0, &p), 0.0);
     }
 }
