@@ -407,6 +407,7 @@ mod tests {
                 first_frame_parts_radius_frac: 0.35,
                 band_frac: 0.05,
                 end_inset_px: 3,
+                depth_on_axis: true,
             },
             health: HealthParams {
                 min_appearance_ncc: 0.3,

@@ -8,6 +8,7 @@ use std::borrow::Cow;
 use std::time::Instant;
 
 use camera_model::ImageSize;
+use nalgebra::Point3;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -62,6 +63,8 @@ pub(crate) struct Session<'a> {
     pub(crate) last_good_disparity: Option<f64>,
     /// The shaft axis (unit, towards the tip) of that frame's measurement.
     last_good_axis: Option<(f64, f64)>,
+    /// The last reported tip's [`TipEstimate::half_width_px`], for a held tip.
+    last_half_width_px: Option<f64>,
     /// Frames in a row whose tip was held (`measure.max_tip_jump_frac`), and all of them.
     pub(crate) held_run: usize,
     pub(crate) held: usize,
@@ -133,6 +136,7 @@ struct Reported {
     v: f64,
     disparity_px: f64,
     confidence: f64,
+    half_width_px: Option<f64>,
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -173,6 +177,7 @@ impl<'a> Session<'a> {
             last_disparity: None,
             last_good_disparity: None,
             last_good_axis: None,
+            last_half_width_px: None,
             held_run: 0,
             held: 0,
             last_plane: None,
@@ -623,6 +628,7 @@ impl<'a> Session<'a> {
                 v,
                 disparity_px: d,
                 confidence: 0.0,
+                half_width_px: self.last_half_width_px,
             }),
             _ => None,
         };
@@ -657,9 +663,12 @@ impl<'a> Session<'a> {
                 row.tip_confidence = Some(t.confidence);
                 row.disparity_px = Some(d);
                 if let Some(p) = self.depth.point_mm(t.u, t.v, d) {
+                    let hw = t.half_width_px.filter(|_| self.s.params.tip.depth_on_axis);
+                    let p = self.on_axis(p, t.u, t.v, d, hw);
                     row.depth_mm = Some(p.z);
                     row.xyz_mm = Some([p.x, p.y, p.z]);
                 }
+                self.last_half_width_px = t.half_width_px;
             }
             None if status == Status::Lost => {
                 if let Some(sm) = self.smoother.as_mut() {
@@ -669,6 +678,22 @@ impl<'a> Session<'a> {
             None => {}
         }
         row
+    }
+
+    /// The instrument's axis behind the visible surface point `p` (mm) of view pixel `(u, v)`
+    /// at disparity `d`: `p` moved away along its ray by the instrument's half width, `hw`
+    /// px at that depth in mm (a round cross-section is as deep as it is wide).
+    fn on_axis(&self, p: Point3<f64>, u: f64, v: f64, d: f64, hw: Option<f64>) -> Point3<f64> {
+        let Some(q) = hw.and_then(|hw| self.depth.point_mm(u + hw, v, d)) else {
+            return p;
+        };
+        let r = (q - p).norm();
+        let len = p.coords.norm();
+        if len > 0.0 {
+            p * (1.0 + r / len)
+        } else {
+            p
+        }
     }
 
     /// The tip as the user placed it: the rule's point moved by the frame-0 offset (kept in
@@ -688,6 +713,7 @@ impl<'a> Session<'a> {
             v: tip_v,
             disparity_px: f64::from(est.disparity_px),
             confidence: est.confidence,
+            half_width_px: est.half_width_px,
         }
     }
 

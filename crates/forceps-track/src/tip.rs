@@ -112,6 +112,11 @@ pub struct TipParams {
     /// of the near disparity past the metal's edge does not put it on the tissue; among all
     /// instrument pixels when none is that far inside (0: always).
     pub end_inset_px: usize,
+    /// The depth columns give the instrument's axis at the tip, the visible surface moved
+    /// back along its ray by the instrument's half width there
+    /// ([`TipEstimate::half_width_px`]), as deep as it is wide for a round cross-section;
+    /// `false`: the visible surface. `disparity_px` is the measured one either way.
+    pub depth_on_axis: bool,
 }
 
 impl Default for TipParams {
@@ -162,6 +167,10 @@ pub struct TipEstimate {
     /// `max(min_gap_px, band_frac x disparity_px)`: a surface in front of the instrument,
     /// which may hide its end.
     pub nearer_share: f64,
+    /// Half the instrument's width at its end, px (see [`half_width`]): how far its axis lies
+    /// behind the visible surface for a round cross-section (`None` when the distal half
+    /// spans less than [`MIN_EXTENT_PX`] along the axis).
+    pub half_width_px: Option<f64>,
 }
 
 /// The ends of two open jaws, `(u, v)` each.
@@ -374,6 +383,7 @@ pub fn estimate_tip_near(
     };
     Some(TipEstimate {
         nearer_share: nearer_share(&valid, f64::from(disparity_px), p),
+        half_width_px: half_width(&pts, axis),
         disparity_px,
         tip_u,
         tip_v,
@@ -390,6 +400,56 @@ pub fn estimate_tip_near(
         border_runs: border_runs(&pts, width, height),
         jaw_ends,
     })
+}
+
+/// Fewest px along the axis the distal half must span for [`half_width`]. Numerical, not
+/// tuned: below it the count over the extent is noise.
+pub const MIN_EXTENT_PX: f64 = 4.0;
+
+/// Half the instrument's width at its end, px: of the distal half of `pts` (at or beyond the
+/// median along `axis`, up to the farthest 1 %, so that a ragged end does not stretch it),
+/// the pixels in each 1 px slice across the axis (the width there) and in each 1 px slice
+/// along it (the length there), each taken at its median over the slices holding any; the
+/// width is the smaller. Two open jaws count as the sum of their widths; a part that runs
+/// across the axis (a hook's bend) is thin along it, which the second count sees.
+fn half_width(pts: &[(f64, f64, f32)], axis: (f64, f64)) -> Option<f64> {
+    let along: Vec<f64> = pts.iter().map(|q| q.0 * axis.0 + q.1 * axis.1).collect();
+    if along.is_empty() {
+        return None;
+    }
+    let n = along.len();
+    let mid = nth_smallest(&mut along.clone(), n / 2);
+    let far = nth_smallest(&mut along.clone(), ((n as f64 * 0.99) as usize).min(n - 1));
+    if far - mid < MIN_EXTENT_PX {
+        return None;
+    }
+    let distal: Vec<(f64, f64)> = pts
+        .iter()
+        .zip(&along)
+        .filter(|&(_, &a)| a >= mid && a <= far)
+        .map(|(q, &a)| (a, q.1 * axis.0 - q.0 * axis.1))
+        .collect();
+    let slice_median = |coord: &dyn Fn(&(f64, f64)) -> f64| -> Option<f64> {
+        let lo = distal.iter().map(coord).fold(f64::INFINITY, f64::min);
+        let mut counts = std::collections::BTreeMap::<i64, u32>::new();
+        for q in &distal {
+            *counts.entry((coord(q) - lo).floor() as i64).or_default() += 1;
+        }
+        let mut c: Vec<u32> = counts.into_values().collect();
+        (!c.is_empty()).then(|| median_count(&mut c))
+    };
+    // Slices at one position along the axis hold the width there; at one position across it,
+    // the length there.
+    let width = slice_median(&|q| q.0)?;
+    let length = slice_median(&|q| q.1)?;
+    Some(0.5 * width.min(length))
+}
+
+/// Median (upper for an even count) of non-empty `counts`, reordering them.
+fn median_count(counts: &mut [u32]) -> f64 {
+    let k = counts.len() / 2;
+    counts.select_nth_unstable(k);
+    f64::from(counts[k])
 }
 
 /// Of the window's `valid` disparities, the share that exceeds the tip's `d` by more than
@@ -1268,5 +1328,31 @@ mod tests {
         );
         // Within max(min_gap_px, band_frac x d) of the tip: the instrument itself, not in front.
         assert_eq!(nearer_share(&valid_px, 49.0, &p), 0.0);
+    }
+
+    /// Pixels `(u, v, d)` of the filled rectangle `u0..u1 x v0..v1`.
+    fn rect(u0: usize, u1: usize, v0: usize, v1: usize) -> Vec<(f64, f64, f32)> {
+        (v0..v1)
+            .flat_map(|v| (u0..u1).map(move |u| (u as f64, v as f64, 30.0)))
+            .collect()
+    }
+
+    #[test]
+    fn half_width_is_the_end_s_own_whatever_its_shape() {
+        let axis = (1.0, 0.0);
+        // A shaft 12 px wide entering from the left: 6 px.
+        let shaft = rect(0, 60, 10, 22);
+        assert_eq!(half_width(&shaft, axis), Some(6.0));
+        // Two open jaws 5 px wide each, apart across the axis: half the sum of their widths.
+        let mut jaws = rect(0, 60, 0, 5);
+        jaws.extend(rect(0, 60, 20, 25));
+        assert_eq!(half_width(&jaws, axis), Some(5.0));
+        // A rod 6 px wide bent across the axis at its end (a hook): the rod's, not the
+        // bend's length.
+        let mut hook = rect(0, 60, 10, 16);
+        hook.extend(rect(54, 60, 16, 40));
+        assert_eq!(half_width(&hook, axis), Some(3.0));
+        // Too short along the axis for a width.
+        assert_eq!(half_width(&rect(0, 4, 0, 40), axis), None);
     }
 }

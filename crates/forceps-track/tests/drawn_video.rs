@@ -13,6 +13,9 @@ const MIN_NEAR_FRACTION: f64 = 0.95;
 const NEAR_PX_FULL: f64 = 10.0;
 /// Median relative depth error.
 const MAX_MEDIAN_DEPTH_ERR: f64 = 0.03;
+/// Median relative error of the depth against the axis of a round rod as wide as the drawn
+/// one (`tip.depth_on_axis`): the drawn rod's surface is 1.6 % nearer at half size.
+const MAX_MEDIAN_AXIS_ERR: f64 = 0.006;
 
 #[test]
 fn box_follows_the_tip_and_depth_is_right() {
@@ -45,6 +48,7 @@ fn box_follows_the_tip_and_depth_is_right() {
     let near_px = NEAR_PX_FULL * v.scale;
     let mut near = 0;
     let mut depth_err = Vec::new();
+    let mut axis_err = Vec::new();
     let mut tip_err = Vec::new();
     for (r, t) in rows.iter().zip(&v.truth) {
         let (bx, by, bw, bh) = (
@@ -59,6 +63,9 @@ fn box_follows_the_tip_and_depth_is_right() {
         }
         if let Some(z) = r.f("depth_mm") {
             depth_err.push((z - t.depth_mm).abs() / t.depth_mm);
+            // The drawn rod is flat; a round one as wide has its axis its radius behind.
+            let axis = t.depth_mm * (1.0 + v.rod_radius_px / v.focal_px);
+            axis_err.push((z - axis).abs() / axis);
         }
         if let (Some(u), Some(vv)) = (r.f("tip_x"), r.f("tip_y")) {
             tip_err.push((u - t.tip_u).hypot(vv - t.tip_v));
@@ -77,8 +84,15 @@ fn box_follows_the_tip_and_depth_is_right() {
     );
     let med = median(depth_err);
     assert!(med <= MAX_MEDIAN_DEPTH_ERR, "median depth error {med:.4}");
+    let axis_med = median(axis_err);
+    assert!(
+        axis_med <= MAX_MEDIAN_AXIS_ERR,
+        "median error against the axis {axis_med:.4}"
+    );
     let tip_med = median(tip_err);
-    eprintln!("near {frac:.3}, median depth error {med:.4}, median tip error {tip_med:.2} px");
+    eprintln!(
+        "near {frac:.3}, median depth error {med:.4} (against the axis {axis_med:.4}), median tip error {tip_med:.2} px"
+    );
     assert!(tip_med <= near_px, "median tip error {tip_med:.2} px");
     assert!(annotated.is_file());
     assert!(dir.path().join("track.json").is_file());

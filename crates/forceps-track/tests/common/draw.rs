@@ -31,6 +31,8 @@ pub struct DrawnVideo {
     pub focal_px: f64,
     /// Initial box X,Y,W,H around the tip (left-view pixels).
     pub bbox: String,
+    /// Radius of the drawn rod (half its width), view pixels.
+    pub rod_radius_px: f64,
     pub frame_size: (i32, i32),
 }
 
@@ -251,6 +253,7 @@ pub fn draw_video_hiding(
         scale,
         focal_px,
         bbox,
+        rod_radius_px: r,
         frame_size: (fw, fh),
     }
 }
