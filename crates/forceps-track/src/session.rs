@@ -687,13 +687,8 @@ impl<'a> Session<'a> {
         let Some(q) = hw.and_then(|hw| self.depth.point_mm(u + hw, v, d)) else {
             return p;
         };
-        let r = (q - p).norm();
-        let len = p.coords.norm();
-        if len > 0.0 {
-            p * (1.0 + r / len)
-        } else {
-            p
-        }
+        // `point_mm` gives only points in front of the camera: `p` is never the origin.
+        p * (1.0 + (q - p).norm() / p.coords.norm())
     }
 
     /// The tip as the user placed it: the rule's point moved by the frame-0 offset (kept in

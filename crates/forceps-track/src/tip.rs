@@ -430,13 +430,18 @@ fn half_width(pts: &[(f64, f64, f32)], axis: (f64, f64)) -> Option<f64> {
         .map(|(q, &a)| (a, q.1 * axis.0 - q.0 * axis.1))
         .collect();
     let slice_median = |coord: &dyn Fn(&(f64, f64)) -> f64| -> Option<f64> {
-        let lo = distal.iter().map(coord).fold(f64::INFINITY, f64::min);
-        let mut counts = std::collections::BTreeMap::<i64, u32>::new();
+        let (lo, hi) = distal
+            .iter()
+            .map(coord)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x), hi.max(x))
+            });
+        let mut counts = vec![0u32; (hi - lo).floor() as usize + 1];
         for q in &distal {
-            *counts.entry((coord(q) - lo).floor() as i64).or_default() += 1;
+            counts[(coord(q) - lo).floor() as usize] += 1;
         }
-        let mut c: Vec<u32> = counts.into_values().collect();
-        (!c.is_empty()).then(|| median_count(&mut c))
+        counts.retain(|&c| c > 0);
+        (!counts.is_empty()).then(|| median_count(&mut counts))
     };
     // Slices at one position along the axis hold the width there; at one position across it,
     // the length there.
