@@ -23,26 +23,7 @@ fn box_follows_the_tip_and_depth_is_right() {
     let v = draw_video(dir.path(), 40, 0.5);
     let csv = dir.path().join("track.csv");
     let annotated = dir.path().join("annotated.mp4");
-    let f = format!("{}", v.focal_px);
-    let (ok, err) = run_tool(&[
-        "--video",
-        v.video.to_str().unwrap(),
-        "--layout",
-        v.layout.to_str().unwrap(),
-        "--bbox",
-        &v.bbox,
-        "--focal-px",
-        &f,
-        "--baseline-mm",
-        &format!("{BASELINE_MM}"),
-        "-o",
-        csv.to_str().unwrap(),
-        "--annotated",
-        annotated.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(ok, "{err}");
-    let (comments, rows) = read_csv(&csv);
+    let (comments, rows) = track_drawn(&v, &csv, &["--annotated", annotated.to_str().unwrap()]);
     assert_eq!(rows.len(), v.truth.len());
     assert!(comments.iter().any(|c| c.contains("depth in mm")), "{comments:?}");
     let near_px = NEAR_PX_FULL * v.scale;
@@ -188,24 +169,7 @@ fn instrument_leaving_the_view_is_lost_then_reacquired() {
     let dir = tempfile::tempdir().unwrap();
     let hidden = 14..18;
     let v = draw_video_hiding(dir.path(), 30, 0.5, hidden.clone());
-    let csv = dir.path().join("h.csv");
-    let (ok, err) = run_tool(&[
-        "--video",
-        v.video.to_str().unwrap(),
-        "--layout",
-        v.layout.to_str().unwrap(),
-        "--bbox",
-        &v.bbox,
-        "--focal-px",
-        &format!("{}", v.focal_px),
-        "--baseline-mm",
-        &format!("{BASELINE_MM}"),
-        "-o",
-        csv.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(ok, "{err}");
-    let (_, rows) = read_csv(&csv);
+    let (_, rows) = track_drawn(&v, &dir.path().join("h.csv"), &[]);
     let status: Vec<String> = rows.iter().map(|r| r.s("status")).collect();
     eprintln!("statuses: {status:?}");
     // While the instrument is away no frame is "tracked" (the first is suspect, then lost)...
@@ -233,4 +197,42 @@ fn instrument_leaving_the_view_is_lost_then_reacquired() {
             "frame {i} after the return: {status:?}"
         );
     }
+}
+
+/// An instrument that recedes to half its disparity (twice its depth) while its image
+/// shrinks with it: the tip and its depth follow. (The drawn video above changes its
+/// disparity by 15 % and keeps the rod's image the same size.)
+#[test]
+fn tip_and_depth_follow_a_receding_instrument() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = 30;
+    let v = draw_receding_video(dir.path(), frames, 0.5, 0.5);
+    let (_, rows) = track_drawn(&v, &dir.path().join("r.csv"), &[]);
+    assert_eq!(rows.len(), frames);
+    let near_px = NEAR_PX_FULL * v.scale;
+    let (mut near, mut tip_err, mut axis_err) = (0, Vec::new(), Vec::new());
+    for (r, t) in rows.iter().zip(&v.truth) {
+        if let (Some(u), Some(vv)) = (r.f("tip_x"), r.f("tip_y")) {
+            let e = (u - t.tip_u).hypot(vv - t.tip_v);
+            near += usize::from(e <= near_px);
+            tip_err.push(e);
+        }
+        if let Some(z) = r.f("depth_mm") {
+            // A round rod as wide as the drawn one, whose radius shrinks with the image.
+            let r_px = v.rod_radius_px * t.disparity_px / v.truth[0].disparity_px;
+            let axis = t.depth_mm * (1.0 + r_px / v.focal_px);
+            axis_err.push((z - axis).abs() / axis);
+        }
+    }
+    let frac = near as f64 / frames as f64;
+    let (tip_med, axis_med) = (median(tip_err), median(axis_err.clone()));
+    eprintln!("receding: tip within {near_px} px in {frac:.3} of frames, median {tip_med:.2} px; depth against the axis {axis_med:.4}");
+    assert!(frac >= MIN_NEAR_FRACTION, "tip near in {frac:.3} of frames");
+    assert!(
+        axis_err.len() >= frames * 95 / 100,
+        "depth in {} frames",
+        axis_err.len()
+    );
+    // 1 px of disparity is 8 % of the depth on the last frame (12 px at half size).
+    assert!(axis_med <= 0.015, "median depth error {axis_med:.4}");
 }

@@ -83,9 +83,10 @@ fn tint(grey: &Mat, gains: [f64; 3], offsets: [f64; 3]) -> Mat {
 }
 
 /// Direction from the tip up the shaft (towards the lower right), unit.
-const AXIS: (f64, f64) = (0.819_231_920_519_041_3, 0.573_462_344_363_328_9);
+pub const AXIS: (f64, f64) = (0.819_231_920_519_041_3, 0.573_462_344_363_328_9);
 
-/// One view: tissue shifted by `d_bg`, the instrument (tip at `tip_u - d_fg`, `tip_v`).
+/// One view: tissue shifted by `d_bg`, the instrument (tip at `tip_u - d_fg`, `tip_v`),
+/// its texture and radius `r` drawn at `size` times their size.
 fn draw_view(
     bg_tex: &Mat,
     fg_tex: &Mat,
@@ -96,6 +97,7 @@ fn draw_view(
     d_fg: f64,
     d_bg: i32,
     r: f64,
+    size: f64,
 ) -> Mat {
     let mut view = Mat::roi(bg_tex, Rect::new(ox + d_bg, 0, w, h))
         .unwrap()
@@ -103,7 +105,7 @@ fn draw_view(
         .unwrap();
     let (tu, tv) = (tip.0 - d_fg, tip.1);
     let c = f64::from(fg_tex.cols()) / 2.0;
-    let m = Mat::from_slice_2d(&[[1.0, 0.0, tu - c], [0.0, 1.0, tv - c]]).unwrap();
+    let m = Mat::from_slice_2d(&[[size, 0.0, tu - size * c], [0.0, size, tv - size * c]]).unwrap();
     let mut fg = Mat::default();
     imgproc::warp_affine(
         fg_tex,
@@ -116,6 +118,7 @@ fn draw_view(
     )
     .unwrap();
     let mut mask = Mat::new_rows_cols_with_default(h, w, CV_8UC1, Scalar::all(0.0)).unwrap();
+    let r = r * size;
     let (cx, cy) = (tu + r * AXIS.0, tv + r * AXIS.1);
     let (px, py) = (-AXIS.1 * r, AXIS.0 * r);
     let far = 4000.0;
@@ -168,6 +171,24 @@ pub fn draw_video_hiding(
     scale: f64,
     hidden: std::ops::Range<usize>,
 ) -> DrawnVideo {
+    draw(dir, frames, scale, hidden, None)
+}
+
+/// As [`draw_video`], with the instrument receding: its disparity falls evenly from 48 px
+/// (full size) to `end_share` of that on the last frame, and its image (texture and width)
+/// shrinks with it, as a rigid body's does at the depth `f B / d`. The tissue lies at 12 px.
+pub fn draw_receding_video(dir: &Path, frames: usize, scale: f64, end_share: f64) -> DrawnVideo {
+    draw(dir, frames, scale, 0..0, Some(end_share))
+}
+
+/// [`draw_video_hiding`] and [`draw_receding_video`].
+fn draw(
+    dir: &Path,
+    frames: usize,
+    scale: f64,
+    hidden: std::ops::Range<usize>,
+    recede_to: Option<f64>,
+) -> DrawnVideo {
     let s = |v: f64| (v * scale).round() as i32;
     let (w, h) = (s(1200.0), s(750.0));
     let (fw, fh) = (s(2600.0), s(1000.0));
@@ -184,7 +205,7 @@ pub fn draw_video_hiding(
         [0.55, 0.55, 0.5],
         [80.0, 75.0, 70.0],
     );
-    let d_bg = 25.0 * scale;
+    let d_bg = if recede_to.is_some() { 12.0 } else { 25.0 } * scale;
     let r = 16.0 * scale;
     let video = dir.join("sbs.mp4");
     let fourcc = videoio::VideoWriter::fourcc('m', 'p', '4', 'v').unwrap();
@@ -197,14 +218,20 @@ pub fn draw_video_hiding(
             f64::from(w) * (0.45 + 0.10 * t.sin()),
             f64::from(h) * (0.45 + 0.08 * (1.3 * t).cos()),
         );
-        let d_fg = (40.0 + 6.0 * (0.8 * t).sin()) * scale;
+        let (d_fg, size) = match recede_to {
+            Some(end) => {
+                let share = 1.0 - (1.0 - end) * i as f64 / (frames.max(2) - 1) as f64;
+                (48.0 * share * scale, share)
+            }
+            None => ((40.0 + 6.0 * (0.8 * t).sin()) * scale, 1.0),
+        };
         // A hidden instrument is drawn far outside the view.
         let drawn_tip = if hidden.contains(&i) {
             (-10_000.0, -10_000.0)
         } else {
             tip
         };
-        let left = draw_view(&bg_tex, &fg_tex, w, h, margin, drawn_tip, 0.0, 0, r);
+        let left = draw_view(&bg_tex, &fg_tex, w, h, margin, drawn_tip, 0.0, 0, r, size);
         let right = draw_view(
             &bg_tex,
             &fg_tex,
@@ -215,6 +242,7 @@ pub fn draw_video_hiding(
             d_fg,
             d_bg.round() as i32,
             r,
+            size,
         );
         let mut frame = Mat::new_rows_cols_with_default(fh, fw, CV_8UC3, Scalar::all(0.0)).unwrap();
         left.copy_to(&mut Mat::roi_mut(&mut frame, Rect::new(lx, y0, w, h)).unwrap())

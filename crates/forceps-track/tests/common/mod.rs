@@ -98,6 +98,32 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Run the tool on the drawn video `v` from its first box, with its focal length and
+/// baseline and `extra` arguments, writing `csv`, and read the CSV (notes and rows).
+pub fn track_drawn(v: &DrawnVideo, csv: &Path, extra: &[&str]) -> (Vec<String>, Vec<CsvRow>) {
+    let f = format!("{}", v.focal_px);
+    let b = format!("{BASELINE_MM}");
+    let mut args = vec![
+        "--video",
+        v.video.to_str().unwrap(),
+        "--layout",
+        v.layout.to_str().unwrap(),
+        "--bbox",
+        &v.bbox,
+        "--focal-px",
+        &f,
+        "--baseline-mm",
+        &b,
+        "-o",
+        csv.to_str().unwrap(),
+        "-q",
+    ];
+    args.extend_from_slice(extra);
+    let (ok, err) = run_tool(&args);
+    assert!(ok, "{err}");
+    read_csv(csv)
+}
+
 /// Render `scene` (seed `seed`) into `dir` with stereo-synth, run the tool on it with the
 /// first box the size of the first frame's jaw box, centred on `centre(first frame's truth)`
 /// (view pixel centres), and read its CSV: the truth and the rows, one per frame.
