@@ -587,7 +587,31 @@ def sweep_table(w, ref=None):
     seen = visibility(runs)
     if seen:
         lines += ["", seen]
+    off = misses(runs)
+    if off:
+        lines += ["", off]
     return "\n".join(lines)
+
+
+def misses(runs):
+    """Where the frames whose tip is off lie (sweep.py's off_* and no_tip; older runs lack
+    them), over the videos with a crossing instrument and over those without."""
+    rs = [r for r in runs if "error" not in r and "off_far" in r]
+    if not rs:
+        return ""
+    keys = [("tip10", "within 10 px"), ("off_10_20", "10-20 px off"),
+            ("off_on_jaw_end", "more than 20 px off on one jaw's end (jaws more than 20 px apart)"),
+            ("off_far", "more than 20 px off elsewhere"), ("no_tip", "no tip")]
+    parts = []
+    for label, group in (("with a crossing instrument", [r for r in rs if r["nuisances"].get("crossings")]),
+                         ("without one", [r for r in rs if not r["nuisances"].get("crossings")])):
+        frames = sum(r["frames"] for r in group)
+        if not frames:
+            continue
+        share = lambda k: 100 * sum(r[k] * r["frames"] for r in group) / frames
+        parts.append(f"the {len(group)} videos {label} ({frames} frames): "
+                     + ", ".join(f"{name} {share(k):.1f} %" for k, name in keys))
+    return "Where the reported tip is, frame by frame (px x scale, as above): " + "; ".join(parts) + "."
 
 
 def visibility(runs):

@@ -146,6 +146,9 @@ def evaluate(video_dir, track_csv, scale):
         rows = list(csv.DictReader(f))
     near = point_near = on_mask = end_near = end_on = truth_on = 0
     visible = near_visible = 0
+    # Frames whose tip is off: 1-2x NEAR_PX off, on one jaw's end (more than 2x off, within
+    # NEAR_PX of an end of jaws more than 2x NEAR_PX apart), farther, or without a tip.
+    off_near = off_jaw_end = off_far = no_tip = 0
     derr = []
 
     def on(m, u, v):
@@ -169,10 +172,23 @@ def evaluate(video_dir, track_csv, scale):
         visible += ends_seen
         u, v = num(r, "tip_x"), num(r, "tip_y")
         if u is not None and v is not None:
-            hit = math.hypot(u - tu, v - tv) <= NEAR_PX * scale
+            e = math.hypot(u - tu, v - tv)
+            hit = e <= NEAR_PX * scale
             near += hit
             near_visible += hit and ends_seen
             on_mask += on(m, u, v)
+            ends = [(float(t[f"end{k}_u"]), float(t[f"end{k}_v"])) for k in (1, 2)]
+            if hit:
+                pass
+            elif e <= 2 * NEAR_PX * scale:
+                off_near += 1
+            elif (math.dist(*ends) > 2 * NEAR_PX * scale
+                  and min(math.hypot(u - a, v - b) for a, b in ends) <= NEAR_PX * scale):
+                off_jaw_end += 1
+            else:
+                off_far += 1
+        else:
+            no_tip += 1
         u, v = num(r, "end_x"), num(r, "end_y")
         if u is not None and v is not None:
             end_near += math.hypot(u - tu, v - tv) <= NEAR_PX * scale
@@ -200,6 +216,10 @@ def evaluate(video_dir, track_csv, scale):
         "jaws_at_edge_from": edge[0] if edge else None,
         "frames": len(rows),
         "tip10": near / n,
+        "off_10_20": off_near / n,
+        "off_on_jaw_end": off_jaw_end / n,
+        "off_far": off_far / n,
+        "no_tip": no_tip / n,
         "ends_visible": visible / n,
         "tip10_where_visible": near_visible / visible if visible else None,
         "point10": point_near / n,
