@@ -178,15 +178,13 @@ def evaluate(video_dir, track_csv, scale):
             near_visible += hit and ends_seen
             on_mask += on(m, u, v)
             ends = [(float(t[f"end{k}_u"]), float(t[f"end{k}_v"])) for k in (1, 2)]
-            if hit:
-                pass
-            elif e <= 2 * NEAR_PX * scale:
+            if not hit and e <= 2 * NEAR_PX * scale:
                 off_near += 1
-            elif (math.dist(*ends) > 2 * NEAR_PX * scale
-                  and min(math.hypot(u - a, v - b) for a, b in ends) <= NEAR_PX * scale):
-                off_jaw_end += 1
-            else:
-                off_far += 1
+            elif not hit:
+                on_end = (math.dist(*ends) > 2 * NEAR_PX * scale
+                          and min(math.dist((u, v), p) for p in ends) <= NEAR_PX * scale)
+                off_jaw_end += on_end
+                off_far += not on_end
         else:
             no_tip += 1
         u, v = num(r, "end_x"), num(r, "end_y")

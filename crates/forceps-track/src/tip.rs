@@ -418,8 +418,10 @@ fn half_width(pts: &[(f64, f64, f32)], axis: (f64, f64)) -> Option<f64> {
         return None;
     }
     let n = along.len();
-    let mid = nth_smallest(&mut along.clone(), n / 2);
-    let far = nth_smallest(&mut along.clone(), ((n as f64 * 0.99) as usize).min(n - 1));
+    // One scratch copy: a selection leaves it a valid input for the next one.
+    let mut scratch = along.clone();
+    let mid = nth_smallest(&mut scratch, n / 2);
+    let far = nth_smallest(&mut scratch, ((n as f64 * 0.99) as usize).min(n - 1));
     if far - mid < MIN_EXTENT_PX {
         return None;
     }

@@ -44,8 +44,7 @@ fn box_follows_the_tip_and_depth_is_right() {
         }
         if let Some(z) = r.f("depth_mm") {
             depth_err.push((z - t.depth_mm).abs() / t.depth_mm);
-            // The drawn rod is flat; a round one as wide has its axis its radius behind.
-            let axis = t.depth_mm * (1.0 + v.rod_radius_px / v.focal_px);
+            let axis = t.axis_depth_mm(v.focal_px);
             axis_err.push((z - axis).abs() / axis);
         }
         if let (Some(u), Some(vv)) = (r.f("tip_x"), r.f("tip_y")) {
@@ -219,8 +218,7 @@ fn tip_and_depth_follow_a_receding_instrument() {
         }
         if let Some(z) = r.f("depth_mm") {
             // A round rod as wide as the drawn one, whose radius shrinks with the image.
-            let r_px = v.rod_radius_px * t.disparity_px / v.truth[0].disparity_px;
-            let axis = t.depth_mm * (1.0 + r_px / v.focal_px);
+            let axis = t.axis_depth_mm(v.focal_px);
             axis_err.push((z - axis).abs() / axis);
         }
     }

@@ -20,6 +20,16 @@ pub struct Truth {
     pub tip_v: f64,
     pub disparity_px: f64,
     pub depth_mm: f64,
+    /// Radius of the drawn rod (half its width) in this frame, view pixels.
+    pub rod_radius_px: f64,
+}
+
+impl Truth {
+    /// The depth of the axis of a round rod as wide as the drawn one (which is flat): its
+    /// radius behind the drawn surface.
+    pub fn axis_depth_mm(&self, focal_px: f64) -> f64 {
+        self.depth_mm * (1.0 + self.rod_radius_px / focal_px)
+    }
 }
 
 #[derive(Debug)]
@@ -31,8 +41,6 @@ pub struct DrawnVideo {
     pub focal_px: f64,
     /// Initial box X,Y,W,H around the tip (left-view pixels).
     pub bbox: String,
-    /// Radius of the drawn rod (half its width), view pixels.
-    pub rod_radius_px: f64,
     pub frame_size: (i32, i32),
 }
 
@@ -83,7 +91,7 @@ fn tint(grey: &Mat, gains: [f64; 3], offsets: [f64; 3]) -> Mat {
 }
 
 /// Direction from the tip up the shaft (towards the lower right), unit.
-pub const AXIS: (f64, f64) = (0.819_231_920_519_041_3, 0.573_462_344_363_328_9);
+const AXIS: (f64, f64) = (0.819_231_920_519_041_3, 0.573_462_344_363_328_9);
 
 /// One view: tissue shifted by `d_bg`, the instrument (tip at `tip_u - d_fg`, `tip_v`),
 /// its texture and radius `r` drawn at `size` times their size.
@@ -256,6 +264,7 @@ fn draw(
             tip_v: tip.1,
             disparity_px: d_fg,
             depth_mm: focal_px * BASELINE_MM / d_fg,
+            rod_radius_px: r * size,
         });
     }
     wr.release().unwrap();
@@ -281,7 +290,6 @@ fn draw(
         scale,
         focal_px,
         bbox,
-        rod_radius_px: r,
         frame_size: (fw, fh),
     }
 }
