@@ -168,16 +168,41 @@ impl Strip {
     /// Plan the strip for `b` (full-resolution view pixels) in a view of `size`.
     /// `None` when the box does not overlap the view.
     pub fn plan(b: BoxPx, size: ImageSize, num_disparities: i32, margin: i32) -> Option<Self> {
+        Self::plan_aligned(b, size, num_disparities, margin, 1)
+    }
+
+    /// [`Strip::plan`], with the padded strip's width and height made multiples of
+    /// `multiple` (more context right and below, or left and above at the view's edge), so
+    /// that a strip matched at `1 / multiple` of the resolution is downscaled by a whole
+    /// factor: OpenCV's `INTER_AREA` takes its fast path then (0.1 ms for a 560x420 strip
+    /// against 1.5 ms for 561x421, here).
+    pub fn plan_aligned(
+        b: BoxPx,
+        size: ImageSize,
+        num_disparities: i32,
+        margin: i32,
+        multiple: i32,
+    ) -> Option<Self> {
         let inner = b.clipped(size).to_rect_outer();
         if inner.width <= 0 || inner.height <= 0 {
             return None;
         }
         let (w, h) = (size.width as i32, size.height as i32);
-        let x0 = (inner.x - num_disparities - margin).max(0);
-        let pad_left = x0 - (inner.x - num_disparities - margin);
-        let x1 = (inner.x + inner.width + margin).min(w);
-        let y0 = (inner.y - margin).max(0);
-        let y1 = (inner.y + inner.height + margin).min(h);
+        let mut x0 = (inner.x - num_disparities - margin).max(0);
+        let mut pad_left = x0 - (inner.x - num_disparities - margin);
+        let mut x1 = (inner.x + inner.width + margin).min(w);
+        let mut y0 = (inner.y - margin).max(0);
+        let mut y1 = (inner.y + inner.height + margin).min(h);
+        if multiple > 1 {
+            let short = |len: i32| (multiple - len % multiple) % multiple;
+            let extra = short(pad_left + x1 - x0);
+            let right = extra.min(w - x1);
+            let left = (extra - right).min(x0);
+            (x1, x0, pad_left) = (x1 + right, x0 - left, pad_left + extra - right - left);
+            let extra = short(y1 - y0);
+            let below = extra.min(h - y1);
+            (y1, y0) = (y1 + below, (y0 - (extra - below)).max(0));
+        }
         let rect = Rect::new(x0, y0, x1 - x0, y1 - y0);
         let box_in_strip = Rect::new(inner.x - x0 + pad_left, inner.y - y0, inner.width, inner.height);
         Some(Self {
@@ -243,5 +268,31 @@ mod tests {
         assert_eq!(s.pad_left, 136 - 20);
         assert_eq!(s.box_in_strip, Rect::new(136, 0, 30, 30));
         assert!(Strip::plan(BoxPx::new(1300.0, 0.0, 30.0, 30.0), size(1200, 750), 128, 8).is_none());
+    }
+
+    #[test]
+    fn an_aligned_strip_holds_the_plain_one_and_is_a_multiple_of_its_factor() {
+        let view = size(1200, 750);
+        for (b, k) in [
+            (BoxPx::new(500.3, 300.7, 81.0, 61.0), 2),
+            (BoxPx::new(500.0, 300.0, 80.0, 61.0), 3),
+            // At the right and bottom edges the strip grows left and up instead.
+            (BoxPx::new(1139.0, 689.0, 61.0, 61.0), 2),
+            // At the left edge the padding grows.
+            (BoxPx::new(20.0, 0.0, 31.0, 31.0), 2),
+        ] {
+            let plain = Strip::plan(b, view, 128, 8).unwrap();
+            let s = Strip::plan_aligned(b, view, 128, 8, k).unwrap();
+            assert_eq!((s.pad_left + s.rect.width) % k, 0, "{b:?}");
+            assert_eq!(s.rect.height % k, 0, "{b:?}");
+            // The box is the same view rectangle, with its context kept.
+            let (sx, px) = (s.rect.x - s.pad_left, plain.rect.x - plain.pad_left);
+            assert_eq!(sx + s.box_in_strip.x, px + plain.box_in_strip.x);
+            assert_eq!(s.rect.y + s.box_in_strip.y, plain.rect.y + plain.box_in_strip.y);
+            assert!(sx <= px && s.rect.y <= plain.rect.y);
+            assert!(s.rect.x + s.rect.width >= plain.rect.x + plain.rect.width);
+            assert!(s.rect.y + s.rect.height >= plain.rect.y + plain.rect.height);
+            assert!(s.rect.x + s.rect.width <= 1200 && s.rect.y + s.rect.height <= 750);
+        }
     }
 }

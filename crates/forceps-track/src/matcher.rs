@@ -148,6 +148,18 @@ impl StripMatcher {
         self.inner.params()
     }
 
+    /// The whole factor the strips are downscaled by (`1 / prefilter.scale` when that is
+    /// one, else 1): [`crate::geometry::Strip::plan_aligned`] makes the strips multiples of it.
+    pub fn downscale_factor(&self) -> i32 {
+        let inverse = 1.0 / self.inner.params().prefilter.scale.min(1.0);
+        let whole = inverse.round();
+        if whole > 1.0 && (inverse - whole).abs() < 1e-9 {
+            whole as i32
+        } else {
+            1
+        }
+    }
+
     /// Disparities searched to the left of a pixel, full-resolution px: `min_disparity +
     /// num_disparities`, or with `prefilter.scale` below 1 the range OpenCV searches at that
     /// scale (rounded up to 16 there) brought back to full resolution.

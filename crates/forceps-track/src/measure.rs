@@ -49,7 +49,12 @@ pub(crate) fn measure_window(
     let t = Instant::now();
     let mut times = [0.0; 5];
     let scale = matcher.fit_scale_to(window.w, window.h)?;
-    let Some(strip) = Strip::plan(window, view, matcher.search_range_px(), matcher.margin_px()) else {
+    let (range, margin, factor) = (
+        matcher.search_range_px(),
+        matcher.margin_px(),
+        matcher.downscale_factor(),
+    );
+    let Some(strip) = Strip::plan_aligned(window, view, range, margin, factor) else {
         return Ok(Measurement {
             tip: None,
             times,

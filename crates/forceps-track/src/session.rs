@@ -9,8 +9,7 @@ use std::time::Instant;
 
 use camera_model::ImageSize;
 use nalgebra::Point3;
-use opencv::core::{Mat, Size};
-use opencv::imgproc;
+use opencv::core::Mat;
 use opencv::prelude::*;
 
 use crate::depth::{DepthModel, Rectifier};
@@ -25,7 +24,9 @@ use crate::settings::Settings;
 use crate::smooth::AlphaBeta;
 use crate::source::StereoFrame;
 use crate::tip::ExpectedPlane;
-use crate::tracker::{appearance_ncc, appearance_patch, search_around, to_grey, Tracker2d, TrackerKind};
+use crate::tracker::{
+    appearance_ncc, appearance_patch, downscale, search_around, to_grey, Tracker2d, TrackerKind,
+};
 
 /// The state carried from frame to frame.
 pub(crate) struct Session<'a> {
@@ -231,19 +232,9 @@ impl<'a> Session<'a> {
     fn views<'f>(&mut self, f: &'f StereoFrame) -> Result<Views<'f>, TrackError> {
         let t = Instant::now();
         let left = self.rectifier.left(&f.left)?;
-        let mut small = Mat::default();
-        let (sw, sh) = (self.map.small.width as i32, self.map.small.height as i32);
-        cv(
-            imgproc::resize(
-                &*left,
-                &mut small,
-                Size::new(sw, sh),
-                0.0,
-                0.0,
-                imgproc::INTER_AREA,
-            ),
-            || format!("frame {}: downscaling for the tracker", f.index),
-        )?;
+        let small = cv(downscale(&left, self.map.small), || {
+            format!("frame {}: downscaling for the tracker", f.index)
+        })?;
         let grey = to_grey(&small)?;
         self.timing.rectify_and_resize += ms_since(t);
         Ok(Views { left, small, grey })

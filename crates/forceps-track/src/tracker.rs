@@ -2,6 +2,8 @@
 //! patch correlation and the template search that re-acquires a lost instrument.
 //! Everything here works in the coordinates of the (downscaled) tracking image.
 
+use std::borrow::Cow;
+
 use opencv::core::{Mat, Point, Ptr, Rect, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -194,6 +196,38 @@ pub fn search_around(
     Ok(found)
 }
 
+/// `img` downscaled to `to` for the tracker: halved by `INTER_AREA` while it is at least
+/// twice as large as `to` on both axes (OpenCV's fast whole-block path), then brought to
+/// `to` by `INTER_LINEAR`, which is less than a 2x step. A single `INTER_AREA` resize by a
+/// fractional factor, as for a large box's narrow tracking image (1200 -> 384 px), took
+/// about 4 ms a frame here against 0.4 ms for the two steps.
+pub fn downscale(img: &Mat, to: ImageSize) -> opencv::Result<Mat> {
+    let (tw, th) = (to.width as i32, to.height as i32);
+    let mut cur = Cow::Borrowed(img);
+    while cur.cols() >= 2 * tw && cur.rows() >= 2 * th {
+        let mut half = Mat::default();
+        let size = Size::new(cur.cols() / 2, cur.rows() / 2);
+        imgproc::resize(&*cur, &mut half, size, 0.0, 0.0, imgproc::INTER_AREA)?;
+        cur = Cow::Owned(half);
+    }
+    let mut out = Mat::default();
+    if cur.cols() == tw && cur.rows() == th {
+        return match cur {
+            Cow::Owned(m) => Ok(m),
+            Cow::Borrowed(m) => m.try_clone(),
+        };
+    }
+    imgproc::resize(
+        &*cur,
+        &mut out,
+        Size::new(tw, th),
+        0.0,
+        0.0,
+        imgproc::INTER_LINEAR,
+    )?;
+    Ok(out)
+}
+
 /// The grey image of a BGR one.
 pub fn to_grey(bgr: &Mat) -> Result<Mat, TrackError> {
     let mut g = Mat::default();
@@ -208,6 +242,53 @@ pub fn to_grey(bgr: &Mat) -> Result<Mat, TrackError> {
 mod tests {
     use super::*;
     use opencv::core::{Scalar, CV_8UC3};
+
+    #[test]
+    fn the_tracking_image_is_the_area_downscale_or_close_to_it() {
+        let mut big = Mat::default();
+        imgproc::resize(
+            &scene(0),
+            &mut big,
+            Size::new(1200, 750),
+            0.0,
+            0.0,
+            imgproc::INTER_LINEAR,
+        )
+        .unwrap();
+        let area = |w: i32, h: i32| {
+            let mut m = Mat::default();
+            imgproc::resize(&big, &mut m, Size::new(w, h), 0.0, 0.0, imgproc::INTER_AREA).unwrap();
+            m
+        };
+        let mean_abs = |a: &Mat, b: &Mat| {
+            let mut d = Mat::default();
+            opencv::core::absdiff(a, b, &mut d).unwrap();
+            let m = opencv::core::mean(&d, &opencv::core::no_array()).unwrap();
+            (m[0] + m[1] + m[2]) / 3.0
+        };
+        // A whole factor is the area resize itself.
+        let half = downscale(
+            &big,
+            ImageSize {
+                width: 600,
+                height: 375,
+            },
+        )
+        .unwrap();
+        assert_eq!(mean_abs(&half, &area(600, 375)), 0.0);
+        // A fractional one (a large box's tracking image) is close to it.
+        let small = downscale(
+            &big,
+            ImageSize {
+                width: 384,
+                height: 240,
+            },
+        )
+        .unwrap();
+        assert_eq!((small.cols(), small.rows()), (384, 240));
+        let err = mean_abs(&small, &area(384, 240));
+        assert!(err < 2.0, "mean difference {err} grey levels");
+    }
 
     fn scene(dx: i32) -> Mat {
         let mut m =
