@@ -90,6 +90,8 @@ pub struct StripMatcher {
     /// `prefilter.scale` of the parameter set as given (the finest resolution used).
     base_scale: f64,
     rule: StripParams,
+    /// Match every window at the set's own resolution ([`StripMatcher::set_full_resolution`]).
+    full_resolution: bool,
 }
 
 /// Up to a multiple of 16, at least 16 (OpenCV's rule for `numDisparities`).
@@ -113,6 +115,7 @@ impl StripMatcher {
             base_scale: p.prefilter.scale.min(1.0),
             inner: Matcher::new(&p)?,
             rule: rule.clone(),
+            full_resolution: false,
         })
     }
 
@@ -120,6 +123,9 @@ impl StripMatcher {
     /// the set's own: 1, or the largest power of 2^(1/4) that brings the longer side to at
     /// most [`StripParams::max_window_px`], but not below [`StripParams::min_window_scale`].
     pub fn window_level(&self, w: f64, h: f64) -> f64 {
+        if self.full_resolution {
+            return 1.0;
+        }
         let max = f64::from(self.rule.max_window_px);
         let longer = w.max(h) * self.base_scale;
         if max <= 0.0 || longer <= max {
@@ -127,6 +133,12 @@ impl StripMatcher {
         }
         let quarters = (4.0 * (longer / max).log2()).ceil();
         (-quarters / 4.0).exp2().max(self.rule.min_window_scale).min(1.0)
+    }
+
+    /// With `on`, windows of any size are matched at the set's own resolution (level 1), as
+    /// for a first frame measured again (`measure.first_frame_full_res_frac`).
+    pub fn set_full_resolution(&mut self, on: bool) {
+        self.full_resolution = on;
     }
 
     /// Match the next strips at the resolution [`StripMatcher::window_level`] gives for a

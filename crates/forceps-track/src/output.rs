@@ -220,6 +220,9 @@ pub struct Summary {
     /// own; 1 when every window was matched at it).
     pub coarse_measurements: usize,
     pub lowest_match_scale: f64,
+    /// The first frame's tip was measured again at full resolution and kept
+    /// (`measure.first_frame_full_res_frac`).
+    pub first_frame_full_resolution: bool,
     /// Where the time went, ms per frame (tracking and disparity overlap in time).
     pub timing_ms_per_frame: Timing,
 }

@@ -83,6 +83,12 @@ pub struct MeasureParams {
     pub max_tip_jump_frac: f64,
     /// ... for at most this many frames in a row; then the measured tip is taken.
     pub hold_max_frames: usize,
+    /// On the first frame, a window matched below full resolution whose tip lies farther
+    /// than this share of the box's side (the square root of its area) from the box's centre
+    /// is measured again at full resolution, and the tip nearer the centre is kept: the user
+    /// boxed the tip, and a coarse match can leave a thin, blurred instrument without a
+    /// disparity (0: never).
+    pub first_frame_full_res_frac: f64,
 }
 
 /// The `[smooth]` table: the `--smooth` filter.
@@ -190,6 +196,12 @@ impl TrackParams {
         check.real("measure.regrow", m.regrow, 1.0, 4.0)?;
         check.real("measure.max_tip_jump_frac", m.max_tip_jump_frac, 0.0, 10.0)?;
         check.int("measure.hold_max_frames", m.hold_max_frames, 0, 1000)?;
+        check.real(
+            "measure.first_frame_full_res_frac",
+            m.first_frame_full_res_frac,
+            0.0,
+            10.0,
+        )?;
         self.validate_matcher(&check)?;
         check.int("tip.min_valid_px", p.min_valid_px, 1, 1_000_000)?;
         check.real("tip.min_valid_frac", f64::from(p.min_valid_frac), 0.0, 1.0)?;
@@ -373,6 +385,7 @@ mod tests {
                 regrow: 1.5,
                 max_tip_jump_frac: 0.15,
                 hold_max_frames: 5,
+                first_frame_full_res_frac: 0.3,
             },
             matcher: StripParams {
                 preset: "laparoscope".into(),

@@ -87,6 +87,8 @@ pub(crate) struct Session<'a> {
     /// lowest resolution used (share of the set's).
     pub(crate) coarse: usize,
     pub(crate) lowest_scale: f64,
+    /// The first frame's tip came from a full-resolution match (`measure.first_frame_full_res_frac`).
+    first_frame_full_res: bool,
     pub(crate) timing: Timing,
 }
 
@@ -190,6 +192,7 @@ impl<'a> Session<'a> {
             depth_refused: 0,
             coarse: 0,
             lowest_scale: 1.0,
+            first_frame_full_res: false,
             timing: Timing {
                 decode: decode0_ms,
                 ..Timing::default()
@@ -326,6 +329,10 @@ impl<'a> Session<'a> {
             }
             None => self.measure(&views.left, &f.right, window, f.index == 0, true)?,
         };
+        let measured = match measured {
+            Some(m) if f.index == 0 => Some(self.first_frame_at_full_resolution(f, views, b, window, m)?),
+            m => m,
+        };
         // One jaw seen and the instrument leaving the window a second time: the other jaw may
         // lie past the window, so measure in a larger one and keep it when it sees two jaws
         // of which the first is one.
@@ -362,6 +369,38 @@ impl<'a> Session<'a> {
             self.matcher.fit_to(f64::from(est.disparity_px), f.index == 0)?;
         }
         Ok((measured, None))
+    }
+
+    /// The first frame's tip `m`, or, when its window was matched below full resolution and
+    /// `m` lies farther than `measure.first_frame_full_res_frac` of the box's side from the
+    /// box's centre (the tip the user boxed), the tip measured again at full resolution if
+    /// that one lies nearer. The frame-0 offset carries a first frame's miss into every
+    /// frame; a coarse match can leave thin, blurred blades almost without a disparity.
+    fn first_frame_at_full_resolution(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        tracker_small: BoxPx,
+        window: BoxPx,
+        m: Measured,
+    ) -> Result<Measured, TrackError> {
+        let frac = self.s.params.measure.first_frame_full_res_frac;
+        let user = self.map.to_full(tracker_small);
+        let (cu, cv_) = user.centre_uv();
+        let off = |m: &Measured| (m.1 - cu).hypot(m.2 - cv_);
+        if frac <= 0.0 || self.coarse == 0 || off(&m) <= frac * (user.w * user.h).sqrt() {
+            return Ok(m);
+        }
+        self.matcher.set_full_resolution(true);
+        let again = self.measure(&views.left, &f.right, window, true, true);
+        self.matcher.set_full_resolution(false);
+        Ok(match again? {
+            Some(a) if off(&a) < off(&m) => {
+                self.first_frame_full_res = true;
+                a
+            }
+            _ => m,
+        })
     }
 
     /// The tip to hold instead of the measured one `m` when `m` jumped
@@ -477,8 +516,10 @@ impl<'a> Session<'a> {
             let m = self.measure(&views.left, &f.right, self.measure_box(b), false, false)?;
             let d = m.as_ref().map(|m| f64::from(m.0.disparity_px));
             if h.reacquire_depth_fits(self.last_good_disparity, d, self.lost_run) {
-                self.restart(&views.small, b)?;
-                return Ok(Some((b, m)));
+                if self.restart(&views.small, b) {
+                    return Ok(Some((b, m)));
+                }
+                continue;
             }
             self.refused += 1;
         }
@@ -497,8 +538,7 @@ impl<'a> Session<'a> {
                             0,
                         )
                 });
-                if taken {
-                    self.restart(&views.small, b)?;
+                if taken && self.restart(&views.small, b) {
                     self.depth_found += 1;
                     return Ok(Some((b, m)));
                 }
@@ -550,20 +590,22 @@ impl<'a> Session<'a> {
         Ok(Some(self.map.to_small(b)))
     }
 
-    /// Restart the tracker on the re-acquired box `found` and forget the disparity reference
-    /// and the smoother's state.
-    fn restart(&mut self, small: &Mat, found: BoxPx) -> Result<(), TrackError> {
-        self.tracker = Some(Tracker2d::start(
-            self.s.tracker,
-            self.s.params.track.csrt_template_px,
-            small,
-            found.to_rect_round(),
-        )?);
+    /// Restart the tracker on the re-acquired box `found` (its part inside the tracking
+    /// image) and forget the disparity reference and the smoother's state. `false`, and
+    /// nothing changed, when the tracker refuses the box (too little of it in the image, or
+    /// too little texture): the candidate is then not taken, and the frame stays lost.
+    fn restart(&mut self, small: &Mat, found: BoxPx) -> bool {
+        let inside = found.clipped(self.map.small).to_rect_round();
+        let kind = (self.s.tracker, self.s.params.track.csrt_template_px);
+        let Ok(tracker) = Tracker2d::start(kind.0, kind.1, small, inside) else {
+            return false;
+        };
+        self.tracker = Some(tracker);
         self.health.reset();
         if let Some(sm) = self.smoother.as_mut() {
             sm.reset();
         }
-        Ok(())
+        true
     }
 
     /// After a good frame: its box becomes the reference for the appearance check and the
@@ -873,6 +915,7 @@ impl<'a> Session<'a> {
             held_tips: self.held,
             coarse_measurements: self.coarse,
             lowest_match_scale: self.lowest_scale,
+            first_frame_full_resolution: self.first_frame_full_res,
             timing_ms_per_frame: Timing {
                 decode: t.decode / n,
                 rectify_and_resize: t.rectify_and_resize / n,
