@@ -47,14 +47,22 @@ def principal(pts):
     return np.linalg.eigh(c.T @ c)[1][:, 1]
 
 
+def mask_points(mask):
+    """The mask's pixel centres, an (n, 2) array of (u, v)."""
+    ys, xs = np.nonzero(mask)
+    return np.stack([xs + 0.5, ys + 0.5], 1)
+
+
+def truth_point(row, name):
+    return np.array([float(row[name + "_u"]), float(row[name + "_v"])])
+
+
 def points(mask, row):
-    hinge = np.array([float(row["hinge_u"]), float(row["hinge_v"])])
-    tip = np.array([float(row["tip_u"]), float(row["tip_v"])])
-    length = np.linalg.norm(np.array([float(row["end1_u"]), float(row["end1_v"])]) - hinge)
+    hinge, tip = truth_point(row, "hinge"), truth_point(row, "tip")
+    length = np.linalg.norm(truth_point(row, "end1") - hinge)
     axis = (tip - hinge) / np.linalg.norm(tip - hinge)
     across = np.array([-axis[1], axis[0]])
-    ys, xs = np.nonzero(mask)
-    pts = np.stack([xs + 0.5, ys + 0.5], 1)
+    pts = mask_points(mask)
     a, b = (pts - hinge) @ axis, (pts - hinge) @ across
     keep = (a > 0.25 * length) & (np.hypot(a, b) < 1.5 * length)
     jaws = [pts[keep & (b > 0)], pts[keep & (b <= 0)]]
@@ -82,12 +90,11 @@ def points(mask, row):
 
 def beyond_ends(mask, row):
     """How far the mask reaches past each true jaw end along the jaw, px."""
-    hinge = np.array([float(row["hinge_u"]), float(row["hinge_v"])])
-    ys, xs = np.nonzero(mask)
-    pts = np.stack([xs + 0.5, ys + 0.5], 1)
+    hinge = truth_point(row, "hinge")
+    pts = mask_points(mask)
     out = []
     for k in ("end1", "end2"):
-        e = np.array([float(row[k + "_u"]), float(row[k + "_v"])])
+        e = truth_point(row, k)
         length = np.linalg.norm(e - hinge)
         d = (e - hinge) / length
         t = (pts - hinge) @ d

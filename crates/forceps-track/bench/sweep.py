@@ -177,10 +177,10 @@ def evaluate(video_dir, track_csv, scale):
             near += hit
             near_visible += hit and ends_seen
             on_mask += on(m, u, v)
-            ends = [(float(t[f"end{k}_u"]), float(t[f"end{k}_v"])) for k in (1, 2)]
             if not hit and e <= 2 * NEAR_PX * scale:
                 off_near += 1
             elif not hit:
+                ends = [(float(t[f"end{k}_u"]), float(t[f"end{k}_v"])) for k in (1, 2)]
                 on_end = (math.dist(*ends) > 2 * NEAR_PX * scale
                           and min(math.dist((u, v), p) for p in ends) <= NEAR_PX * scale)
                 off_jaw_end += on_end

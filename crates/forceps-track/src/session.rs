@@ -386,9 +386,10 @@ impl<'a> Session<'a> {
     ) -> Result<Measured, TrackError> {
         let frac = self.s.params.measure.first_frame_full_res_frac;
         let user = self.map.to_full(tracker_small);
-        let (cu, cv_) = user.centre_uv();
-        let off = |m: &Measured| (m.1 - cu).hypot(m.2 - cv_);
-        if frac <= 0.0 || self.coarse == 0 || off(&m) <= frac * (user.w * user.h).sqrt() {
+        let (u0, v0) = user.centre_uv();
+        let off = |m: &Measured| (m.1 - u0).hypot(m.2 - v0);
+        let matched_coarse = self.matcher.window_level(window.w, window.h) < 1.0;
+        if frac <= 0.0 || !matched_coarse || off(&m) <= frac * (user.w * user.h).sqrt() {
             return Ok(m);
         }
         self.matcher.set_full_resolution(true);
@@ -596,8 +597,8 @@ impl<'a> Session<'a> {
     /// too little texture): the candidate is then not taken, and the frame stays lost.
     fn restart(&mut self, small: &Mat, found: BoxPx) -> bool {
         let inside = found.clipped(self.map.small).to_rect_round();
-        let kind = (self.s.tracker, self.s.params.track.csrt_template_px);
-        let Ok(tracker) = Tracker2d::start(kind.0, kind.1, small, inside) else {
+        let template_px = self.s.params.track.csrt_template_px;
+        let Ok(tracker) = Tracker2d::start(self.s.tracker, template_px, small, inside) else {
             return false;
         };
         self.tracker = Some(tracker);

@@ -210,13 +210,13 @@ pub fn downscale(img: &Mat, to: ImageSize) -> opencv::Result<Mat> {
         imgproc::resize(&*cur, &mut half, size, 0.0, 0.0, imgproc::INTER_AREA)?;
         cur = Cow::Owned(half);
     }
-    let mut out = Mat::default();
     if cur.cols() == tw && cur.rows() == th {
         return match cur {
             Cow::Owned(m) => Ok(m),
             Cow::Borrowed(m) => m.try_clone(),
         };
     }
+    let mut out = Mat::default();
     imgproc::resize(
         &*cur,
         &mut out,
