@@ -97,6 +97,16 @@ impl BoxPx {
         let (w, h) = (self.w * factor, self.h * factor);
         Self::new(self.x - (w - self.w) / 2.0, self.y - (h - self.h) / 2.0, w, h)
     }
+
+    /// The same box grown about its centre so that each side is at least `side` (a side
+    /// already that long is kept).
+    pub fn at_least(&self, side: f64) -> Self {
+        if self.w >= side && self.h >= side {
+            return *self;
+        }
+        let (u, v) = self.centre_uv();
+        Self::new(0.0, 0.0, self.w.max(side), self.h.max(side)).centred_at(u, v)
+    }
 }
 
 /// Exact scale between the full-resolution view and the image the tracker sees.
@@ -221,6 +231,15 @@ mod tests {
 
     fn size(w: u32, h: u32) -> ImageSize {
         ImageSize { width: w, height: h }
+    }
+
+    #[test]
+    fn at_least_grows_only_the_short_sides_about_the_centre() {
+        let b = BoxPx::new(100.0, 200.0, 60.0, 300.0);
+        let f = b.at_least(225.0);
+        assert_eq!((f.w, f.h), (225.0, 300.0));
+        assert_eq!(f.centre_uv(), b.centre_uv());
+        assert_eq!(b.at_least(50.0), b);
     }
 
     #[test]

@@ -223,6 +223,9 @@ pub struct Summary {
     /// The first frame's tip was measured again at full resolution and kept
     /// (`measure.first_frame_full_res_frac`).
     pub first_frame_full_resolution: bool,
+    /// The user's box lay inside the instrument's outline, so every tip window after the
+    /// first frame was grown to `measure.min_window_frac` of the view.
+    pub small_box: bool,
     /// Where the time went, ms per frame (tracking and disparity overlap in time).
     pub timing_ms_per_frame: Timing,
 }

@@ -89,6 +89,14 @@ pub struct MeasureParams {
     /// boxed the tip, and a coarse match can leave a thin, blurred instrument without a
     /// disparity (0: never).
     pub first_frame_full_res_frac: f64,
+    /// A box smaller than the instrument: when, on the first frame, the window grown to this
+    /// share of the view's shorter side (about its centre) holds more instrument pixels than
+    /// `small_box_ratio` times the box's area, the box lies inside the instrument's outline,
+    /// and every later tip window is grown to that size too, so that it still holds the tip
+    /// as the instrument moves and enough of the instrument to find its end (0: never).
+    pub min_window_frac: f64,
+    /// ... the ratio of those instrument pixels to the box's area.
+    pub small_box_ratio: f64,
 }
 
 /// The `[smooth]` table: the `--smooth` filter.
@@ -202,6 +210,8 @@ impl TrackParams {
             0.0,
             10.0,
         )?;
+        check.real("measure.min_window_frac", m.min_window_frac, 0.0, 1.0)?;
+        check.real("measure.small_box_ratio", m.small_box_ratio, 0.0, 100.0)?;
         self.validate_matcher(&check)?;
         check.int("tip.min_valid_px", p.min_valid_px, 1, 1_000_000)?;
         check.real("tip.min_valid_frac", f64::from(p.min_valid_frac), 0.0, 1.0)?;
@@ -386,6 +396,8 @@ mod tests {
                 max_tip_jump_frac: 0.15,
                 hold_max_frames: 5,
                 first_frame_full_res_frac: 0.3,
+                min_window_frac: 0.3,
+                small_box_ratio: 1.0,
             },
             matcher: StripParams {
                 preset: "laparoscope".into(),

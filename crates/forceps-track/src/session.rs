@@ -89,6 +89,8 @@ pub(crate) struct Session<'a> {
     pub(crate) lowest_scale: f64,
     /// The first frame's tip came from a full-resolution match (`measure.first_frame_full_res_frac`).
     first_frame_full_res: bool,
+    /// The user's box lies inside the instrument's outline (`measure.min_window_frac`).
+    small_box: bool,
     pub(crate) timing: Timing,
 }
 
@@ -193,6 +195,7 @@ impl<'a> Session<'a> {
             coarse: 0,
             lowest_scale: 1.0,
             first_frame_full_res: false,
+            small_box: false,
             timing: Timing {
                 decode: decode0_ms,
                 ..Timing::default()
@@ -316,6 +319,9 @@ impl<'a> Session<'a> {
         let Some(b) = tracked.good_box() else {
             return Ok((None, None));
         };
+        if f.index == 0 {
+            self.check_small_box(f, views, self.map.to_full(b), self.measure_box(b))?;
+        }
         let window = self.measure_box(b);
         let agree_frac = self.s.params.measure.agree_frac;
         let reuse = match predicted? {
@@ -794,8 +800,53 @@ impl<'a> Session<'a> {
     pub(crate) fn measure_box(&self, tracker_small: BoxPx) -> BoxPx {
         let full = self.map.to_full(tracker_small);
         let (u, v) = full.centre_uv();
-        full.centred_at(u + self.box_offset.0, v + self.box_offset.1)
-            .grown(self.s.params.measure.growth)
+        self.with_floor(
+            full.centred_at(u + self.box_offset.0, v + self.box_offset.1)
+                .grown(self.s.params.measure.growth),
+        )
+    }
+
+    /// `window`, or for a box inside the instrument's outline (`small_box`, decided on the
+    /// first frame) the window [`Self::floored`].
+    fn with_floor(&self, window: BoxPx) -> BoxPx {
+        if self.small_box {
+            self.floored(window)
+        } else {
+            window
+        }
+    }
+
+    /// `window` grown about its centre so that each side is at least
+    /// `measure.min_window_frac` of the view's shorter side.
+    fn floored(&self, window: BoxPx) -> BoxPx {
+        let shorter = f64::from(self.view.width.min(self.view.height));
+        window.at_least(self.s.params.measure.min_window_frac * shorter)
+    }
+
+    /// First frame: is the user's box (`user`, full resolution) inside the instrument's
+    /// outline? The window grown to `measure.min_window_frac` of the view is measured once;
+    /// more instrument pixels there than `measure.small_box_ratio` times the box's area say
+    /// so, and every window from this frame's on gets that size (this frame's is then
+    /// measured again as the run's first window).
+    fn check_small_box(
+        &mut self,
+        f: &StereoFrame,
+        views: &Views<'_>,
+        user: BoxPx,
+        window: BoxPx,
+    ) -> Result<(), TrackError> {
+        let m = &self.s.params.measure;
+        if m.min_window_frac <= 0.0 || m.small_box_ratio <= 0.0 {
+            return Ok(());
+        }
+        let (ratio, big) = (m.small_box_ratio, self.floored(window));
+        if big == window {
+            return Ok(());
+        }
+        if let Some((est, _, _)) = self.measure(&views.left, &f.right, big, true, false)? {
+            self.small_box = est.instrument_px as f64 >= ratio * user.w * user.h;
+        }
+        Ok(())
     }
 
     /// Measure the tip in `window` (full-resolution view pixels) on this thread (`near_last`:
@@ -854,9 +905,11 @@ impl<'a> Session<'a> {
         let (last, prev, size) = (self.recent_tips[0]?, self.recent_tips[1]?, self.last_box_size?);
         let (u, v) = (2.0 * last.0 - prev.0, 2.0 * last.1 - prev.1);
         Some(
-            BoxPx::new(0.0, 0.0, size.0, size.1)
-                .centred_at(u, v)
-                .grown(self.s.params.measure.growth),
+            self.with_floor(
+                BoxPx::new(0.0, 0.0, size.0, size.1)
+                    .centred_at(u, v)
+                    .grown(self.s.params.measure.growth),
+            ),
         )
     }
 
@@ -917,6 +970,7 @@ impl<'a> Session<'a> {
             coarse_measurements: self.coarse,
             lowest_match_scale: self.lowest_scale,
             first_frame_full_resolution: self.first_frame_full_res,
+            small_box: self.small_box,
             timing_ms_per_frame: Timing {
                 decode: t.decode / n,
                 rectify_and_resize: t.rectify_and_resize / n,
