@@ -319,21 +319,23 @@ impl<'a> Session<'a> {
         let Some(b) = tracked.good_box() else {
             return Ok((None, None));
         };
-        if f.index == 0 {
-            self.check_small_box(f, views, self.map.to_full(b), self.measure_box(b))?;
-        }
+        let small_first = match f.index {
+            0 => self.check_small_box(f, views, self.map.to_full(b), self.measure_box(b))?,
+            _ => None,
+        };
         let window = self.measure_box(b);
         let agree_frac = self.s.params.measure.agree_frac;
         let reuse = match predicted? {
             Some((m, w)) if window_agrees(&w, &window, agree_frac) => Some(m),
             _ => None,
         };
-        let measured = match reuse {
-            Some(m) => {
+        let measured = match (small_first, reuse) {
+            (Some(m), _) => m,
+            (None, Some(m)) => {
                 self.parallel_hits += 1;
                 self.account(m)
             }
-            None => self.measure(&views.left, &f.right, window, f.index == 0, true)?,
+            (None, None) => self.measure(&views.left, &f.right, window, f.index == 0, true)?,
         };
         let measured = match measured {
             Some(m) if f.index == 0 => Some(self.first_frame_at_full_resolution(f, views, b, window, m)?),
@@ -824,29 +826,30 @@ impl<'a> Session<'a> {
     }
 
     /// First frame: is the user's box (`user`, full resolution) inside the instrument's
-    /// outline? The window grown to `measure.min_window_frac` of the view is measured once;
-    /// more instrument pixels there than `measure.small_box_ratio` times the box's area say
-    /// so, and every window from this frame's on gets that size (this frame's is then
-    /// measured again as the run's first window).
+    /// outline? The first `window` grown to `measure.min_window_frac` of the view is
+    /// measured once; more instrument pixels there than `measure.small_box_ratio` times the
+    /// box's area say so, and every window from this frame's on gets that size. Returns that
+    /// measurement, this frame's, when it does (`None`: the box's own window stands).
     fn check_small_box(
         &mut self,
         f: &StereoFrame,
         views: &Views<'_>,
         user: BoxPx,
         window: BoxPx,
-    ) -> Result<(), TrackError> {
+    ) -> Result<Option<Option<Measured>>, TrackError> {
         let m = &self.s.params.measure;
         if m.min_window_frac <= 0.0 || m.small_box_ratio <= 0.0 {
-            return Ok(());
+            return Ok(None);
         }
         let (ratio, big) = (m.small_box_ratio, self.floored(window));
         if big == window {
-            return Ok(());
+            return Ok(None);
         }
-        if let Some((est, _, _)) = self.measure(&views.left, &f.right, big, true, false)? {
-            self.small_box = est.instrument_px as f64 >= ratio * user.w * user.h;
-        }
-        Ok(())
+        let measured = self.measure(&views.left, &f.right, big, true, false)?;
+        self.small_box = measured
+            .as_ref()
+            .is_some_and(|(est, _, _)| est.instrument_px as f64 >= ratio * user.w * user.h);
+        Ok(self.small_box.then_some(measured))
     }
 
     /// Measure the tip in `window` (full-resolution view pixels) on this thread (`near_last`:
