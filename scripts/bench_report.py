@@ -751,7 +751,7 @@ def slam_offsets_table(a):
     for r in a["offsets"]:
         off = offset(r["disparity_offset_px"])
         if r["disparity_offset_px"] == 0 and r["max_depth_baselines"] == 30 and r["mode"] == "sparse":
-            off += " (default)"
+            off += " (the calibration's)"
         if r["mode"] != "sparse":
             off += f', `mode = "{r["mode"]}"`'
         depth = f"{r['max_depth_baselines']:g}" + (" (default)" if r["max_depth_baselines"] == 30 and r["mode"] == "sparse" and r["disparity_offset_px"] == 0 else "")
@@ -794,6 +794,43 @@ def slam_sweep_table(a):
         am, aw = median_worst([r["ate_on_pct"] for r in sel])
         worse = max(r["ate_on_pct"] - r["ate_off_pct"] for r in sel)
         rows.append(f"| {scene} | {px:+.1f} | {used}/{len(sel)} | {em} | {am:.3f} / {aw:.3f} | {worse:+.3f} |")
+    return "\n".join(rows)
+
+
+def slam_check_table(a):
+    rows = ["| on `kitti-clip-a` | corrected | correction | offset used | noise | gap | ratio at the offset given / least | ATE RMSE | % of path | Umeyama scale est/true |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in a["check"]:
+        label = r["label"] + (" (the shipped settings)" if r["label"] == "defaults" else "")
+        if r["correction_px"] is None:
+            rows.append(f"| {label} | - | - | {r['doffs_px']:+.2f} px | - | - | - | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
+            continue
+        rows.append(
+            f"| {label} | {'yes' if r['applied'] else 'no'} | {r['correction_px']:.2f} px | {r['doffs_px']:+.2f} px | "
+            f"{r['noise_px']:.3f} px | {r['gap_px']:.2f} px | {r['ratio_at_calibration']:.3f} / {r['ratio_least']:.3f} | "
+            f"{r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
+    return "\n".join(rows)
+
+
+def slam_check_sweep_table(a):
+    w = a["check_sweep"]
+    rows = [f"{w['seeds']} seeds, {w['frames']} frames each (true offset 0):", "",
+            "| scene | calibration's offset | corrected | offset used: median / worst px | noise px (median) | ATE with the check: median / worst % | without: median / worst % |",
+            "|---|---|---|---|---|---|---|"]
+    keys = []
+    for r in w["runs"]:
+        if (r["scene"], r["injected_px"]) not in keys:
+            keys.append((r["scene"], r["injected_px"]))
+    for scene, px in keys:
+        sel = [r for r in w["runs"] if r["scene"] == scene and r["injected_px"] == px]
+        corrected = sum(1 for r in sel if r["applied"])
+        used = [r["doffs_used_px"] for r in sel]
+        used_s = f"{statistics.median(used):+.2f} / {max(used, key=abs):+.2f}"
+        noise = [r["noise_px"] for r in sel if r["noise_px"] is not None]
+        noise_s = "-" if not noise else f"{statistics.median(noise):.3f}"
+        on = median_worst([r["ate_with_pct"] for r in sel])
+        off = median_worst([r["ate_without_pct"] for r in sel])
+        rows.append(f"| {scene} | {px:+.1f} px | {corrected}/{len(sel)} | {used_s} | {noise_s} | {on[0]:.2f} / {on[1]:.2f} | {off[0]:.2f} / {off[1]:.2f} |")
     return "\n".join(rows)
 
 
@@ -889,7 +926,8 @@ def main():
         page = os.path.join(ROOT, "docs", "stereo-slam.md")
         for name, table in (("slam-bias", slam_bias_table), ("slam-scale", slam_scale_table),
                             ("slam-thirds", slam_thirds_table), ("slam-offsets", slam_offsets_table),
-                            ("slam-estimate", slam_estimate_table), ("slam-sweep", slam_sweep_table)):
+                            ("slam-estimate", slam_estimate_table), ("slam-sweep", slam_sweep_table),
+                            ("slam-check", slam_check_table), ("slam-check-sweep", slam_check_sweep_table)):
             replace_block(page, name, table(a))
         done.append("slam_analysis")
     k = load("circles")

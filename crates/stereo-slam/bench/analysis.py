@@ -12,7 +12,14 @@ tables from:
 - `estimate`: the tool with `estimate_disparity_offset` off and on (20 and 51 frames), the
   estimate and its time read from summary.json;
 - `sweep`: the estimate on rendered sequences with exact and wrong calibrations (example
-  `offset_sweep`, 5 seeds of 30 frames per kind).
+  `offset_sweep`, 5 seeds of 30 frames per kind);
+- `check`: the calibration check (`below_zero_correction`, on by default) on the clip: the
+  defaults, other `offset_frames`, the calibration's offset moved by `disparity_offset_px`,
+  and the check off; the correction, the offset used and the noise read from summary.json;
+- `check_sweep`: the check on rendered rooms and open scenes with exact and wrong
+  calibrations (example `check_sweep`, 5 seeds of 20 frames per kind).
+The `offsets` and `estimate` runs turn the check's correction off, so that each row's offset
+is the one it names.
 
 Usage: python3 crates/stereo-slam/bench/analysis.py [OUT.json] [--quick]
 --quick: 2 seeds of 20 frames in the sweep (a check that the script works, not the table).
@@ -50,6 +57,19 @@ OFFSET_RUNS = [
 SCALE_OFFSETS = [0.0, 0.25, 1.0, 1.25, 1.5]
 # (estimate_disparity_offset, offset_frames); None: the tool's default.
 ESTIMATE_RUNS = [(False, None), (True, None), (True, 51)]
+# The calibration check on the clip: (label, [stereo] keys).
+CHECK_RUNS = [
+    ("defaults", {}),
+    ("offset_frames = 10", {"offset_frames": 10}),
+    ("offset_frames = 30", {"offset_frames": 30}),
+    ("offset_frames = 51", {"offset_frames": 51}),
+    ("calibration's offset -1 px", {"disparity_offset_px": -1.0}),
+    ("calibration's offset -0.5 px", {"disparity_offset_px": -0.5}),
+    ("calibration's offset +0.5 px", {"disparity_offset_px": 0.5}),
+    ("calibration's offset +1 px", {"disparity_offset_px": 1.0}),
+    ("calibration's offset +1.25 px", {"disparity_offset_px": 1.25}),
+    ("below_zero_correction = false", {"below_zero_correction": False}),
+]
 
 
 def example(name, args, tmp):
@@ -91,7 +111,7 @@ def main():
     out_path = args[0] if args else os.path.join(ROOT, "docs", "bench", "slam_analysis.json")
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "stereo-slam", "--bin", "stereo-slam",
                     "--example", "disparity_bias", "--example", "depth_scale", "--example",
-                    "offset_sweep"], cwd=ROOT, check=True)
+                    "offset_sweep", "--example", "check_sweep"], cwd=ROOT, check=True)
     result = {"sequence": os.path.basename(CLIP), "pair": os.path.basename(PAIR)}
     with tempfile.TemporaryDirectory() as tmp:
         print("analysis: disparity bias at key points (KITTI #70)", file=sys.stderr)
@@ -103,7 +123,8 @@ def main():
         result["offsets"] = []
         for i, (off, depth, mode) in enumerate(OFFSET_RUNS):
             print(f"analysis: offset {off} px, depth limit {depth}, {mode}", file=sys.stderr)
-            keys = {"disparity_offset_px": off, "max_depth_baselines": depth, "far_baselines": depth}
+            keys = {"disparity_offset_px": off, "max_depth_baselines": depth, "far_baselines": depth,
+                    "below_zero_correction": False}
             if mode != "sparse":
                 keys["mode"] = mode
             _, ate = slam(tmp, f"offset{i}", keys)
@@ -112,7 +133,7 @@ def main():
         result["estimate"] = []
         for i, (on, frames) in enumerate(ESTIMATE_RUNS):
             print(f"analysis: offset estimate {'on' if on else 'off'}, frames {frames}", file=sys.stderr)
-            keys = {"estimate_disparity_offset": on}
+            keys = {"estimate_disparity_offset": on, "below_zero_correction": False}
             if frames is not None:
                 keys["offset_frames"] = frames
             summary, ate = slam(tmp, f"estimate{i}", keys)
@@ -124,6 +145,25 @@ def main():
         seeds, frames = (2, 20) if quick else (5, 30)
         print(f"analysis: offset estimate on rendered sequences ({seeds} seeds, {frames} frames)", file=sys.stderr)
         result["sweep"] = example("offset_sweep", [seeds, frames], tmp)
+        result["check"] = []
+        for i, (label, keys) in enumerate(CHECK_RUNS):
+            print(f"analysis: calibration check, {label}", file=sys.stderr)
+            summary, ate = slam(tmp, f"check{i}", keys)
+            c = summary.get("below_zero_correction") or {}
+            r = c.get("report") or {}
+            whole = summary.get("disparity_check") or {}
+            result["check"].append({
+                "label": label, "keys": keys, "applied": c.get("applied", False),
+                "frames": c.get("frames"), "correction_px": r.get("correction_px"),
+                "doffs_px": summary["camera"]["doffs_px"],
+                "noise_px": (r.get("noise") or {}).get("sigma_px"), "gap_px": r.get("gap_px"),
+                "ratio_at_calibration": (r.get("at_calibration") or {}).get("ratio"),
+                "ratio_least": (r.get("least") or {}).get("ratio"),
+                "whole_run_suspected": whole.get("offset_suspected"),
+                "whole_run_correction_px": whole.get("correction_px"), **ate})
+        seeds, frames = (2, 12) if quick else (5, 20)
+        print(f"analysis: calibration check on rendered sequences ({seeds} seeds, {frames} frames)", file=sys.stderr)
+        result["check_sweep"] = example("check_sweep", [seeds, frames], tmp)
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
     with open(out_path + ".partial", "w") as f:
         json.dump(result, f, indent=1)

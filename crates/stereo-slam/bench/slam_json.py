@@ -47,7 +47,7 @@ def main():
     summary = json.load(open(tool_summary))
     rows = [
         {
-            "design": "stereo-slam, defaults (sparse depth, local map, motion-only refinement)",
+            "design": "stereo-slam, defaults (sparse depth, local map, motion-only refinement, calibration check)",
             "who": "tool",
             "opencv": tool_cv,
             "threads": int(tool_threads),

@@ -117,7 +117,7 @@ fn main() -> Result<()> {
         );
         let lf = lx.extract(&li, params.features, true)?;
         let rf = rx.extract(&ri, params.features, true)?;
-        let d = sparse_disparities(&lf, &rf, view(&li)?, view(&ri)?, &params.stereo);
+        let d = sparse_disparities(&lf, &rf, view(&li)?, view(&ri)?, &params.stereo, 0.0).disparities_px;
         frames.push(Frame {
             features: lf,
             disparities_px: d,

@@ -45,7 +45,8 @@ fn main() -> Result<()> {
     let mut rx = Extractor::new(&params.feature, params.features)?;
     let lf = lx.extract(&left, params.features, params.feature.bucket)?;
     let rf = rx.extract(&right, params.features, params.feature.bucket)?;
-    let sparse = sparse_disparities(&lf, &rf, view(&left)?, view(&right)?, &params.stereo);
+    let sparse =
+        sparse_disparities(&lf, &rf, view(&left)?, view(&right)?, &params.stereo, 0.0).disparities_px;
     let dp = stereo_depth::DepthParams::preset(&params.stereo.sgbm_preset)?;
     let mut m = stereo_depth::Matcher::new(&dp)?;
     let (dense, _) = m.compute_timed(&left, &right)?;

@@ -20,7 +20,7 @@ use stereo_slam::metrics::evaluate;
 use stereo_slam::output::{read_trajectory, to_metres};
 use stereo_slam::pipeline::{run, RunOptions};
 use stereo_slam::SlamParams;
-use stereo_synth::rig::rectified_calibration;
+use stereo_synth::rig::rectified_calibration_right_cx_moved;
 use stereo_synth::sequence::{write_sequence, SequenceRenderer, SequenceScene};
 
 /// Offsets added to the calibration's right principal point, px.
@@ -59,11 +59,7 @@ fn kinds(frames: usize) -> Vec<(&'static str, SequenceScene)> {
 
 /// Write the sequence's calibration with the right principal point moved by `px`.
 fn write_calibration(dir: &Path, renderer: &SequenceRenderer, px: f64) -> Result<std::path::PathBuf> {
-    let mut cal = rectified_calibration(&renderer.rig);
-    cal.rig.right.intrinsics.cx += px;
-    if let Some(r) = cal.rectification.as_mut() {
-        r.p_right[(0, 2)] += px;
-    }
+    let cal = rectified_calibration_right_cx_moved(&renderer.rig, px);
     let path = dir.join(format!("calib_{px:+.1}.toml"));
     std::fs::write(&path, cal.to_toml_string())?;
     Ok(path)

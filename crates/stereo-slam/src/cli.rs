@@ -126,6 +126,12 @@ pub struct Summary {
     /// The disparity offset estimated from the first frames (`estimate_disparity_offset`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub disparity_offset_estimate: Option<crate::offset::OffsetEstimate>,
+    /// The calibration check from disparities below zero over the whole run, with the
+    /// offset used (sparse mode; `crate::check`).
+    pub disparity_check: Option<crate::check::CheckReport>,
+    /// Its correction of the offset from the first frames (`below_zero_correction`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub below_zero_correction: Option<crate::pipeline::Correction>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_truth: Option<TrajectoryErrors>,
     pub params: SlamParams,
@@ -398,6 +404,8 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
             0.0
         },
         disparity_offset_estimate: result.offset_estimate.clone(),
+        disparity_check: result.tracker.check.as_ref().map(|c| c.report()),
+        below_zero_correction: result.offset_correction.clone(),
         ground_truth,
         params: opts.params.clone(),
     }

@@ -31,6 +31,15 @@ fn main() -> ExitCode {
                     ])
                 );
             }
+            // The correction from the first frames, or else the whole run's check.
+            let warning = match (&s.below_zero_correction, &s.disparity_check) {
+                (Some(c), _) if c.applied => c.report.warning(true),
+                (_, Some(r)) => r.warning(false),
+                _ => None,
+            };
+            if let Some(w) = warning {
+                eprintln!("stereo-slam: warning: {w}");
+            }
             if stereo_cli::quiet() {
                 return ExitCode::SUCCESS;
             }

@@ -340,6 +340,7 @@ mod tests {
                 Measured {
                     features: Features::new(pts, desc, c.width, c.height),
                     disparities_px: disp,
+                    check_px: Vec::new(),
                 }
             })
             .collect()

@@ -89,6 +89,15 @@ pub struct StereoParams {
     pub offset_search_px: f64,
     /// Largest standard error of an estimate that is used, px.
     pub offset_max_sigma_px: f64,
+    /// The calibration check (sparse mode): right key points are also searched this far
+    /// beyond zero disparity (`d + doffs` down to minus this, px), where no point in front of
+    /// the cameras can be; those matches make no depth, they are counted ([`crate::check`]).
+    /// 0 turns the check off.
+    pub below_zero_search_px: f64,
+    /// When the check over the first `offset_frames` frames shows far key points below zero,
+    /// raise the offset by the smallest correction that puts their lower edge at zero (a
+    /// lower bound of the error), and track every frame with it.
+    pub below_zero_correction: bool,
 }
 
 impl Default for StereoParams {
@@ -108,6 +117,8 @@ impl Default for StereoParams {
             offset_frames: 20,
             offset_search_px: 3.0,
             offset_max_sigma_px: 0.25,
+            below_zero_search_px: 4.0,
+            below_zero_correction: true,
         }
     }
 }
@@ -289,6 +300,14 @@ impl SlamParams {
             ));
         }
         pos("stereo.offset_max_sigma_px", s.offset_max_sigma_px)?;
+        let b = s.below_zero_search_px;
+        if !(b == 0.0 || (2.0..=20.0).contains(&b)) {
+            return Err(SlamError::param(
+                "stereo.below_zero_search_px",
+                b,
+                "must be 0 (no calibration check) or in 2..=20 px",
+            ));
+        }
         if !(1..=256).contains(&s.max_hamming) {
             return Err(SlamError::param(
                 "stereo.max_hamming",

@@ -10,10 +10,13 @@ use nalgebra::Isometry3;
 use stereo_cv::rectify::Rectifier;
 use stereo_cv::source::{Color, SourceOptions, StereoInput, StereoSource};
 
+use serde::Serialize;
+
+use crate::check::{CheckReport, DisparityCheck};
 use crate::error::SlamError;
 use crate::geometry::StereoCamera;
 use crate::offset::{estimate_disparity_offset, OffsetEstimate};
-use crate::params::SlamParams;
+use crate::params::{DepthMode, SlamParams};
 use crate::tracker::{FrameReport, Measured, Tracker};
 
 /// A frame measured and kept while the disparity offset is estimated, tracked afterwards.
@@ -24,26 +27,57 @@ struct Pending {
     measured: Measured,
 }
 
-/// Estimate the disparity offset from the pending frames, use it when it is well
-/// determined, then track them.
+/// The correction of the disparity offset by the calibration check over the first frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct Correction {
+    /// Frames checked.
+    pub frames: usize,
+    /// Whether the run used it (`report.correction_px` added to the offset).
+    pub applied: bool,
+    pub report: CheckReport,
+}
+
+/// Correct the disparity offset from the pending frames by the calibration check, estimate
+/// it from their motion when asked, use what is well determined, then track them.
 fn flush(
     trk: &mut Tracker,
     pending: &mut Vec<Pending>,
     frames: &mut Vec<FrameRecord>,
     estimate: &mut Option<OffsetEstimate>,
+    correction: &mut Option<Correction>,
     params: &SlamParams,
 ) -> Result<(), SlamError> {
     if pending.is_empty() {
         return Ok(());
     }
     let t0 = Instant::now();
-    let measured: Vec<Measured> = pending.iter().map(|p| p.measured.clone()).collect();
-    let e = estimate_disparity_offset(trk.camera(), &measured, params)?;
-    if let (true, Some(doffs)) = (e.used, e.estimate_px) {
-        trk.set_doffs_px(doffs);
+    // The calibration check's correction first, then the motion estimate from there.
+    if trk.check.is_some() && params.stereo.below_zero_correction {
+        let doffs = trk.camera().doffs_px;
+        let search = params.stereo.below_zero_search_px;
+        let mut c = DisparityCheck::new(search);
+        for p in pending.iter() {
+            c.add_frame(&p.measured.features, &p.measured.check_px, doffs);
+        }
+        let r = c.report();
+        if r.offset_suspected {
+            trk.set_doffs_px(doffs + r.correction_px);
+        }
+        *correction = Some(Correction {
+            frames: pending.len(),
+            applied: r.offset_suspected,
+            report: r,
+        });
+    }
+    if params.stereo.estimate_disparity_offset {
+        let measured: Vec<Measured> = pending.iter().map(|p| p.measured.clone()).collect();
+        let e = estimate_disparity_offset(trk.camera(), &measured, params)?;
+        if let (true, Some(doffs)) = (e.used, e.estimate_px) {
+            trk.set_doffs_px(doffs);
+        }
+        *estimate = Some(e);
     }
     trk.times.offset_ms += t0.elapsed().as_secs_f64() * 1000.0;
-    *estimate = Some(e);
     for p in pending.drain(..) {
         let report = trk.process_measured(p.index, &p.measured)?;
         verbose_frame(&p.name, &report);
@@ -105,6 +139,8 @@ pub struct RunResult {
     pub total_s: f64,
     /// The disparity offset estimated from the first frames, when asked for.
     pub offset_estimate: Option<OffsetEstimate>,
+    /// The calibration check's correction over the first frames (sparse mode).
+    pub offset_correction: Option<Correction>,
 }
 
 impl RunResult {
@@ -175,8 +211,12 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     let (mut read_ms, mut rectify_ms) = (0.0, 0.0);
     let mut previous_number: Option<(u64, String)> = None;
     let mut t_read = Instant::now();
-    // While the disparity offset is estimated, frames are measured and kept, then tracked.
-    let mut estimating = opts.params.stereo.estimate_disparity_offset;
+    // While the disparity offset is checked or estimated, frames are measured and kept, then
+    // tracked.
+    let st = &opts.params.stereo;
+    let mut estimating = st.estimate_disparity_offset
+        || (st.mode == DepthMode::Sparse && st.below_zero_search_px > 0.0 && st.below_zero_correction);
+    let mut offset_correction: Option<Correction> = None;
     let mut pending: Vec<Pending> = Vec::new();
     let mut offset_estimate: Option<OffsetEstimate> = None;
     loop {
@@ -255,7 +295,14 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
                 measured,
             });
             if pending.len() >= opts.params.stereo.offset_frames {
-                flush(trk, &mut pending, &mut frames, &mut offset_estimate, &opts.params)?;
+                flush(
+                    trk,
+                    &mut pending,
+                    &mut frames,
+                    &mut offset_estimate,
+                    &mut offset_correction,
+                    &opts.params,
+                )?;
                 estimating = false;
             }
         } else {
@@ -274,7 +321,14 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
         t_read = Instant::now();
     }
     if let Some(trk) = tracker.as_mut() {
-        flush(trk, &mut pending, &mut frames, &mut offset_estimate, &opts.params)?;
+        flush(
+            trk,
+            &mut pending,
+            &mut frames,
+            &mut offset_estimate,
+            &mut offset_correction,
+            &opts.params,
+        )?;
     }
     bar.finish_and_clear();
     let (Some(tracker), Some(rect)) = (tracker, rectifier) else {
@@ -283,6 +337,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     let camera = *tracker.camera();
     Ok(RunResult {
         offset_estimate,
+        offset_correction,
         frames,
         tracker,
         camera,

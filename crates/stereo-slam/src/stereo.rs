@@ -22,14 +22,28 @@ impl GreyView<'_> {
     }
 }
 
-/// Disparity (px, sub-pixel) of each left feature matched in the right features, or `None`.
+/// What the sparse matcher found: the disparity of each left feature (px, sub-pixel, or
+/// `None`: no depth), and for the calibration check ([`crate::check`]) each matched
+/// feature's index and raw disparity at its best descriptor match over the whole search,
+/// the range beyond zero included (px; there a right key point lies right of where a point
+/// at infinity would be, so it makes no depth).
+#[derive(Debug, Clone, Default)]
+pub struct SparseStereo {
+    pub disparities_px: Vec<Option<f64>>,
+    pub check_px: Vec<(u32, f64)>,
+}
+
+/// Disparity (px, sub-pixel) of each left feature matched in the right features, or `None`;
+/// right key points are also searched `below_zero_search_px` beyond zero disparity
+/// (`d + doffs_px` below zero, where no point in front of the cameras can be) for the check.
 pub fn sparse_disparities(
     left: &Features,
     right: &Features,
     left_img: GreyView<'_>,
     right_img: GreyView<'_>,
     params: &StereoParams,
-) -> Vec<Option<f64>> {
+    doffs_px: f64,
+) -> SparseStereo {
     let h = left_img.height;
     let mut rows: Vec<Vec<u32>> = vec![Vec::new(); h];
     for (j, p) in right.points.iter().enumerate() {
@@ -40,10 +54,13 @@ pub fn sparse_disparities(
             row.push(j as u32);
         }
     }
-    let w_half = params.sad_radius_px;
-    let search = params.sad_search_px;
+    // Below zero: raw disparities in [-doffs - search, min(0, -doffs)), right of the
+    // positive search.
+    let below_hi = (-doffs_px).min(0.0);
+    let below_lo = -doffs_px - params.below_zero_search_px;
     let mut out: Vec<Option<f64>> = vec![None; left.len()];
     let mut sad_of: Vec<(usize, i32)> = Vec::new();
+    let mut check: Vec<(u32, f64, i32)> = Vec::new();
     for (i, p) in left.points.iter().enumerate() {
         let row = p.v_px.round();
         if row < 0.0 || row as usize >= h {
@@ -51,90 +68,128 @@ pub fn sparse_disparities(
         }
         let (u_min, u_max) = (p.u_px - params.max_disparity_px, p.u_px);
         let mut best = (u32::MAX, usize::MAX);
+        let mut best_below = (u32::MAX, usize::MAX);
         for &j in &rows[row as usize] {
             let q = &right.points[j as usize];
-            if (q.octave - p.octave).abs() > 1 || q.u_px < u_min || q.u_px > u_max {
+            if (q.octave - p.octave).abs() > 1 {
+                continue;
+            }
+            let raw = p.u_px - q.u_px;
+            let positive = q.u_px >= u_min && q.u_px <= u_max;
+            let below_zero = raw >= below_lo && raw < below_hi;
+            if !positive && !below_zero {
                 continue;
             }
             let d = hamming(&left.descriptors[i], &right.descriptors[j as usize]);
-            if d < best.0 {
+            if positive && d < best.0 {
                 best = (d, j as usize);
             }
+            if below_zero && d < best_below.0 {
+                best_below = (d, j as usize);
+            }
         }
-        if best.0 > params.max_hamming {
-            continue;
-        }
-        let q = &right.points[best.1];
-        // SAD refinement on the full-resolution images around the descriptor match.
-        let (ul, vl) = (p.u_px.round() as i64, p.v_px.round() as i64);
-        let ur0 = q.u_px.round() as i64;
-        let wh = i64::from(w_half);
-        let s = i64::from(search);
-        let (wi, hi) = (left_img.width as i64, h as i64);
-        if ul - wh < 0 || ul + wh >= wi || vl - wh < 0 || vl + wh >= hi {
-            continue;
-        }
-        if ur0 - s - wh - 1 < 0 || ur0 + s + wh + 1 >= wi {
-            continue;
-        }
-        let centre_l = left_img.at(ul as usize, vl as usize);
-        let mut costs = Vec::with_capacity((2 * s + 1) as usize);
-        for k in -s..=s {
-            let ur = ur0 + k;
-            let centre_r = right_img.at(ur as usize, vl as usize);
-            let mut sad = 0i32;
-            for dy in -wh..=wh {
-                let y = (vl + dy) as usize;
-                for dx in -wh..=wh {
-                    let a = left_img.at((ul + dx) as usize, y) - centre_l;
-                    let b = right_img.at((ur + dx) as usize, y) - centre_r;
-                    sad += (a - b).abs();
+        if best.0 <= params.max_hamming {
+            let q = &right.points[best.1];
+            if let Some((disparity, cost)) = refine(left_img, right_img, p.u_px, p.v_px, q.u_px, params) {
+                if disparity > 0.0 && disparity <= params.max_disparity_px {
+                    out[i] = Some(disparity);
+                    sad_of.push((i, cost));
+                }
+                // Refined, a match near zero may land below it: the check counts it there.
+                if best.0 <= best_below.0 && disparity >= below_lo {
+                    check.push((i as u32, disparity, cost));
                 }
             }
-            costs.push(sad);
         }
-        let (kbest, &cbest) = match costs.iter().enumerate().min_by_key(|(_, c)| **c) {
-            Some(x) => x,
-            None => continue,
-        };
-        if kbest == 0 || kbest == costs.len() - 1 {
-            continue;
+        // Beyond zero for the check only, when it is the feature's best match of all.
+        if best_below.0 <= params.max_hamming && best_below.0 < best.0 {
+            let q = &right.points[best_below.1];
+            if let Some((disparity, cost)) = refine(left_img, right_img, p.u_px, p.v_px, q.u_px, params) {
+                check.push((i as u32, disparity, cost));
+            }
         }
-        let (c1, c2, c3) = (
-            f64::from(costs[kbest - 1]),
-            f64::from(cbest),
-            f64::from(costs[kbest + 1]),
-        );
-        let denom = 2.0 * (c1 + c3 - 2.0 * c2);
-        if denom <= 0.0 {
-            continue;
-        }
-        let delta = (c1 - c3) / denom;
-        if delta.abs() > 1.0 {
-            continue;
-        }
-        let ur_best = (ur0 + kbest as i64 - s) as f64 + delta;
-        // The window is centred on the rounded left position: the disparity is that pixel's.
-        let disparity = ul as f64 - ur_best;
-        if disparity <= 0.0 || disparity > params.max_disparity_px {
-            continue;
-        }
-        out[i] = Some(disparity);
-        sad_of.push((i, cbest));
     }
     // Drop matches whose SAD is far above the median (ORB-SLAM's rule: 1.5 * 1.4 * median).
+    let mut limit = f64::INFINITY;
     if !sad_of.is_empty() {
         let mut costs: Vec<i32> = sad_of.iter().map(|(_, c)| *c).collect();
         costs.sort_unstable();
         let median = f64::from(costs[costs.len() / 2]);
-        let limit = 1.5 * 1.4 * median;
+        limit = 1.5 * 1.4 * median;
         for (i, c) in sad_of {
             if f64::from(c) > limit {
                 out[i] = None;
             }
         }
     }
-    out
+    SparseStereo {
+        disparities_px: out,
+        check_px: check
+            .into_iter()
+            .filter(|(_, _, c)| f64::from(*c) <= limit)
+            .map(|(i, d, _)| (i, d))
+            .collect(),
+    }
+}
+
+/// SAD refinement on the full-resolution images around a descriptor match (left key point
+/// at `u_l, v_l`, right at `u_r`): the sub-pixel disparity of the rounded left pixel and the
+/// best SAD, or `None` at the image border, at the end of the search or without a minimum.
+fn refine(
+    left_img: GreyView<'_>,
+    right_img: GreyView<'_>,
+    u_l: f64,
+    v_l: f64,
+    u_r: f64,
+    params: &StereoParams,
+) -> Option<(f64, i32)> {
+    let (ul, vl) = (u_l.round() as i64, v_l.round() as i64);
+    let ur0 = u_r.round() as i64;
+    let wh = i64::from(params.sad_radius_px);
+    let s = i64::from(params.sad_search_px);
+    let (wi, hi) = (left_img.width as i64, left_img.height as i64);
+    if ul - wh < 0 || ul + wh >= wi || vl - wh < 0 || vl + wh >= hi {
+        return None;
+    }
+    if ur0 - s - wh - 1 < 0 || ur0 + s + wh + 1 >= wi {
+        return None;
+    }
+    let centre_l = left_img.at(ul as usize, vl as usize);
+    let mut costs = Vec::with_capacity((2 * s + 1) as usize);
+    for k in -s..=s {
+        let ur = ur0 + k;
+        let centre_r = right_img.at(ur as usize, vl as usize);
+        let mut sad = 0i32;
+        for dy in -wh..=wh {
+            let y = (vl + dy) as usize;
+            for dx in -wh..=wh {
+                let a = left_img.at((ul + dx) as usize, y) - centre_l;
+                let b = right_img.at((ur + dx) as usize, y) - centre_r;
+                sad += (a - b).abs();
+            }
+        }
+        costs.push(sad);
+    }
+    let (kbest, &cbest) = costs.iter().enumerate().min_by_key(|(_, c)| **c)?;
+    if kbest == 0 || kbest == costs.len() - 1 {
+        return None;
+    }
+    let (c1, c2, c3) = (
+        f64::from(costs[kbest - 1]),
+        f64::from(cbest),
+        f64::from(costs[kbest + 1]),
+    );
+    let denom = 2.0 * (c1 + c3 - 2.0 * c2);
+    if denom <= 0.0 {
+        return None;
+    }
+    let delta = (c1 - c3) / denom;
+    if delta.abs() > 1.0 {
+        return None;
+    }
+    let ur_best = (ur0 + kbest as i64 - s) as f64 + delta;
+    // The window is centred on the rounded left position: the disparity is that pixel's.
+    Some((ul as f64 - ur_best, cbest))
 }
 
 /// Disparity of each left feature sampled from a dense map (`+inf` invalid): bilinear where

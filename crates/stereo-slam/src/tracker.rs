@@ -28,13 +28,14 @@ use opencv::features2d::BFMatcher;
 use opencv::prelude::*;
 use serde::Serialize;
 
+use crate::check::DisparityCheck;
 use crate::error::{CvResultExt, SlamError};
 use crate::features::{hamming, Descriptor, Extractor, Features};
 use crate::geometry::{pose_from_rvec, StereoCamera};
 use crate::map::{Keyframe, Map, MapPoint};
 use crate::params::{DepthMode, SlamParams, TrackingParams};
 use crate::refine::{refine_pose, Observation};
-use crate::stereo::{sample_disparities, sparse_disparities, GreyView};
+use crate::stereo::{sample_disparities, sparse_disparities, GreyView, SparseStereo};
 
 /// How a frame's pose was found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -92,11 +93,14 @@ pub struct StageTimes {
     pub offset_ms: f64,
 }
 
-/// One frame's left features and the measured disparity of each (px, `None`: no match).
+/// One frame's left features and the measured disparity of each (px, `None`: no match);
+/// for the calibration check (sparse mode), each matched feature's disparity at its best
+/// match, the search beyond zero included ([`crate::stereo::SparseStereo`]).
 #[derive(Debug, Clone)]
 pub struct Measured {
     pub features: Features,
     pub disparities_px: Vec<Option<f64>>,
+    pub check_px: Vec<(u32, f64)>,
 }
 
 /// A matched map point and the feature it matched.
@@ -124,6 +128,8 @@ pub struct Tracker {
     keyframe_inliers: usize,
     pub events: Vec<LossEvent>,
     pub times: StageTimes,
+    /// The calibration check ([`crate::check`]); `None` in SGBM mode or when turned off.
+    pub check: Option<DisparityCheck>,
 }
 
 impl std::fmt::Debug for Tracker {
@@ -171,6 +177,8 @@ impl Tracker {
             keyframe_inliers: 0,
             events: Vec::new(),
             times: StageTimes::default(),
+            check: (params.stereo.mode == DepthMode::Sparse && params.stereo.below_zero_search_px > 0.0)
+                .then(|| DisparityCheck::new(params.stereo.below_zero_search_px)),
         })
     }
 
@@ -207,22 +215,29 @@ impl Tracker {
         };
         let t1 = Instant::now();
         self.times.features_ms += ms(t1 - t0);
-        let disparities_px = match (&mut self.sgbm, rf) {
+        let stereo = match (&mut self.sgbm, rf) {
             (Some(m), _) => {
                 let (d, _) = m.compute_timed(left, right)?;
-                sample_disparities(&lf, &d)
+                SparseStereo {
+                    disparities_px: sample_disparities(&lf, &d),
+                    check_px: Vec::new(),
+                }
             }
             (None, Some(rf)) => {
                 let lv = grey_view(left)?;
                 let rv = grey_view(right)?;
-                sparse_disparities(&lf, &rf, lv, rv, &self.params.stereo)
+                sparse_disparities(&lf, &rf, lv, rv, &self.params.stereo, self.cam.doffs_px)
             }
-            (None, None) => vec![None; lf.len()],
+            (None, None) => SparseStereo {
+                disparities_px: vec![None; lf.len()],
+                check_px: Vec::new(),
+            },
         };
         self.times.stereo_ms += ms(t1.elapsed());
         Ok(Measured {
             features: lf,
-            disparities_px,
+            disparities_px: stereo.disparities_px,
+            check_px: stereo.check_px,
         })
     }
 
@@ -234,6 +249,10 @@ impl Tracker {
     /// Track one frame from its measurements ([`Tracker::measure`]).
     pub fn process_measured(&mut self, index: usize, measured: &Measured) -> Result<FrameReport, SlamError> {
         let t1 = Instant::now();
+        if let Some(c) = self.check.as_mut() {
+            let doffs = self.cam.doffs_px;
+            c.add_frame(&measured.features, &measured.check_px, doffs);
+        }
         let lf = &measured.features;
         let far_mm = self.params.stereo.far_baselines * self.cam.baseline_mm;
         let max_mm = self.params.stereo.max_depth_baselines * self.cam.baseline_mm;

@@ -13,7 +13,8 @@ use stereo_slam::metrics::evaluate;
 use stereo_slam::output::{read_trajectory, to_metres};
 use stereo_slam::pipeline::{run, RunOptions};
 use stereo_slam::{FrameStatus, SlamParams};
-use stereo_synth::sequence::{write_sequence, SequenceScene};
+use stereo_synth::rig::rectified_calibration_right_cx_moved;
+use stereo_synth::sequence::{write_sequence, SequenceRenderer, SequenceScene};
 
 /// A small rendered sequence (480x360, 30 frames), made once per test binary.
 fn sequence() -> &'static Path {
@@ -84,6 +85,54 @@ fn rendered_sequence_ate_is_below_half_a_percent_of_the_path() {
         e.path_length_m
     );
     assert!(result.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
+    // A closed room has no far points: the calibration check says nothing.
+    let c = result.offset_correction.as_ref().expect("checked");
+    assert!(
+        !c.applied
+            && c.report
+                .reason
+                .as_deref()
+                .is_some_and(|r| r.contains("no far points")),
+        "{c:?}"
+    );
+}
+
+/// The calibration check on an open scene (walls 400 m away, far points near infinity,
+/// exact offset 0): the exact calibration is kept, one whose right principal point is 1 px
+/// off (far points 1 px below zero) is corrected to within 0.2 px of the truth (issue 11).
+#[test]
+fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let scene = SequenceScene {
+        width: 480,
+        height: 360,
+        focal_px: 375.0,
+        frames: 12,
+        supersample: 1,
+        far_walls_mm: 400_000.0,
+        ..SequenceScene::default()
+    };
+    write_sequence(tmp.path(), &scene, 1).expect("render");
+    let exact = run(&options(tmp.path())).expect("run");
+    let c = exact.offset_correction.as_ref().expect("checked");
+    assert!(!c.applied && exact.camera.doffs_px == 0.0, "{c:?}");
+    let rig = SequenceRenderer::new(&scene, 1).expect("renderer").rig;
+    let cal = rectified_calibration_right_cx_moved(&rig, -1.0);
+    let wrong = tmp.path().join("wrong.toml");
+    std::fs::write(&wrong, cal.to_toml_string()).expect("write");
+    let opts = RunOptions {
+        calib: vec![wrong],
+        ..options(tmp.path())
+    };
+    let fixed = run(&opts).expect("run");
+    let c = fixed.offset_correction.as_ref().expect("checked");
+    assert!(c.applied, "{c:?}");
+    assert!(
+        fixed.camera.doffs_px.abs() <= 0.2,
+        "offset used {} ({c:?})",
+        fixed.camera.doffs_px
+    );
+    assert!(c.report.warning(true).is_some());
 }
 
 /// With the disparity-offset estimate on, a rendered sequence (exact calibration, offset 0)
@@ -360,7 +409,7 @@ fn a_kitti_calibration_for_larger_images_is_refused() {
 }
 
 /// The shared KITTI clip (51 frames, about 52 m): a regression bound on the figure
-/// docs/stereo-slam.md reports (the issue's target is 0.5 %, not met yet).
+/// docs/stereo-slam.md reports (0.75 %; the issue's target is 0.5 %, not met yet).
 #[test]
 fn kitti_clip_ate_regression_bound() {
     let Some(seq) = stereo_cv::testdata::require("sequences/kitti-clip-a") else {
@@ -383,8 +432,17 @@ fn kitti_clip_ate_regression_bound() {
         .collect();
     let e = evaluate(&est, &gt);
     assert_eq!(est.len(), 51);
+    // The calibration check finds far points below zero and raises the offset (a lower
+    // bound of the ~1.25 px the ground truth asks for).
+    let c = result.offset_correction.as_ref().expect("checked");
+    assert!(c.applied, "{c:?}");
     assert!(
-        e.ate_pct_of_path < 2.0,
+        (0.3..=1.5).contains(&result.camera.doffs_px),
+        "offset {}",
+        result.camera.doffs_px
+    );
+    assert!(
+        e.ate_pct_of_path < 1.0,
         "ATE {:.3} m = {:.2} % of {:.1} m",
         e.ate_rmse_m,
         e.ate_pct_of_path,
@@ -406,6 +464,8 @@ fn issue_11_the_second_kitti_frame_is_relocalised_at_every_offset() {
     for offset_px in [0.30, 0.45, 0.75] {
         let mut params = SlamParams::default();
         params.stereo.disparity_offset_px = offset_px;
+        // The offset as given, not the check's correction of it.
+        params.stereo.below_zero_correction = false;
         let opts = RunOptions {
             input: StereoInput::Images {
                 left: seq.join("image_l/*.png").display().to_string(),

@@ -191,6 +191,10 @@ pub enum Kind {
         /// Number of boxes in the room.
         #[arg(long)]
         boxes: Option<usize>,
+        /// An open scene: walls this far away (mm) and no ceiling, so far points are nearly
+        /// at infinity, as outdoors [default: 0, a closed room].
+        #[arg(long)]
+        far_walls_mm: Option<f64>,
         /// Samples per pixel side.
         #[arg(long)]
         supersample: Option<usize>,
@@ -432,6 +436,7 @@ pub fn run(args: Args) -> Result<()> {
             fps,
             speed_mm_s,
             boxes,
+            far_walls_mm,
             supersample,
             depth,
         } => {
@@ -446,6 +451,7 @@ pub fn run(args: Args) -> Result<()> {
             set(&mut s.fps, fps);
             set(&mut s.speed_mm_s, speed_mm_s);
             set(&mut s.boxes, boxes);
+            set(&mut s.far_walls_mm, far_walls_mm);
             set(&mut s.supersample, supersample);
             s.write_depth |= depth;
             apply_sensor(&mut s.sensor, &common);

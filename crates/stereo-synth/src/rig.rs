@@ -46,6 +46,18 @@ pub fn rectified_calibration(rig: &StereoRig) -> Calibration {
     }
 }
 
+/// The rectified calibration of `rig` with the right camera's principal point (and its
+/// projection's) moved by `px`: a calibration that claims a disparity offset (`doffs`) the
+/// images do not have, for testing what a wrong calibration does.
+pub fn rectified_calibration_right_cx_moved(rig: &StereoRig, px: f64) -> Calibration {
+    let mut cal = rectified_calibration(rig);
+    cal.rig.right.intrinsics.cx += px;
+    if let Some(r) = cal.rectification.as_mut() {
+        r.p_right[(0, 2)] += px;
+    }
+    cal
+}
+
 /// A realistic raw pair drawn from `rng`: barrel distortion (k1 in -0.3..-0.1), slightly
 /// different intrinsics, a relative rotation of 1..2 degrees and a small vertical and depth
 /// offset of the right camera.

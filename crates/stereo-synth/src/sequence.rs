@@ -47,6 +47,11 @@ pub struct SequenceScene {
     pub camera_height_mm: f64,
     /// Number of boxes on the floor.
     pub boxes: usize,
+    /// An open scene: 0 for the closed room; else the four walls stand this far from the
+    /// room's centre, mm, and there is no ceiling (black sky), so the far points are nearly
+    /// at infinity (their disparity `f B / Z` well under 1 px), as outdoors. The camera path
+    /// and the boxes stay in the room's footprint.
+    pub far_walls_mm: f64,
     pub supersample: usize,
     /// Also write `depth_l/NNNNNN.pfm`: `Z` (mm) of each left pixel.
     pub write_depth: bool,
@@ -68,6 +73,7 @@ impl Default for SequenceScene {
             room_height_mm: 3000.0,
             camera_height_mm: 1400.0,
             boxes: 10,
+            far_walls_mm: 0.0,
             supersample: 2,
             write_depth: false,
             sensor: Sensor::default(),
@@ -110,6 +116,16 @@ impl SequenceScene {
                 format!(
                     "must lie between floor and ceiling (room height {}), got {}",
                     self.room_height_mm, self.camera_height_mm
+                ),
+            ));
+        }
+        let room = self.room_width_mm.max(self.room_length_mm);
+        if !(self.far_walls_mm == 0.0 || (self.far_walls_mm.is_finite() && self.far_walls_mm >= room)) {
+            return Err(SynthError::param(
+                "far_walls_mm",
+                format!(
+                    "must be 0 (a closed room) or at least the room's size ({room} mm), got {}",
+                    self.far_walls_mm
                 ),
             ));
         }
@@ -206,21 +222,59 @@ impl SequenceRenderer {
         let (hw, hl) = (scene.room_width_mm / 2.0, scene.room_length_mm / 2.0);
         let floor_y = scene.camera_height_mm;
         let ceiling_y = scene.camera_height_mm - scene.room_height_mm;
+        let open = scene.far_walls_mm > 0.0;
+        // Far walls keep their texture's size in the image: blotches grow with distance.
+        let (ww, wl, wall_scale) = if open {
+            let d = scene.far_walls_mm;
+            (d, d, 320.0 * d / hw.max(hl))
+        } else {
+            (hw, hl, 320.0)
+        };
         let mut objects = Vec::new();
         let walls = [
-            (Vector3::new(-hw, 0.0, 0.0), Vector3::x(), [0.95, 0.85, 0.6]),
-            (Vector3::new(hw, 0.0, 0.0), -Vector3::x(), [0.55, 0.75, 0.95]),
-            (Vector3::new(0.0, 0.0, -hl), Vector3::z(), [0.75, 0.95, 0.6]),
-            (Vector3::new(0.0, 0.0, hl), -Vector3::z(), [0.95, 0.6, 0.7]),
-            (Vector3::new(0.0, floor_y, 0.0), -Vector3::y(), [0.7, 0.55, 0.4]),
+            (
+                Vector3::new(-ww, 0.0, 0.0),
+                Vector3::x(),
+                [0.95, 0.85, 0.6],
+                wall_scale,
+            ),
+            (
+                Vector3::new(ww, 0.0, 0.0),
+                -Vector3::x(),
+                [0.55, 0.75, 0.95],
+                wall_scale,
+            ),
+            (
+                Vector3::new(0.0, 0.0, -wl),
+                Vector3::z(),
+                [0.75, 0.95, 0.6],
+                wall_scale,
+            ),
+            (
+                Vector3::new(0.0, 0.0, wl),
+                -Vector3::z(),
+                [0.95, 0.6, 0.7],
+                wall_scale,
+            ),
+            (
+                Vector3::new(0.0, floor_y, 0.0),
+                -Vector3::y(),
+                [0.7, 0.55, 0.4],
+                320.0,
+            ),
             (
                 Vector3::new(0.0, ceiling_y, 0.0),
                 Vector3::y(),
                 [0.95, 0.95, 0.95],
+                320.0,
             ),
         ];
-        for (point, normal, colour) in walls {
-            let material = noise_material(&mut rng, 320.0, 6, colour);
+        for (i, (point, normal, colour, scale_mm)) in walls.into_iter().enumerate() {
+            // The same draws in either scene, so the boxes are the same.
+            let material = noise_material(&mut rng, scale_mm, 6, colour);
+            if open && i == 5 {
+                continue;
+            }
             objects.push(Object::new(Shape::Plane { point, normal }, material));
         }
         let (ax, az) = scene.path_axes();
