@@ -48,9 +48,9 @@ pub struct SequenceScene {
     /// Number of boxes on the floor.
     pub boxes: usize,
     /// An open scene: 0 for the closed room; else the four walls stand this far from the
-    /// room's centre, mm, and there is no ceiling (black sky), so the far points are nearly
-    /// at infinity (their disparity `f B / Z` well under 1 px), as outdoors. The camera path
-    /// and the boxes stay in the room's footprint.
+    /// room's centre, mm, and there is no ceiling (the walls fill the view above the
+    /// horizon), so the far points are nearly at infinity (their disparity `f B / Z` well
+    /// under 1 px), as outdoors. The camera path and the boxes stay in the room's footprint.
     pub far_walls_mm: f64,
     pub supersample: usize,
     /// Also write `depth_l/NNNNNN.pfm`: `Z` (mm) of each left pixel.
