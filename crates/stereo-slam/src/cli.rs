@@ -15,7 +15,7 @@ use crate::output::{
 };
 use crate::params::{DepthMode, SlamParams};
 use crate::pipeline::{run, RunOptions, RunResult};
-use crate::plot::{write_topdown, PlotPath};
+use crate::plot::{write_check_plot, write_topdown, PlotPath};
 use crate::tracker::{FrameStatus, LossEvent, StageTimes};
 
 /// clap's parser for an input that may be a glob pattern or a video: UTF-8 text, or refused
@@ -132,6 +132,9 @@ pub struct Summary {
     /// Its correction of the offset from the first frames (`below_zero_correction`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub below_zero_correction: Option<crate::pipeline::Correction>,
+    /// The check's picture, written when it finds the offset wrong.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disparity_check_png: Option<PathBuf>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_truth: Option<TrajectoryErrors>,
     pub params: SlamParams,
@@ -343,7 +346,23 @@ pub fn write_outputs(args: &Args, opts: &RunOptions, result: &RunResult) -> Resu
         }
         None => None,
     };
-    let summary = summarise(opts, result, ground_truth);
+    let mut summary = summarise(opts, result, ground_truth);
+    // The calibration check as a picture when it speaks: the first frames' evidence when
+    // their correction was used, else the whole run's.
+    let check = match (&summary.below_zero_correction, &summary.disparity_check) {
+        (Some(c), _) if c.applied => Some(&c.report),
+        (_, Some(r)) if r.offset_suspected => Some(r),
+        _ => None,
+    };
+    if let Some(r) = check {
+        let png = sibling(&args.output, "disparity_check.png");
+        write_check_plot(
+            &png,
+            r,
+            "stereo-slam: calibration check (far key points below zero disparity)",
+        )?;
+        summary.disparity_check_png = Some(png);
+    }
     let summary_path = args
         .summary
         .clone()
@@ -406,6 +425,7 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
         disparity_offset_estimate: result.offset_estimate.clone(),
         disparity_check: result.tracker.check.as_ref().map(|c| c.report()),
         below_zero_correction: result.offset_correction.clone(),
+        disparity_check_png: None,
         ground_truth,
         params: opts.params.clone(),
     }

@@ -38,7 +38,11 @@ fn main() -> ExitCode {
                 _ => None,
             };
             if let Some(w) = warning {
-                eprintln!("stereo-slam: warning: {w}");
+                let picture = s
+                    .disparity_check_png
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(" and {}", p.display()));
+                eprintln!("stereo-slam: warning: {w}{picture}");
             }
             if stereo_cli::quiet() {
                 return ExitCode::SUCCESS;

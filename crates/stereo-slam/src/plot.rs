@@ -154,3 +154,143 @@ fn text(img: &mut Mat, s: &str, at: Point) -> Result<(), SlamError> {
     )
     .ctx("plot text")
 }
+
+/// The calibration check as a picture: matched key points by disparity near zero (bars),
+/// zero, the gap left to noise (below it: impossible, red), and where zero lies after the
+/// correction (blue).
+pub fn write_check_plot(path: &Path, r: &crate::check::CheckReport, title: &str) -> Result<(), SlamError> {
+    let (w, h) = (900i32, 500i32);
+    let (left, right, top, bottom) = (60.0, 20.0, 130.0, 60.0);
+    let from = r.histogram_from_px;
+    let to = from + r.bin_px * r.counts.len() as f64;
+    let x_of = |d: f64| (left + (d - from) / (to - from) * (f64::from(w) - left - right)).round() as i32;
+    let peak = r.counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let y0 = f64::from(h) - bottom;
+    let y_of = |c: f64| (y0 - c / peak * (y0 - top)).round() as i32;
+    let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(255.0)).ctx("plot canvas")?;
+    // Below the gap: where no point can be.
+    imgproc::rectangle(
+        &mut img,
+        opencv::core::Rect::from_points(
+            Point::new(x_of(from), top as i32),
+            Point::new(x_of(-r.gap_px), y0 as i32),
+        ),
+        Scalar::new(225.0, 225.0, 255.0, 0.0),
+        -1,
+        imgproc::LINE_8,
+        0,
+    )
+    .ctx("plot region")?;
+    for (k, &c) in r.counts.iter().enumerate() {
+        let d = from + k as f64 * r.bin_px;
+        let (xa, xb) = (x_of(d) + 1, x_of(d + r.bin_px) - 1);
+        if c == 0 || xb <= xa {
+            continue;
+        }
+        imgproc::rectangle(
+            &mut img,
+            opencv::core::Rect::from_points(Point::new(xa, y_of(c as f64)), Point::new(xb, y0 as i32)),
+            Scalar::all(110.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .ctx("plot bars")?;
+    }
+    // Vertical lines, with their legend under the title.
+    let vline = |img: &mut Mat, d: f64, colour: Scalar, label: &str, row: i32| -> Result<(), SlamError> {
+        let x = x_of(d);
+        imgproc::line(
+            img,
+            Point::new(x, top as i32),
+            Point::new(x, y0 as i32),
+            colour,
+            2,
+            imgproc::LINE_AA,
+            0,
+        )
+        .ctx("plot line")?;
+        let y = 72 + 18 * row;
+        imgproc::line(
+            img,
+            Point::new(20, y - 5),
+            Point::new(45, y - 5),
+            colour,
+            2,
+            imgproc::LINE_AA,
+            0,
+        )
+        .ctx("legend")?;
+        imgproc::put_text(
+            img,
+            label,
+            Point::new(52, y),
+            imgproc::FONT_HERSHEY_SIMPLEX,
+            0.45,
+            colour,
+            1,
+            imgproc::LINE_AA,
+            false,
+        )
+        .ctx("plot text")
+    };
+    vline(&mut img, 0.0, Scalar::all(0.0), "0 px: a point at infinity", 0)?;
+    vline(
+        &mut img,
+        -r.gap_px,
+        Scalar::new(40.0, 40.0, 200.0, 0.0),
+        &format!(
+            "-{:.2} px: the noise gap (2.5 x the measured noise); below it (red) only mismatches can be",
+            r.gap_px
+        ),
+        1,
+    )?;
+    if r.offset_suspected {
+        vline(
+            &mut img,
+            -r.correction_px,
+            Scalar::new(200.0, 90.0, 20.0, 0.0),
+            &format!("zero after a {:.2} px correction", r.correction_px),
+            2,
+        )?;
+    }
+    // The axis, with a tick every pixel.
+    imgproc::line(
+        &mut img,
+        Point::new(x_of(from), y0 as i32),
+        Point::new(x_of(to), y0 as i32),
+        Scalar::all(0.0),
+        1,
+        imgproc::LINE_8,
+        0,
+    )
+    .ctx("plot axis")?;
+    let mut d = from.ceil();
+    while d <= to {
+        let x = x_of(d);
+        imgproc::line(
+            &mut img,
+            Point::new(x, y0 as i32),
+            Point::new(x, y0 as i32 + 6),
+            Scalar::all(0.0),
+            1,
+            imgproc::LINE_8,
+            0,
+        )
+        .ctx("plot tick")?;
+        text(&mut img, &format!("{d:+.0}"), Point::new(x - 10, y0 as i32 + 22))?;
+        d += 1.0;
+    }
+    text(
+        &mut img,
+        "disparity d + doffs with the offset the run was given, px (bars: matched key points)",
+        Point::new(left as i32, h - 12),
+    )?;
+    text(&mut img, title, Point::new(20, 24))?;
+    text(
+        &mut img,
+        &format!("tallest bar: {peak:.0} points"),
+        Point::new(20, 46),
+    )?;
+    Ok(stereo_cv::io::write_image(path, &img)?)
+}

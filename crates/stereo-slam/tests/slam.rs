@@ -120,19 +120,55 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     let cal = rectified_calibration_right_cx_moved(&rig, -1.0);
     let wrong = tmp.path().join("wrong.toml");
     std::fs::write(&wrong, cal.to_toml_string()).expect("write");
-    let opts = RunOptions {
+    // Through the CLI: the summary and the picture.
+    let o = tmp.path().join("out");
+    let args = Args {
+        left: Some(tmp.path().join("image_l").display().to_string()),
+        right: Some(tmp.path().join("image_r").display().to_string()),
+        sbs: None,
+        layout: None,
+        bag: None,
+        left_topic: None,
+        right_topic: None,
         calib: vec![wrong],
-        ..options(tmp.path())
+        output: o.join("traj.txt"),
+        format: stereo_slam::output::TrajectoryFormat::Tum,
+        map: None,
+        topdown: None,
+        gt: None,
+        gt_plot: None,
+        summary: None,
+        fps: None,
+        config: None,
+        depth: None,
+        features: None,
+        max_frames: None,
+        verbosity: stereo_cli::Verbosity {
+            quiet: true,
+            verbose: false,
+        },
     };
-    let fixed = run(&opts).expect("run");
-    let c = fixed.offset_correction.as_ref().expect("checked");
+    let s = run_args(&args).expect("run");
+    let c = s.below_zero_correction.as_ref().expect("checked");
     assert!(c.applied, "{c:?}");
     assert!(
-        fixed.camera.doffs_px.abs() <= 0.2,
+        s.camera.doffs_px.abs() <= 0.2,
         "offset used {} ({c:?})",
-        fixed.camera.doffs_px
+        s.camera.doffs_px
     );
     assert!(c.report.warning(true).is_some());
+    let png = s.disparity_check_png.as_ref().expect("a picture");
+    assert!(png.ends_with("disparity_check.png"));
+    let img =
+        opencv::imgcodecs::imread(&png.display().to_string(), opencv::imgcodecs::IMREAD_COLOR).expect("read");
+    assert!(
+        img.cols() == 900 && img.rows() == 500,
+        "{}x{}",
+        img.cols(),
+        img.rows()
+    );
+    let json = std::fs::read_to_string(o.join("summary.json")).expect("summary");
+    assert!(json.contains("\"below_zero_correction\"") && json.contains("\"disparity_check_png\""));
 }
 
 /// With the disparity-offset estimate on, a rendered sequence (exact calibration, offset 0)
