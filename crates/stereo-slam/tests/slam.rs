@@ -160,7 +160,7 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     let png = s.disparity_check_png.as_ref().expect("a picture");
     assert!(png.ends_with("disparity_check.png"));
     let img =
-        opencv::imgcodecs::imread(&png.display().to_string(), opencv::imgcodecs::IMREAD_COLOR).expect("read");
+        opencv::imgcodecs::imread(png.display().to_string(), opencv::imgcodecs::IMREAD_COLOR).expect("read");
     assert!(
         img.cols() == 900 && img.rows() == 500,
         "{}x{}",
