@@ -798,25 +798,27 @@ def slam_sweep_table(a):
 
 
 def slam_check_table(a):
-    rows = ["| on `kitti-clip-a` | corrected | correction | offset used | noise | gap | ratio at the offset given / least | ATE RMSE | % of path | Umeyama scale est/true |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| on `kitti-clip-a` | corrected | correction | offset used | noise | gap | ratio at the offset given / least | depth limit | ATE RMSE | % of path | Umeyama scale est/true |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in a["check"]:
         label = r["label"] + (" (the shipped settings)" if r["label"] == "defaults" else "")
+        limit = "-" if r.get("depth_limit_baselines") is None else f"{r['depth_limit_baselines']:.1f} baselines"
         if r["correction_px"] is None:
-            rows.append(f"| {label} | - | - | {r['doffs_px']:+.2f} px | - | - | - | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
+            rows.append(f"| {label} | - | - | {r['doffs_px']:+.2f} px | - | - | - | {limit} | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
             continue
+        corrected = "yes" if r["applied"] else "no"
         rows.append(
-            f"| {label} | {'yes' if r['applied'] else 'no'} | {r['correction_px']:.2f} px | {r['doffs_px']:+.2f} px | "
+            f"| {label} | {corrected} | {r['correction_px']:.2f} px | {r['doffs_px']:+.2f} px | "
             f"{r['noise_px']:.3f} px | {r['gap_px']:.2f} px | {r['ratio_at_calibration']:.3f} / {r['ratio_least']:.3f} | "
-            f"{r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
+            f"{limit} | {r['ate_rmse_m']:.3f} m | {r['pct_of_path']:.2f} % | {r['scale_est_true']:.3f} |")
     return "\n".join(rows)
 
 
 def slam_check_sweep_table(a):
     w = a["check_sweep"]
     rows = [f"{w['seeds']} seeds, {w['frames']} frames each (true offset 0):", "",
-            "| scene | calibration's offset | corrected | offset used: median / worst px | noise px (median) | ATE with the check: median / worst % | without: median / worst % |",
-            "|---|---|---|---|---|---|---|"]
+            "| scene | calibration's offset | corrected | offset used: median / worst px | noise px (median) | depth limit, baselines (median) | ATE, shipped settings: median / worst % | without the correction | at 30 baselines |",
+            "|---|---|---|---|---|---|---|---|---|"]
     keys = []
     for r in w["runs"]:
         if (r["scene"], r["injected_px"]) not in keys:
@@ -830,7 +832,10 @@ def slam_check_sweep_table(a):
         noise_s = "-" if not noise else f"{statistics.median(noise):.3f}"
         on = median_worst([r["ate_with_pct"] for r in sel])
         off = median_worst([r["ate_without_pct"] for r in sel])
-        rows.append(f"| {scene} | {px:+.1f} px | {corrected}/{len(sel)} | {used_s} | {noise_s} | {on[0]:.2f} / {on[1]:.2f} | {off[0]:.2f} / {off[1]:.2f} |")
+        fixed = median_worst([r["ate_fixed_limit_pct"] for r in sel])
+        limit = statistics.median(r["depth_limit_baselines"] for r in sel)
+        rows.append(f"| {scene} | {px:+.1f} px | {corrected}/{len(sel)} | {used_s} | {noise_s} | {limit:.0f} | "
+                    f"{on[0]:.2f} / {on[1]:.2f} | {off[0]:.2f} / {off[1]:.2f} | {fixed[0]:.2f} / {fixed[1]:.2f} |")
     return "\n".join(rows)
 
 

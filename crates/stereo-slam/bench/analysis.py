@@ -18,8 +18,8 @@ tables from:
   and the check off; the correction, the offset used and the noise read from summary.json;
 - `check_sweep`: the check on rendered rooms and open scenes with exact and wrong
   calibrations (example `check_sweep`, 5 seeds of 20 frames per kind).
-The `offsets` and `estimate` runs turn the check's correction off, so that each row's offset
-is the one it names.
+The `offsets` and `estimate` runs turn the check's correction and the noise-driven depth
+limit off, so that each row's offset and depth limit are the ones it names.
 
 Usage: python3 crates/stereo-slam/bench/analysis.py [OUT.json] [--quick]
 --quick: 2 seeds of 20 frames in the sweep (a check that the script works, not the table).
@@ -69,6 +69,8 @@ CHECK_RUNS = [
     ("calibration's offset +1 px", {"disparity_offset_px": 1.0}),
     ("calibration's offset +1.25 px", {"disparity_offset_px": 1.25}),
     ("below_zero_correction = false", {"below_zero_correction": False}),
+    ("max_depth_rel_noise = 0 (30 baselines)", {"max_depth_rel_noise": 0.0}),
+    ("both off (the shipped settings before 2026-12-25)", {"below_zero_correction": False, "max_depth_rel_noise": 0.0}),
 ]
 
 
@@ -124,7 +126,7 @@ def main():
         for i, (off, depth, mode) in enumerate(OFFSET_RUNS):
             print(f"analysis: offset {off} px, depth limit {depth}, {mode}", file=sys.stderr)
             keys = {"disparity_offset_px": off, "max_depth_baselines": depth, "far_baselines": depth,
-                    "below_zero_correction": False}
+                    "below_zero_correction": False, "max_depth_rel_noise": 0.0}
             if mode != "sparse":
                 keys["mode"] = mode
             _, ate = slam(tmp, f"offset{i}", keys)
@@ -133,7 +135,8 @@ def main():
         result["estimate"] = []
         for i, (on, frames) in enumerate(ESTIMATE_RUNS):
             print(f"analysis: offset estimate {'on' if on else 'off'}, frames {frames}", file=sys.stderr)
-            keys = {"estimate_disparity_offset": on, "below_zero_correction": False}
+            keys = {"estimate_disparity_offset": on, "below_zero_correction": False,
+                    "max_depth_rel_noise": 0.0}
             if frames is not None:
                 keys["offset_frames"] = frames
             summary, ate = slam(tmp, f"estimate{i}", keys)
@@ -159,6 +162,7 @@ def main():
                 "noise_px": (r.get("noise") or {}).get("sigma_px"), "gap_px": r.get("gap_px"),
                 "ratio_at_calibration": (r.get("at_calibration") or {}).get("ratio"),
                 "ratio_least": (r.get("least") or {}).get("ratio"),
+                "depth_limit_baselines": (summary.get("depth_limit") or {}).get("max_baselines"),
                 "whole_run_suspected": whole.get("offset_suspected"),
                 "whole_run_correction_px": whole.get("correction_px"), **ate})
         seeds, frames = (2, 12) if quick else (5, 20)

@@ -5,7 +5,9 @@
 //! +1 px (so the calibration claims an offset the images do not have: -1 puts far points
 //! 1 px below zero, +1 above it, where the check cannot see it). For each run it prints
 //! whether the check corrected the offset, by how much, the offset used (0 is right), the
-//! measured disparity noise, and the ATE with the check's correction and without it.
+//! measured disparity noise and the depth limit it sets, and the ATE with the shipped
+//! settings, without the check's correction, and with the fixed 30-baseline depth limit
+//! (`max_depth_rel_noise = 0`).
 //!
 //!   cargo run --release -p stereo-slam --example check_sweep [SEEDS [FRAMES [KIND]]]
 //!
@@ -71,9 +73,12 @@ fn write_calibration(dir: &Path, renderer: &SequenceRenderer, px: f64) -> Result
     Ok(path)
 }
 
-fn run_one(dir: &Path, calib: &Path, correction: bool) -> Result<(f64, RunResult)> {
+fn run_one(dir: &Path, calib: &Path, correction: bool, noise_limit: bool) -> Result<(f64, RunResult)> {
     let mut params = SlamParams::default();
     params.stereo.below_zero_correction = correction;
+    if !noise_limit {
+        params.stereo.max_depth_rel_noise = 0.0;
+    }
     let opts = RunOptions {
         input: StereoInput::Images {
             left: dir.join("image_l/*.png").display().to_string(),
@@ -109,8 +114,8 @@ fn main() -> Result<()> {
         .context("FRAMES")?
         .unwrap_or(20);
     let only = args.get(3).cloned().unwrap_or_default();
-    println!("| scene | seed | injected px | corrected | correction px | offset used px | noise px | ATE with % | ATE without % |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| scene | seed | injected px | corrected | correction px | offset used px | noise px | depth limit | ATE with % | ATE without % | ATE at 30 baselines % |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let mut json_runs = Vec::new();
     for (name, scene) in kinds(frames)
         .into_iter()
@@ -123,23 +128,26 @@ fn main() -> Result<()> {
             let renderer = SequenceRenderer::new(&scene, seed)?;
             for px in INJECTED_PX {
                 let calib = write_calibration(dir, &renderer, px)?;
-                let (ate_on, result) = run_one(dir, &calib, true)?;
-                let (ate_off, _) = run_one(dir, &calib, false)?;
+                let (ate_on, result) = run_one(dir, &calib, true, true)?;
+                let (ate_off, _) = run_one(dir, &calib, false, true)?;
+                let (ate_fixed, _) = run_one(dir, &calib, true, false)?;
                 let c = result.offset_correction.as_ref().context("no check")?;
                 let noise = c.report.noise.map(|n| n.sigma_px);
                 println!(
-                    "| {name} | {seed} | {px:+.1} | {} | {:.2} | {:+.2} | {} | {ate_on:.3} | {ate_off:.3} |",
+                    "| {name} | {seed} | {px:+.1} | {} | {:.2} | {:+.2} | {} | {:.1} | {ate_on:.3} | {ate_off:.3} | {ate_fixed:.3} |",
                     if c.applied { "yes" } else { "no" },
                     c.report.correction_px,
                     result.camera.doffs_px,
                     noise.map_or("-".into(), |s| format!("{s:.3}")),
+                    result.depth_limit.max_baselines,
                 );
                 json_runs.push(serde_json::json!({
                     "scene": name, "seed": seed, "injected_px": px, "applied": c.applied,
                     "correction_px": c.report.correction_px, "doffs_used_px": result.camera.doffs_px,
                     "noise_px": noise, "gap_px": c.report.gap_px,
                     "ratio_at_calibration": c.report.at_calibration.ratio, "ratio_least": c.report.least.ratio,
-                    "ate_with_pct": ate_on, "ate_without_pct": ate_off,
+                    "ate_with_pct": ate_on, "ate_without_pct": ate_off, "ate_fixed_limit_pct": ate_fixed,
+                    "depth_limit_baselines": result.depth_limit.max_baselines,
                 }));
             }
         }

@@ -132,6 +132,9 @@ pub struct Summary {
     /// Its correction of the offset from the first frames (`below_zero_correction`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub below_zero_correction: Option<crate::pipeline::Correction>,
+    /// The depth limit of map points used (from the measured disparity noise, or
+    /// `max_depth_baselines`).
+    pub depth_limit: crate::pipeline::DepthLimit,
     /// The check's picture, written when it finds the offset wrong.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub disparity_check_png: Option<PathBuf>,
@@ -425,6 +428,7 @@ pub fn summarise(opts: &RunOptions, result: &RunResult, ground_truth: Option<Tra
         disparity_offset_estimate: result.offset_estimate.clone(),
         disparity_check: result.tracker.check.as_ref().map(|c| c.report()),
         below_zero_correction: result.offset_correction.clone(),
+        depth_limit: result.depth_limit,
         disparity_check_png: None,
         ground_truth,
         params: opts.params.clone(),

@@ -73,8 +73,15 @@ pub struct StereoParams {
     /// constrain translation, so the refinement uses only their left-image position (which
     /// mostly constrains rotation), not their right-image column.
     pub far_baselines: f64,
-    /// Points farther than this many baselines make no map points.
+    /// Points farther than this many baselines make no map points; used when the disparity
+    /// noise is not measured (see `max_depth_rel_noise`).
     pub max_depth_baselines: f64,
+    /// The depth limit from the measured disparity noise: points make map points while
+    /// their relative depth noise `sigma_d / d` is at most this (`f * this / sigma_d`
+    /// baselines, within 10..=100), with `sigma_d` measured by the calibration check over the
+    /// first `offset_frames` frames. It replaces `max_depth_baselines` (and `far_baselines`
+    /// when that is not below it) when the noise is measured. 0 keeps `max_depth_baselines`.
+    pub max_depth_rel_noise: f64,
     /// A correction added to the calibration's disparity offset, px: depth is
     /// `Z = f B / (d + doffs + disparity_offset_px)` with `doffs = cx_right - cx_left` of the
     /// rectified pair (docs/conventions.md). 0 trusts the calibration.
@@ -112,6 +119,7 @@ impl Default for StereoParams {
             sad_search_px: 5,
             far_baselines: 30.0,
             max_depth_baselines: 30.0,
+            max_depth_rel_noise: 0.01,
             disparity_offset_px: 0.0,
             estimate_disparity_offset: false,
             offset_frames: 20,
@@ -278,6 +286,13 @@ impl SlamParams {
         pos("stereo.row_tolerance_px", s.row_tolerance_px)?;
         pos("stereo.far_baselines", s.far_baselines)?;
         pos("stereo.max_depth_baselines", s.max_depth_baselines)?;
+        if !(s.max_depth_rel_noise.is_finite() && (0.0..=0.5).contains(&s.max_depth_rel_noise)) {
+            return Err(SlamError::param(
+                "stereo.max_depth_rel_noise",
+                s.max_depth_rel_noise,
+                "must be in 0..=0.5 (0: max_depth_baselines always)",
+            ));
+        }
         if !(s.disparity_offset_px.is_finite() && s.disparity_offset_px.abs() <= 20.0) {
             return Err(SlamError::param(
                 "stereo.disparity_offset_px",

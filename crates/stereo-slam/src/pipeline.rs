@@ -37,6 +37,40 @@ pub struct Correction {
     pub report: CheckReport,
 }
 
+/// The depth limit of map points (baselines) and where it came from.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DepthLimit {
+    pub max_baselines: f64,
+    pub far_baselines: f64,
+    /// The disparity noise it was computed from (px), or `None`: `max_depth_baselines`.
+    pub noise_px: Option<f64>,
+}
+
+/// The limit where the relative depth noise `sigma_d / d` reaches `max_depth_rel_noise`
+/// (`d = f / baselines`), within 10..=100 baselines; `max_depth_baselines` without a noise.
+fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -> DepthLimit {
+    let s = &params.stereo;
+    let fixed = DepthLimit {
+        max_baselines: s.max_depth_baselines,
+        far_baselines: s.far_baselines,
+        noise_px: None,
+    };
+    let Some(sigma) = noise_px.filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0) else {
+        return fixed;
+    };
+    let max_baselines = (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(10.0, 100.0);
+    let far_baselines = if s.far_baselines >= s.max_depth_baselines {
+        max_baselines
+    } else {
+        s.far_baselines.min(max_baselines)
+    };
+    DepthLimit {
+        max_baselines,
+        far_baselines,
+        noise_px: Some(sigma),
+    }
+}
+
 /// Correct the disparity offset from the pending frames by the calibration check, estimate
 /// it from their motion when asked, use what is well determined, then track them.
 fn flush(
@@ -45,6 +79,7 @@ fn flush(
     frames: &mut Vec<FrameRecord>,
     estimate: &mut Option<OffsetEstimate>,
     correction: &mut Option<Correction>,
+    limit: &mut DepthLimit,
     params: &SlamParams,
 ) -> Result<(), SlamError> {
     if pending.is_empty() {
@@ -52,7 +87,7 @@ fn flush(
     }
     let t0 = Instant::now();
     // The calibration check's correction first, then the motion estimate from there.
-    if trk.check.is_some() && params.stereo.below_zero_correction {
+    if trk.check.is_some() {
         let doffs = trk.camera().doffs_px;
         let search = params.stereo.below_zero_search_px;
         let mut c = DisparityCheck::new(search);
@@ -60,12 +95,14 @@ fn flush(
             c.add_frame(&p.measured.features, &p.measured.check_px, doffs);
         }
         let r = c.report();
-        if r.offset_suspected {
+        if r.offset_suspected && params.stereo.below_zero_correction {
             trk.set_doffs_px(doffs + r.correction_px);
         }
+        *limit = depth_limit(trk.camera(), r.noise.map(|n| n.sigma_px), params);
+        trk.set_depth_limits(limit.max_baselines, limit.far_baselines);
         *correction = Some(Correction {
             frames: pending.len(),
-            applied: r.offset_suspected,
+            applied: r.offset_suspected && params.stereo.below_zero_correction,
             report: r,
         });
     }
@@ -141,6 +178,8 @@ pub struct RunResult {
     pub offset_estimate: Option<OffsetEstimate>,
     /// The calibration check's correction over the first frames (sparse mode).
     pub offset_correction: Option<Correction>,
+    /// The depth limit of map points used.
+    pub depth_limit: DepthLimit,
 }
 
 impl RunResult {
@@ -215,8 +254,15 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     // tracked.
     let st = &opts.params.stereo;
     let mut estimating = st.estimate_disparity_offset
-        || (st.mode == DepthMode::Sparse && st.below_zero_search_px > 0.0 && st.below_zero_correction);
+        || (st.mode == DepthMode::Sparse
+            && st.below_zero_search_px > 0.0
+            && (st.below_zero_correction || st.max_depth_rel_noise > 0.0));
     let mut offset_correction: Option<Correction> = None;
+    let mut depth_limit_used = DepthLimit {
+        max_baselines: st.max_depth_baselines,
+        far_baselines: st.far_baselines,
+        noise_px: None,
+    };
     let mut pending: Vec<Pending> = Vec::new();
     let mut offset_estimate: Option<OffsetEstimate> = None;
     loop {
@@ -301,6 +347,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
                     &mut frames,
                     &mut offset_estimate,
                     &mut offset_correction,
+                    &mut depth_limit_used,
                     &opts.params,
                 )?;
                 estimating = false;
@@ -327,6 +374,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
             &mut frames,
             &mut offset_estimate,
             &mut offset_correction,
+            &mut depth_limit_used,
             &opts.params,
         )?;
     }
@@ -338,6 +386,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     Ok(RunResult {
         offset_estimate,
         offset_correction,
+        depth_limit: depth_limit_used,
         frames,
         tracker,
         camera,

@@ -241,6 +241,13 @@ impl Tracker {
         })
     }
 
+    /// Make map points of points up to `max_baselines` (and give full stereo constraints up
+    /// to `far_baselines`) for the frames tracked from now on.
+    pub fn set_depth_limits(&mut self, max_baselines: f64, far_baselines: f64) {
+        self.params.stereo.max_depth_baselines = max_baselines;
+        self.params.stereo.far_baselines = far_baselines;
+    }
+
     /// Use `doffs_px` as the camera's disparity offset for the frames tracked from now on.
     pub fn set_doffs_px(&mut self, doffs_px: f64) {
         self.cam.doffs_px = doffs_px;

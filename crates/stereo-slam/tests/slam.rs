@@ -85,7 +85,9 @@ fn rendered_sequence_ate_is_below_half_a_percent_of_the_path() {
         e.path_length_m
     );
     assert!(result.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
-    // A closed room has no far points: the calibration check says nothing.
+    // A closed room has no far points: the calibration check says nothing, no noise is
+    // measured, and the depth limit is max_depth_baselines.
+    assert!(result.depth_limit.noise_px.is_none() && result.depth_limit.max_baselines == 30.0);
     let c = result.offset_correction.as_ref().expect("checked");
     assert!(
         !c.applied
@@ -157,6 +159,15 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
         s.camera.doffs_px
     );
     assert!(c.report.warning(true).is_some());
+    // The far points' noise is measured (the renders: about 0.065 px), and it sets the depth
+    // limit: sigma_d / d = 1 % at about 58 baselines for f = 375 px.
+    let limit = s.depth_limit;
+    let noise = limit.noise_px.expect("noise measured");
+    assert!((0.03..0.12).contains(&noise), "{limit:?}");
+    assert!(
+        (limit.max_baselines - 375.0 * 0.01 / noise).abs() < 1e-9,
+        "{limit:?}"
+    );
     let png = s.disparity_check_png.as_ref().expect("a picture");
     assert!(png.ends_with("disparity_check.png"));
     let img =
