@@ -764,7 +764,7 @@ def slam_estimate_table(a):
             "|---|---|---|---|---|---|---|"]
     for r in a["estimate"]:
         if not r["on"]:
-            label, est, sig, t = "off (default)", "-", "-", "-"
+            label, est, sig, t = "off (default; the check's correction off in these rows)", "-", "-", "-"
         else:
             label = (f"on, {r['offset_frames']} frames (default `offset_frames`)" if r["offset_frames"] == 20
                      else f"on, {r['offset_frames']} frames (`offset_frames = {r['offset_frames']}`)")

@@ -9,23 +9,27 @@
 //!
 //! The sparse matcher also searches right key points `below_zero_search_px` beyond zero
 //! ([`crate::stereo::sparse_disparities`]); each matched feature's disparity at its best
-//! match is counted here. The statistic is local and needs no model of the scene: `R(s)`,
-//! the matches in `[-1.5, -0.5)` px over those in `[-0.5, 1.5)` px, with every disparity
-//! raised by a correction `s`. A gap below zero is left to sub-pixel noise: 2.5 standard
-//! deviations of the matcher's disparity noise on this input, measured from far points
-//! matched between consecutive frames (their disparity hardly changes), between 0.25 and
-//! 1 px, 0.5 px when it cannot be measured; the windows are `[-1 - gap, -gap)` and
-//! `[-gap, 1.5)` px. Further below there are only mismatches, so with the right offset `R`
-//! is at its floor (mismatches); with an offset too small the far points' lower edge lies
-//! below the gap and `R` is above it. The floor is the least `R` over the corrections
-//! `0..=below_zero_search_px - 1 - gap` px; the matches below the gap beyond it, as a share
-//! of all matches in the two windows, is the excess. The calibration is taken as right when
-//! the excess is at most 2 % or not three standard deviations (Poisson) above the floor's
-//! count; otherwise the correction is the smallest `s` whose excess is at most 2 %, with at
-//! least `MIN_FAR_POINTS` matches in the window around zero. Because of the 0.5 px
-//! left to noise, and because the farthest points in view need not be at infinity, the
-//! correction is a lower bound of the offset's error (by a few tenths of a pixel on sharp
-//! edges). A scene without far points says nothing (rendered rooms, an endoscope).
+//! match is counted here, at `d + doffs`.
+//!
+//! - **The noise.** Far points matched between consecutive frames barely change their
+//!   disparity; `1.4826 MAD / sqrt 2` of the changes is the matcher's disparity noise.
+//! - **The gap.** Below zero, 2.5 noise deviations (0.25-1 px; 0.5 px when the noise cannot
+//!   be measured) are left to noise.
+//! - **The ratio.** `R(s)`: the matches in `[-1 - gap, -gap)` px over those in
+//!   `[-gap, 1.5)` px, with every disparity raised by a correction `s`. With the right
+//!   offset only mismatches lie below the gap, so `R` is at its floor; with an offset too
+//!   small the far points' lower edge lies below the gap and `R` is above it. The floor is
+//!   the least `R` over `s` in `0..=below_zero_search_px - 1 - gap` px (with at least
+//!   `MIN_FAR_POINTS` matches in the window around zero).
+//! - **The verdict.** The excess is the matches below the gap beyond the floor's share, over
+//!   all matches in the two windows. The offset is taken as wrong when, at `s = 0`, the
+//!   excess is above 2 % and three Poisson deviations above the floor's count. The
+//!   correction is then the smallest `s` whose excess is at most 2 %.
+//!
+//! Because of the gap, and because the farthest points in view need not be at infinity, the
+//! correction is a lower bound of the offset's error. A scene without far points says
+//! nothing (rendered rooms, an endoscope), and an offset that is too large puts far points
+//! above zero, where nothing is impossible: the check cannot see it.
 
 use serde::Serialize;
 

@@ -78,9 +78,10 @@ pub struct StereoParams {
     pub max_depth_baselines: f64,
     /// The depth limit from the measured disparity noise: points make map points while
     /// their relative depth noise `sigma_d / d` is at most this (`f * this / sigma_d`
-    /// baselines, within 10..=100), with `sigma_d` measured by the calibration check over the
-    /// first `offset_frames` frames. It replaces `max_depth_baselines` (and `far_baselines`
-    /// when that is not below it) when the noise is measured. 0 keeps `max_depth_baselines`.
+    /// baselines, at least `max_depth_baselines`, at most 100), with `sigma_d` measured by the
+    /// calibration check over the first `offset_frames` frames. It replaces
+    /// `max_depth_baselines` (and `far_baselines` when that is not below it) when the noise is
+    /// measured. 0 keeps `max_depth_baselines`.
     pub max_depth_rel_noise: f64,
     /// A correction added to the calibration's disparity offset, px: depth is
     /// `Z = f B / (d + doffs + disparity_offset_px)` with `doffs = cx_right - cx_left` of the

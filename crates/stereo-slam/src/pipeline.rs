@@ -47,7 +47,8 @@ pub struct DepthLimit {
 }
 
 /// The limit where the relative depth noise `sigma_d / d` reaches `max_depth_rel_noise`
-/// (`d = f / baselines`), within 10..=100 baselines; `max_depth_baselines` without a noise.
+/// (`d = f / baselines`), at least `max_depth_baselines` and at most 100 baselines;
+/// `max_depth_baselines` without a noise.
 fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -> DepthLimit {
     let s = &params.stereo;
     let fixed = DepthLimit {
@@ -58,7 +59,9 @@ fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -
     let Some(sigma) = noise_px.filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0) else {
         return fixed;
     };
-    let max_baselines = (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(10.0, 100.0);
+    // Never below the fixed limit: a noisy measurement must not cut the map short (on the
+    // KITTI clip 20-24 baselines is near where tracking fails).
+    let max_baselines = (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(s.max_depth_baselines, 100.0);
     let far_baselines = if s.far_baselines >= s.max_depth_baselines {
         max_baselines
     } else {
