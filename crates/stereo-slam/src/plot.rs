@@ -240,7 +240,7 @@ pub fn write_check_plot(path: &Path, r: &crate::check::CheckReport, title: &str)
         -r.gap_px,
         Scalar::new(40.0, 40.0, 200.0, 0.0),
         &format!(
-            "-{:.2} px: the noise gap (2.5 x the measured noise); below it (red) only mismatches can be",
+            "-{:.2} px: the gap left to noise (2.5 x the measured noise, 0.25-1 px); below it (red) only mismatches",
             r.gap_px
         ),
         1,
