@@ -143,6 +143,18 @@ pub struct Summary {
     pub params: SlamParams,
 }
 
+impl Summary {
+    /// The calibration check that finds the offset wrong, if one does, and whether the run
+    /// used its correction: the first frames' when it was used, else the whole run's.
+    pub fn speaking_check(&self) -> Option<(&crate::check::CheckReport, bool)> {
+        match (&self.below_zero_correction, &self.disparity_check) {
+            (Some(c), _) if c.applied => Some((&c.report, true)),
+            (_, Some(r)) if r.offset_suspected => Some((r, false)),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Debug, Serialize)]
 pub struct CameraSummary {
     pub width: u32,
@@ -350,14 +362,7 @@ pub fn write_outputs(args: &Args, opts: &RunOptions, result: &RunResult) -> Resu
         None => None,
     };
     let mut summary = summarise(opts, result, ground_truth);
-    // The calibration check as a picture when it speaks: the first frames' evidence when
-    // their correction was used, else the whole run's.
-    let check = match (&summary.below_zero_correction, &summary.disparity_check) {
-        (Some(c), _) if c.applied => Some(&c.report),
-        (_, Some(r)) if r.offset_suspected => Some(r),
-        _ => None,
-    };
-    if let Some(r) = check {
+    if let Some((r, _)) = summary.speaking_check() {
         let png = sibling(&args.output, "disparity_check.png");
         write_check_plot(
             &png,

@@ -31,13 +31,7 @@ fn main() -> ExitCode {
                     ])
                 );
             }
-            // The correction from the first frames, or else the whole run's check.
-            let warning = match (&s.below_zero_correction, &s.disparity_check) {
-                (Some(c), _) if c.applied => c.report.warning(true),
-                (_, Some(r)) => r.warning(false),
-                _ => None,
-            };
-            if let Some(w) = warning {
+            if let Some(w) = s.speaking_check().and_then(|(r, applied)| r.warning(applied)) {
                 let picture = s
                     .disparity_check_png
                     .as_ref()

@@ -132,6 +132,13 @@ impl Default for StereoParams {
     }
 }
 
+impl StereoParams {
+    /// Whether the calibration check runs: sparse mode with a search below zero.
+    pub fn calibration_check(&self) -> bool {
+        self.mode == DepthMode::Sparse && self.below_zero_search_px > 0.0
+    }
+}
+
 /// Tracking, keyframes and the local map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

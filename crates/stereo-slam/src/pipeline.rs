@@ -16,7 +16,7 @@ use crate::check::{CheckReport, DisparityCheck};
 use crate::error::SlamError;
 use crate::geometry::StereoCamera;
 use crate::offset::{estimate_disparity_offset, OffsetEstimate};
-use crate::params::{DepthMode, SlamParams};
+use crate::params::{SlamParams, StereoParams};
 use crate::tracker::{FrameReport, Measured, Tracker};
 
 /// A frame measured and kept while the disparity offset is estimated, tracked afterwards.
@@ -46,18 +46,24 @@ pub struct DepthLimit {
     pub noise_px: Option<f64>,
 }
 
+impl DepthLimit {
+    /// The parameters' fixed limits (`max_depth_baselines`, `far_baselines`).
+    fn fixed(s: &StereoParams) -> Self {
+        Self {
+            max_baselines: s.max_depth_baselines,
+            far_baselines: s.far_baselines,
+            noise_px: None,
+        }
+    }
+}
+
 /// The limit where the relative depth noise `sigma_d / d` reaches `max_depth_rel_noise`
 /// (`d = f / baselines`), at least `max_depth_baselines` and at most 100 baselines;
 /// `max_depth_baselines` without a noise.
 fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -> DepthLimit {
     let s = &params.stereo;
-    let fixed = DepthLimit {
-        max_baselines: s.max_depth_baselines,
-        far_baselines: s.far_baselines,
-        noise_px: None,
-    };
     let Some(sigma) = noise_px.filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0) else {
-        return fixed;
+        return DepthLimit::fixed(s);
     };
     // Never below the fixed limit: a noisy measurement must not cut the map short (on the
     // KITTI clip 20-24 baselines is near where tracking fails).
@@ -257,15 +263,9 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     // tracked.
     let st = &opts.params.stereo;
     let mut estimating = st.estimate_disparity_offset
-        || (st.mode == DepthMode::Sparse
-            && st.below_zero_search_px > 0.0
-            && (st.below_zero_correction || st.max_depth_rel_noise > 0.0));
+        || (st.calibration_check() && (st.below_zero_correction || st.max_depth_rel_noise > 0.0));
     let mut offset_correction: Option<Correction> = None;
-    let mut depth_limit_used = DepthLimit {
-        max_baselines: st.max_depth_baselines,
-        far_baselines: st.far_baselines,
-        noise_px: None,
-    };
+    let mut depth_limit_used = DepthLimit::fixed(st);
     let mut pending: Vec<Pending> = Vec::new();
     let mut offset_estimate: Option<OffsetEstimate> = None;
     loop {

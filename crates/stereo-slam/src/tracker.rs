@@ -177,7 +177,9 @@ impl Tracker {
             keyframe_inliers: 0,
             events: Vec::new(),
             times: StageTimes::default(),
-            check: (params.stereo.mode == DepthMode::Sparse && params.stereo.below_zero_search_px > 0.0)
+            check: params
+                .stereo
+                .calibration_check()
                 .then(|| DisparityCheck::new(params.stereo.below_zero_search_px)),
         })
     }

@@ -62,6 +62,37 @@ fn options(dir: &Path) -> RunOptions {
     }
 }
 
+/// The CLI's arguments for a sequence folder's `image_l` and `image_r`, one calibration and a
+/// trajectory file (TUM), quiet, every other output off.
+fn cli_args(dir: &Path, calib: PathBuf, output: PathBuf) -> Args {
+    Args {
+        left: Some(dir.join("image_l").display().to_string()),
+        right: Some(dir.join("image_r").display().to_string()),
+        sbs: None,
+        layout: None,
+        bag: None,
+        left_topic: None,
+        right_topic: None,
+        calib: vec![calib],
+        output,
+        format: stereo_slam::output::TrajectoryFormat::Tum,
+        map: None,
+        topdown: None,
+        gt: None,
+        gt_plot: None,
+        summary: None,
+        fps: None,
+        config: None,
+        depth: None,
+        features: None,
+        max_frames: None,
+        verbosity: stereo_cli::Verbosity {
+            quiet: true,
+            verbose: false,
+        },
+    }
+}
+
 fn truth(dir: &Path) -> Vec<Isometry3<f64>> {
     read_trajectory(&dir.join("poses.txt"))
         .expect("poses")
@@ -124,33 +155,7 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     std::fs::write(&wrong, cal.to_toml_string()).expect("write");
     // Through the CLI: the summary and the picture.
     let o = tmp.path().join("out");
-    let args = Args {
-        left: Some(tmp.path().join("image_l").display().to_string()),
-        right: Some(tmp.path().join("image_r").display().to_string()),
-        sbs: None,
-        layout: None,
-        bag: None,
-        left_topic: None,
-        right_topic: None,
-        calib: vec![wrong],
-        output: o.join("traj.txt"),
-        format: stereo_slam::output::TrajectoryFormat::Tum,
-        map: None,
-        topdown: None,
-        gt: None,
-        gt_plot: None,
-        summary: None,
-        fps: None,
-        config: None,
-        depth: None,
-        features: None,
-        max_frames: None,
-        verbosity: stereo_cli::Verbosity {
-            quiet: true,
-            verbose: false,
-        },
-    };
-    let s = run_args(&args).expect("run");
+    let s = run_args(&cli_args(tmp.path(), wrong, o.join("traj.txt"))).expect("run");
     let c = s.below_zero_correction.as_ref().expect("checked");
     assert!(c.applied, "{c:?}");
     assert!(
@@ -213,30 +218,12 @@ fn cli_writes_trajectory_map_pictures_and_summary() {
     let out = tempfile::tempdir().expect("temp dir");
     let o = out.path();
     let args = Args {
-        left: Some(dir.join("image_l").display().to_string()),
-        right: Some(dir.join("image_r").display().to_string()),
-        sbs: None,
-        layout: None,
-        bag: None,
-        left_topic: None,
-        right_topic: None,
-        calib: vec![dir.join("calib.txt")],
-        output: o.join("traj.txt"),
         format: stereo_slam::output::TrajectoryFormat::Kitti,
         map: Some(o.join("map.ply")),
         topdown: Some(o.join("map.png")),
         gt: Some(dir.join("poses.txt")),
-        gt_plot: None,
-        summary: None,
-        fps: None,
-        config: None,
-        depth: None,
-        features: None,
         max_frames: Some(12),
-        verbosity: stereo_cli::Verbosity {
-            quiet: true,
-            verbose: false,
-        },
+        ..cli_args(dir, dir.join("calib.txt"), o.join("traj.txt"))
     };
     let s = run_args(&args).expect("run");
     assert_eq!(s.frames, 12);
