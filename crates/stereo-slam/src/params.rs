@@ -59,7 +59,8 @@ pub struct StereoParams {
     pub mode: DepthMode,
     /// stereo-depth preset used in `sgbm` mode.
     pub sgbm_preset: String,
-    /// Largest disparity searched (sparse mode), px.
+    /// Largest disparity searched (sparse mode), px, of `d + doffs` (the search runs from 0
+    /// to this in `d + doffs`, whatever the calibration's offset).
     pub max_disparity_px: f64,
     /// Largest row difference of a right candidate at level 0, px (scaled by the level).
     pub row_tolerance_px: f64,

@@ -33,7 +33,8 @@ pub struct SparseStereo {
     pub check_px: Vec<(u32, f64)>,
 }
 
-/// Disparity (px, sub-pixel) of each left feature matched in the right features, or `None`;
+/// Disparity (raw `u_l - u_r`, px, sub-pixel) of each left feature matched in the right
+/// features with `d + doffs_px` in `(0, max_disparity_px]`, or `None`;
 /// right key points are also searched `below_zero_search_px` beyond zero disparity
 /// (`d + doffs_px` below zero, where no point in front of the cameras can be) for the check.
 pub fn sparse_disparities(
@@ -54,9 +55,10 @@ pub fn sparse_disparities(
             row.push(j as u32);
         }
     }
-    // Below zero: raw disparities in [-doffs - search, min(0, -doffs)), right of the
-    // positive search.
-    let below_hi = (-doffs_px).min(0.0);
+    // The search is in `d + doffs` (raw `d = u_l - u_r`): in front of the cameras
+    // [0, max_disparity_px], so raw [-doffs, max - doffs]; below zero raw
+    // [-doffs - search, -doffs), right of it.
+    let below_hi = -doffs_px;
     let below_lo = -doffs_px - params.below_zero_search_px;
     let mut out: Vec<Option<f64>> = vec![None; left.len()];
     let mut sad_of: Vec<(usize, i32)> = Vec::new();
@@ -66,7 +68,7 @@ pub fn sparse_disparities(
         if row < 0.0 || row as usize >= h {
             continue;
         }
-        let (u_min, u_max) = (p.u_px - params.max_disparity_px, p.u_px);
+        let (u_min, u_max) = (p.u_px + doffs_px - params.max_disparity_px, p.u_px + doffs_px);
         let mut best = (u32::MAX, usize::MAX);
         let mut best_below = (u32::MAX, usize::MAX);
         for &j in &rows[row as usize] {
@@ -91,7 +93,7 @@ pub fn sparse_disparities(
         if best.0 <= params.max_hamming {
             let q = &right.points[best.1];
             if let Some((disparity, cost)) = refine(left_img, right_img, p.u_px, p.v_px, q.u_px, params) {
-                if disparity > 0.0 && disparity <= params.max_disparity_px {
+                if disparity + doffs_px > 0.0 && disparity + doffs_px <= params.max_disparity_px {
                     out[i] = Some(disparity);
                     sad_of.push((i, cost));
                 }
@@ -192,8 +194,10 @@ fn refine(
     Some((ul as f64 - ur_best, cbest))
 }
 
-/// Disparity of each left feature sampled from a dense map (`+inf` invalid): bilinear where
-/// the four neighbours are valid and within 1 px of each other, else the nearest pixel.
+/// Raw disparity of each left feature sampled from a dense map (`+inf` invalid; below zero
+/// where the calibration's offset puts far points): bilinear where the four neighbours are
+/// valid and within 1 px of each other, else the nearest pixel. Whether it makes a depth
+/// (`d + doffs > 0`) is [`crate::geometry::StereoCamera::triangulate`]'s to say.
 pub fn sample_disparities(left: &Features, disparity: &FloatImage) -> Vec<Option<f64>> {
     left.points
         .iter()
@@ -210,7 +214,7 @@ fn sample(d: &FloatImage, u: f64, v: f64) -> Option<f64> {
             return None;
         }
         let x = f64::from(d.get(ur as usize, vr as usize));
-        return (x.is_finite() && x > 0.0).then_some(x);
+        return x.is_finite().then_some(x);
     }
     let q = [
         d.get(u0 as usize, v0 as usize),
@@ -218,10 +222,10 @@ fn sample(d: &FloatImage, u: f64, v: f64) -> Option<f64> {
         d.get(u0 as usize, v0 as usize + 1),
         d.get(u0 as usize + 1, v0 as usize + 1),
     ];
-    let valid = q.iter().all(|x| x.is_finite() && *x > 0.0);
+    let valid = q.iter().all(|x| x.is_finite());
     if valid {
         let lo = q.iter().copied().fold(f32::INFINITY, f32::min);
-        let hi = q.iter().copied().fold(0.0, f32::max);
+        let hi = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         if hi - lo <= 1.0 {
             let (a, b) = (u - u0 as f64, v - v0 as f64);
             let top = f64::from(q[0]) * (1.0 - a) + f64::from(q[1]) * a;
@@ -231,5 +235,5 @@ fn sample(d: &FloatImage, u: f64, v: f64) -> Option<f64> {
     }
     let (ur, vr) = (u.round() as usize, v.round() as usize);
     let x = f64::from(d.get(ur.min(d.width - 1), vr.min(d.height - 1)));
-    (x.is_finite() && x > 0.0).then_some(x)
+    x.is_finite().then_some(x)
 }

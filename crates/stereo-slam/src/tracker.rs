@@ -155,7 +155,11 @@ impl Tracker {
         let right_ex = Extractor::new(&params.feature, params.features)?;
         let sgbm = match params.stereo.mode {
             DepthMode::Sgbm => {
-                let p = stereo_depth::DepthParams::preset(&params.stereo.sgbm_preset)?;
+                let mut p = stereo_depth::DepthParams::preset(&params.stereo.sgbm_preset)?;
+                // The preset's range is of `d + doffs`: a calibration whose rectified right
+                // principal point lies right of the left one puts far points at raw
+                // disparities below zero.
+                p.matcher.min_disparity -= cam.doffs_px.round() as i32;
                 Some(stereo_depth::Matcher::new(&p)?)
             }
             DepthMode::Sparse => None,

@@ -11,25 +11,31 @@ use stereo_cv::source::StereoInput;
 use stereo_slam::cli::{run_args, Args};
 use stereo_slam::metrics::evaluate;
 use stereo_slam::output::{read_trajectory, to_metres};
+use stereo_slam::params::DepthMode;
 use stereo_slam::pipeline::{run, RunOptions};
 use stereo_slam::{FrameStatus, SlamParams};
 use stereo_synth::rig::rectified_calibration_right_cx_moved;
 use stereo_synth::sequence::{write_sequence, SequenceRenderer, SequenceScene};
 
-/// A small rendered sequence (480x360, 30 frames), made once per test binary.
+/// The scene of [`sequence`] (480x360, 30 frames) and its seed.
+fn scene() -> SequenceScene {
+    SequenceScene {
+        width: 480,
+        height: 360,
+        focal_px: 375.0,
+        frames: 30,
+        supersample: 1,
+        ..SequenceScene::default()
+    }
+}
+const SEED: u64 = 3;
+
+/// A small rendered sequence, made once per test binary.
 fn sequence() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = tempfile::tempdir().expect("temp dir");
-        let scene = SequenceScene {
-            width: 480,
-            height: 360,
-            focal_px: 375.0,
-            frames: 30,
-            supersample: 1,
-            ..SequenceScene::default()
-        };
-        write_sequence(dir.path(), &scene, 3).expect("render");
+        write_sequence(dir.path(), &scene(), SEED).expect("render");
         dir
     })
     .path()
@@ -185,6 +191,75 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     );
     let json = std::fs::read_to_string(o.join("summary.json")).expect("summary");
     assert!(json.contains("\"below_zero_correction\"") && json.contains("\"disparity_check_png\""));
+}
+
+/// A calibration whose rectified right principal point lies `doffs` px right of the left
+/// one (as `stereoRectify` without `CALIB_ZERO_DISPARITY`, or Middlebury's `doffs`, gives):
+/// the sequence's right images shifted right by 20 px and the calibration saying so track as
+/// the unshifted ones do, and so do images shifted left. Far points then have a raw disparity
+/// `u_l - u_r` below zero (with +20 px) or above 20 px (with -20 px), and the matcher must
+/// search `d + doffs`, not `d`.
+/// Both depth sources.
+#[test]
+fn a_rectified_calibration_with_a_disparity_offset_is_tracked_as_one_without() {
+    let rig = SequenceRenderer::new(&scene(), SEED).expect("renderer").rig;
+    for (mode, shift) in [
+        (DepthMode::Sparse, 20i32),
+        (DepthMode::Sparse, -20),
+        (DepthMode::Sgbm, 20),
+    ] {
+        let opts = |dir: &Path| {
+            let mut o = options(dir);
+            o.params.stereo.mode = mode;
+            o
+        };
+        let base = evaluate(
+            &run(&opts(sequence()))
+                .expect("run")
+                .poses_mm()
+                .iter()
+                .map(to_metres)
+                .collect::<Vec<_>>(),
+            &truth(sequence()),
+        );
+        let tmp = tempfile::tempdir().expect("temp dir");
+        copy_dir(sequence(), tmp.path());
+        for e in std::fs::read_dir(tmp.path().join("image_r")).expect("read_dir") {
+            let path = e.expect("entry").path().display().to_string();
+            let img = opencv::imgcodecs::imread(&path, opencv::imgcodecs::IMREAD_UNCHANGED).expect("read");
+            let m = Mat::from_slice_2d(&[[1.0f64, 0.0, f64::from(shift)], [0.0, 1.0, 0.0]]).expect("mat");
+            let mut out = Mat::default();
+            opencv::imgproc::warp_affine(
+                &img,
+                &mut out,
+                &m,
+                img.size().expect("size"),
+                opencv::imgproc::INTER_NEAREST,
+                opencv::core::BORDER_REPLICATE,
+                Scalar::default(),
+            )
+            .expect("shift");
+            opencv::imgcodecs::imwrite(&path, &out, &opencv::core::Vector::new()).expect("write");
+        }
+        let cal = rectified_calibration_right_cx_moved(&rig, f64::from(shift));
+        std::fs::write(tmp.path().join("calib.toml"), cal.to_toml_string()).expect("write");
+        let result = run(&opts(tmp.path())).expect("run");
+        assert_eq!(result.camera.doffs_px, f64::from(shift));
+        let lost = result
+            .frames
+            .iter()
+            .filter(|f| f.report.status == FrameStatus::Lost)
+            .count();
+        assert!(lost == 0, "{mode:?}, shift {shift} px: {lost} frames lost");
+        let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
+        let e = evaluate(&est, &truth(tmp.path()));
+        assert!(
+            e.ate_pct_of_path <= 0.5 && (e.ate_pct_of_path - base.ate_pct_of_path).abs() <= 0.15,
+            "{mode:?}, shift {shift} px: ATE {:.3} % of the path, unshifted {:.3} %",
+            e.ate_pct_of_path,
+            base.ate_pct_of_path
+        );
+    }
 }
 
 /// With the disparity-offset estimate on, a rendered sequence (exact calibration, offset 0)
