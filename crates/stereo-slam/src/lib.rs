@@ -19,6 +19,7 @@
 //! metres in the trajectory files (as TUM and KITTI are). Disparity `d = u_left - u_right`
 //! in px.
 
+pub mod ba;
 pub mod check;
 pub mod cli;
 mod error;

@@ -4,6 +4,7 @@
 use nalgebra::{Isometry3, Point3};
 
 use crate::features::Descriptor;
+use crate::refine::Observation;
 
 /// One map point.
 #[derive(Debug, Clone)]
@@ -32,6 +33,33 @@ pub struct Keyframe {
     pub frame: usize,
     pub t_world_cam: Isometry3<f64>,
     pub points: Vec<usize>,
+    /// Where it saw them (for the windowed adjustment, [`crate::ba`]).
+    pub observations: Vec<KeyframeObservation>,
+}
+
+/// A map point as a keyframe saw it: its key point and, for a stereo point, the right column.
+#[derive(Debug, Clone, Copy)]
+pub struct KeyframeObservation {
+    pub point: usize,
+    pub u_px: f64,
+    pub v_px: f64,
+    pub u_right_px: Option<f64>,
+    /// `1 / scale^2` of the key point's pyramid level.
+    pub inv_sigma2: f64,
+}
+
+impl KeyframeObservation {
+    /// As an observation of the point at `position_world_mm`, for the pose refinement.
+    pub fn at(&self, position_world_mm: Point3<f64>) -> Observation {
+        Observation {
+            point_world_mm: position_world_mm,
+            u_px: self.u_px,
+            v_px: self.v_px,
+            u_right_px: self.u_right_px,
+            inv_sigma2: self.inv_sigma2,
+            rotation_only: false,
+        }
+    }
 }
 
 /// All map points and keyframes.

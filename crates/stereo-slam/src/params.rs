@@ -174,6 +174,11 @@ pub struct TrackingParams {
     pub keyframe_min_inliers: usize,
     /// After this many lost frames in a row the map is started again at the bridged pose.
     pub max_lost_frames: usize,
+    /// The windowed bundle adjustment at each keyframe: the last this many keyframes (0: off)
+    /// and the points they share, in up to `ba_iterations` Levenberg-Marquardt steps
+    /// ([`crate::ba`]).
+    pub ba_keyframes: usize,
+    pub ba_iterations: usize,
 }
 
 impl Default for TrackingParams {
@@ -194,6 +199,8 @@ impl Default for TrackingParams {
             keyframe_track_ratio: 0.8,
             keyframe_min_inliers: 150,
             max_lost_frames: 30,
+            ba_keyframes: 0,
+            ba_iterations: 5,
         }
     }
 }

@@ -97,50 +97,78 @@ fn residual(
     o: &Observation,
 ) -> Option<([f64; 3], [Vector6<f64>; 3], usize)> {
     let p = pose * o.point_world_mm;
+    let (r, rows, mut n) = projection_residual(cam, &p, o.u_px, o.v_px, o.u_right_px, o.inv_sigma2)?;
+    if o.rotation_only {
+        n = 2;
+    }
+    let mut j = [Vector6::zeros(); 3];
+    for k in 0..n {
+        j[k] = pose_jacobian(&p, &rows[k]);
+        if o.rotation_only {
+            j[k][3] = 0.0;
+            j[k][4] = 0.0;
+            j[k][5] = 0.0;
+        }
+    }
+    Some((r, j, n))
+}
+
+/// Whitened residuals, their derivatives with respect to the camera-frame point, and how
+/// many there are (2 or 3).
+pub type Residuals = ([f64; 3], [Vector3<f64>; 3], usize);
+
+/// The whitened residuals (projection minus measurement, times `sqrt(inv_sigma2)`) of a
+/// camera-frame point `p` against a key point `(u, v)` and, when given, a right column, with
+/// each residual's derivative with respect to `p`; `n` residuals (2 or 3). `None` behind
+/// the camera.
+pub fn projection_residual(
+    cam: &StereoCamera,
+    p: &Point3<f64>,
+    u_px: f64,
+    v_px: f64,
+    u_right_px: Option<f64>,
+    inv_sigma2: f64,
+) -> Option<Residuals> {
     if p.z <= 1e-3 {
         return None;
     }
     let (x, y, z) = (p.x, p.y, p.z);
     let iz = 1.0 / z;
-    let s = o.inv_sigma2.sqrt();
+    let s = inv_sigma2.sqrt();
     let u = cam.fx_px * x * iz + cam.cx_px;
     let v = cam.fy_px * y * iz + cam.cy_px;
-    let jac = |a: f64, b: f64, c: f64| -> Vector6<f64> {
-        // d r / d p = (a, b, c); d p / d(omega, rho) = [ -[p]x | I ] with
-        // -[p]x = [[0, z, -y], [-z, 0, x], [y, -x, 0]].
-        let w0 = a * 0.0 + b * (-z) + c * y;
-        let w1 = a * z + b * 0.0 + c * (-x);
-        let w2 = a * (-y) + b * x + c * 0.0;
-        Vector6::new(w0, w1, w2, a, b, c) * s
-    };
-    let ju = jac(cam.fx_px * iz, 0.0, -cam.fx_px * x * iz * iz);
-    let jv = jac(0.0, cam.fy_px * iz, -cam.fy_px * y * iz * iz);
-    let mut r = [(u - o.u_px) * s, (v - o.v_px) * s, 0.0];
-    let mut j = [ju, jv, Vector6::zeros()];
+    let mut r = [(u - u_px) * s, (v - v_px) * s, 0.0];
+    let mut rows = [
+        Vector3::new(cam.fx_px * iz, 0.0, -cam.fx_px * x * iz * iz) * s,
+        Vector3::new(0.0, cam.fy_px * iz, -cam.fy_px * y * iz * iz) * s,
+        Vector3::zeros(),
+    ];
     let mut n = 2;
-    if o.rotation_only {
-        for jk in j.iter_mut().take(2) {
-            jk[3] = 0.0;
-            jk[4] = 0.0;
-            jk[5] = 0.0;
-        }
-        return Some((r, j, n));
-    }
-    if let Some(ur) = o.u_right_px {
+    if let Some(ur) = u_right_px {
         let u_r = cam.fx_px * (x - cam.baseline_mm) * iz + cam.cx_px + cam.doffs_px;
         r[2] = (u_r - ur) * s;
-        j[2] = jac(cam.fx_px * iz, 0.0, -cam.fx_px * (x - cam.baseline_mm) * iz * iz);
+        rows[2] = Vector3::new(cam.fx_px * iz, 0.0, -cam.fx_px * (x - cam.baseline_mm) * iz * iz) * s;
         n = 3;
     }
-    Some((r, j, n))
+    Some((r, rows, n))
+}
+
+/// The derivative of a residual with respect to a left perturbation `(omega, rho)` of the
+/// pose, from its derivative `d` with respect to the camera-frame point `p`:
+/// `d p / d(omega, rho) = [ -[p]x | I ]`.
+pub fn pose_jacobian(p: &Point3<f64>, d: &Vector3<f64>) -> Vector6<f64> {
+    let (x, y, z) = (p.x, p.y, p.z);
+    let (a, b, c) = (d.x, d.y, d.z);
+    Vector6::new(-b * z + c * y, a * z - c * x, -a * y + b * x, a, b, c)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Translation3, UnitQuaternion};
 
-    fn cam() -> StereoCamera {
+    /// A 640x480 rig, f = 500 px, B = 150 mm (also the adjustment's tests').
+    pub(crate) fn cam() -> StereoCamera {
         StereoCamera {
             fx_px: 500.0,
             fy_px: 500.0,

@@ -32,7 +32,7 @@ use crate::check::DisparityCheck;
 use crate::error::{CvResultExt, SlamError};
 use crate::features::{hamming, Descriptor, Extractor, Features};
 use crate::geometry::{pose_from_rvec, StereoCamera};
-use crate::map::{Keyframe, Map, MapPoint};
+use crate::map::{Keyframe, KeyframeObservation, Map, MapPoint};
 use crate::params::{DepthMode, SlamParams, TrackingParams};
 use crate::refine::{refine_pose, Observation};
 use crate::stereo::{sample_disparities, sparse_disparities, GreyView, SparseStereo};
@@ -307,6 +307,21 @@ impl Tracker {
                     self.insert_keyframe(index, &report.t_world_cam, lf, &stereo, &inliers);
                     self.keyframe_inliers = report.inliers;
                     report.keyframe = true;
+                    let (window, rounds) = (
+                        self.params.tracking.ba_keyframes,
+                        self.params.tracking.ba_iterations,
+                    );
+                    if window > 0 {
+                        crate::ba::adjust_window(&self.cam, &mut self.map, window, rounds);
+                        if let Some(kf) = self.map.keyframes.last() {
+                            // This frame is the window's newest keyframe: its adjusted pose
+                            // is the frame's, and the constant velocity follows it.
+                            let delta = report.t_world_cam.inverse() * kf.t_world_cam;
+                            self.velocity *= delta;
+                            self.last_pose = Some(kf.t_world_cam);
+                            report.t_world_cam = kf.t_world_cam;
+                        }
+                    }
                 }
             }
         }
@@ -712,8 +727,20 @@ impl Tracker {
         let kf = self.map.keyframes.len();
         let mut matched = vec![false; lf.len()];
         let mut ids = Vec::with_capacity(lf.len());
+        let mut observations = Vec::with_capacity(lf.len());
+        let observe = |point: usize, feature: usize| {
+            let f = &lf.points[feature];
+            KeyframeObservation {
+                point,
+                u_px: f.u_px,
+                v_px: f.v_px,
+                u_right_px: stereo[feature].and_then(|(ur, _)| ur),
+                inv_sigma2: 1.0 / (f.scale * f.scale),
+            }
+        };
         for m in inliers {
             matched[m.feature] = true;
+            observations.push(observe(m.point, m.feature));
             let mp = &mut self.map.points[m.point];
             mp.descriptor = lf.descriptors[m.feature];
             if let Some((ur, pc)) = stereo[m.feature] {
@@ -740,6 +767,7 @@ impl Tracker {
             if matched[i] {
                 continue;
             }
+            observations.push(observe(self.map.points.len(), i));
             ids.push(self.map.points.len());
             self.map.points.push(MapPoint {
                 position_world_mm: pose * pc,
@@ -757,6 +785,7 @@ impl Tracker {
             frame: index,
             t_world_cam: *pose,
             points: ids,
+            observations,
         });
         self.frames_since_keyframe = 0;
     }
