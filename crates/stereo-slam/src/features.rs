@@ -177,11 +177,16 @@ impl Extractor {
             let mut d = [0u8; 32];
             d.copy_from_slice(row);
             let pt = kp.pt();
+            let scale = sf.powi(kp.octave());
+            // OpenCV's ORB scales a level's key point by `scale` alone; with pixel centres at
+            // whole numbers on every level (as the pyramid's resize has them) the level-0
+            // position is `scale * x + (scale - 1) / 2` (test below).
+            let centre = 0.5 * (scale - 1.0);
             points.push(Feature {
-                u_px: f64::from(pt.x),
-                v_px: f64::from(pt.y),
+                u_px: f64::from(pt.x) + centre,
+                v_px: f64::from(pt.y) + centre,
                 octave: kp.octave(),
-                scale: sf.powi(kp.octave()),
+                scale,
                 response: kp.response(),
             });
             descriptors.push(d);
@@ -227,4 +232,70 @@ fn bucket_keypoints(all: &[KeyPoint], target: usize, cell_px: f64, width: u32, h
         round += 1;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::core::{Size, CV_8UC1};
+
+    /// A level-1 key point of an image enlarged twice (`INTER_LINEAR`, so that its pixel
+    /// `2 x + 0.5` is the small image's pixel `x`) lies where the small image's level-0 key
+    /// point does, mapped so: the pyramid's half-pixel is put back (OpenCV's ORB alone puts it
+    /// 0.5 px up and left).
+    #[test]
+    fn key_points_of_upper_levels_are_in_level_0_pixels_with_centres_at_whole_numbers() {
+        let mut small =
+            Mat::new_rows_cols_with_default(240, 320, CV_8UC1, opencv::core::Scalar::all(0.0)).expect("mat");
+        opencv::core::randu(
+            &mut small,
+            &opencv::core::Scalar::all(0.0),
+            &opencv::core::Scalar::all(255.0),
+        )
+        .expect("randu");
+        let mut blurred = Mat::default();
+        opencv::imgproc::gaussian_blur_def(&small, &mut blurred, Size::new(5, 5), 1.5).expect("blur");
+        let mut big = Mat::default();
+        opencv::imgproc::resize(
+            &blurred,
+            &mut big,
+            Size::new(640, 480),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_LINEAR,
+        )
+        .expect("resize");
+        let params = |levels| FeatureParams {
+            scale_factor: 2.0,
+            levels,
+            ..FeatureParams::default()
+        };
+        let f0 = Extractor::new(&params(1), 1000)
+            .expect("orb")
+            .extract(&blurred, 1000, false)
+            .expect("small");
+        let f1 = Extractor::new(&params(2), 4000)
+            .expect("orb")
+            .extract(&big, 4000, false)
+            .expect("big");
+        let mut offsets = Vec::new();
+        for q in f1.points.iter().filter(|p| p.octave == 1) {
+            let near = f0
+                .points
+                .iter()
+                .map(|p| (2.0 * p.u_px + 0.5 - q.u_px, 2.0 * p.v_px + 0.5 - q.v_px))
+                .min_by(|a, b| (a.0.abs() + a.1.abs()).total_cmp(&(b.0.abs() + b.1.abs())));
+            if let Some((du, dv)) = near.filter(|(du, dv)| du.abs() + dv.abs() < 3.0) {
+                offsets.push(du + dv);
+            }
+        }
+        assert!(offsets.len() > 100, "{} pairs", offsets.len());
+        offsets.sort_by(f64::total_cmp);
+        let median = offsets[offsets.len() / 2];
+        assert!(
+            median.abs() < 0.05,
+            "median offset {median} px over {} pairs",
+            offsets.len()
+        );
+    }
 }
