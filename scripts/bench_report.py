@@ -814,6 +814,26 @@ def slam_check_table(a):
     return "\n".join(rows)
 
 
+def slam_adjustment_table(a):
+    w = a["windowed_adjustment"]
+    kitti = {r["ba_keyframes"]: r for r in w["kitti"]}
+    windows = sorted(kitti)
+    head = " | ".join("off (default)" if k == 0 else f"{k} keyframes" for k in windows)
+    rows = [f"| sequence | {head} |", "|---|" + "---|" * len(windows),
+            "| KITTI clip | " + " | ".join(f"{kitti[k]['pct_of_path']:.3f}" for k in windows) + " |"]
+    scenes = []
+    for r in w["renders"]:
+        if r["scene"] not in scenes:
+            scenes.append(r["scene"])
+    for scene in scenes:
+        cells = []
+        for k in windows:
+            v = [r["pct_of_path"] for r in w["renders"] if r["scene"] == scene and r["ba_keyframes"] == k]
+            cells.append(f"{statistics.median(v):.3f} / {max(v):.3f}" if v else "-")
+        rows.append(f"| {scene}, seeds 1-{w['seeds']}: median / worst | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 def slam_check_sweep_table(a):
     w = a["check_sweep"]
     rows = [f"{w['seeds']} seeds, {w['frames']} frames each (true offset 0):", "",
@@ -932,7 +952,8 @@ def main():
         for name, table in (("slam-bias", slam_bias_table), ("slam-scale", slam_scale_table),
                             ("slam-thirds", slam_thirds_table), ("slam-offsets", slam_offsets_table),
                             ("slam-estimate", slam_estimate_table), ("slam-sweep", slam_sweep_table),
-                            ("slam-check", slam_check_table), ("slam-check-sweep", slam_check_sweep_table)):
+                            ("slam-check", slam_check_table), ("slam-check-sweep", slam_check_sweep_table),
+                            ("slam-adjustment", slam_adjustment_table)):
             replace_block(page, name, table(a))
         done.append("slam_analysis")
     k = load("circles")

@@ -17,12 +17,16 @@ tables from:
   defaults, other `offset_frames`, the calibration's offset moved by `disparity_offset_px`,
   and the check off; the correction, the offset used and the noise read from summary.json;
 - `check_sweep`: the check on rendered rooms and open scenes with exact and wrong
-  calibrations (example `check_sweep`, 5 seeds of 20 frames per kind).
+  calibrations (example `check_sweep`, 5 seeds of 20 frames per kind);
+- `windowed_adjustment`: the tool with `[tracking] ba_keyframes` 0 (off, the default), 3, 5
+  and 8 on the clip, and 0, 3 and 5 on three rendered kinds (5 seeds each).
 The `offsets` and `estimate` runs turn the check's correction and the noise-driven depth
 limit off, so that each row's offset and depth limit are the ones it names.
 
-Usage: python3 crates/stereo-slam/bench/analysis.py [OUT.json] [--quick]
+Usage: python3 crates/stereo-slam/bench/analysis.py [OUT.json] [--quick] [--adjustment-only]
 --quick: 2 seeds of 20 frames in the sweep (a check that the script works, not the table).
+--adjustment-only: run only the windowed-adjustment part and put it into OUT.json's other
+results.
 Needs numpy (bench/ate.py) and builds the release binary and examples when missing. About
 8 minutes on an idle 2-core machine, most of it the rendered sweep.
 """
@@ -73,6 +77,16 @@ CHECK_RUNS = [
     ("both off (the shipped settings before 2026-12-25)", {"below_zero_correction": False, "max_depth_rel_noise": 0.0}),
 ]
 
+# The windowed adjustment: keyframe windows tried (0: off, the default) on the clip and on
+# the renders, and the rendered kinds (name, frames, stereo-synth flags).
+BA_WINDOWS_KITTI = [0, 3, 5, 8]
+BA_WINDOWS_RENDERS = [0, 3, 5]
+BA_SCENES = [
+    ("room 480x360 f375", 30, []),
+    ("open, walls at 400 m", 20, ["--far-walls-mm", "400000"]),
+    ("open, walls at 100 m", 20, ["--far-walls-mm", "100000"]),
+]
+
 
 def example(name, args, tmp):
     """Run a release example with BENCH_JSON and return what it wrote."""
@@ -84,27 +98,51 @@ def example(name, args, tmp):
         return json.load(f)
 
 
-def slam(tmp, name, stereo_keys):
-    """One run of the tool on the clip with a `[stereo]` parameter file: its summary.json and
-    the ATE line of bench/ate.py --scale as numbers."""
+def slam(tmp, name, stereo_keys, tracking_keys=None, seq=CLIP, calib="calib.txt"):
+    """One run of the tool on a sequence folder (the clip by default) with a parameter file
+    of `[stereo]` (and `[tracking]`) keys: its summary.json and the ATE line of bench/ate.py
+    --scale as numbers."""
     config = os.path.join(tmp, name + ".toml")
     with open(config, "w") as f:
-        f.write("[stereo]\n")
-        for k, v in stereo_keys.items():
-            f.write(f"{k} = {json.dumps(v)}\n")
+        for table, keys in (("stereo", stereo_keys), ("tracking", tracking_keys or {})):
+            f.write(f"[{table}]\n")
+            for k, v in keys.items():
+                f.write(f"{k} = {json.dumps(v)}\n")
     run_dir = os.path.join(tmp, name)
     os.makedirs(run_dir)
     traj = os.path.join(run_dir, "trajectory.txt")
-    subprocess.run([os.path.join(RELEASE, "stereo-slam"), "--left", os.path.join(CLIP, "image_l", "*.png"),
-                    "--right", os.path.join(CLIP, "image_r", "*.png"), "--calib",
-                    os.path.join(CLIP, "calib.txt"), "--config", config, "-o", traj, "--format",
+    subprocess.run([os.path.join(RELEASE, "stereo-slam"), "--left", os.path.join(seq, "image_l", "*.png"),
+                    "--right", os.path.join(seq, "image_r", "*.png"), "--calib",
+                    os.path.join(seq, calib), "--config", config, "-o", traj, "--format",
                     "kitti", "-q"], check=True, stdout=subprocess.DEVNULL)
     line = subprocess.run([sys.executable, os.path.join(ROOT, "crates", "stereo-slam", "bench", "ate.py"),
-                           traj, os.path.join(CLIP, "poses.txt"), "--scale"],
+                           traj, os.path.join(seq, "poses.txt"), "--scale"],
                           check=True, capture_output=True, text=True).stdout.split()
     ate = {line[i]: float(line[i + 1]) for i in range(0, len(line), 2)}
     with open(os.path.join(run_dir, "summary.json")) as f:
         return json.load(f), ate
+
+
+def windowed_adjustment(tmp, quick):
+    """The windowed bundle adjustment (`[tracking] ba_keyframes`) on the clip and on rendered
+    kinds, against it off."""
+    out = {"kitti": [], "renders": [], "seeds": 2 if quick else 5}
+    for w in BA_WINDOWS_KITTI:
+        print(f"analysis: windowed adjustment, {w} keyframes, KITTI clip", file=sys.stderr)
+        _, ate = slam(tmp, f"ba_kitti{w}", {}, {"ba_keyframes": w})
+        out["kitti"].append({"ba_keyframes": w, **ate})
+    for scene, frames, flags in BA_SCENES:
+        for seed in range(1, out["seeds"] + 1):
+            seq = os.path.join(tmp, f"ba_{len(out['renders'])}")
+            subprocess.run([os.path.join(RELEASE, "stereo-synth"), "sequence", "--out", seq, "--seed", str(seed),
+                            "--size", "480x360", "--focal-px", "375", "--frames", str(frames),
+                            "--supersample", "1", "-q"] + flags, check=True)
+            for w in BA_WINDOWS_RENDERS:
+                print(f"analysis: windowed adjustment, {w} keyframes, {scene} seed {seed}", file=sys.stderr)
+                _, ate = slam(tmp, f"ba_{len(out['renders'])}_{seed}_{w}", {}, {"ba_keyframes": w},
+                              seq=seq, calib="calib.toml")
+                out["renders"].append({"scene": scene, "seed": seed, "ba_keyframes": w, **ate})
+    return out
 
 
 def main():
@@ -113,7 +151,15 @@ def main():
     out_path = args[0] if args else os.path.join(ROOT, "docs", "bench", "slam_analysis.json")
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "stereo-slam", "--bin", "stereo-slam",
                     "--example", "disparity_bias", "--example", "depth_scale", "--example",
-                    "offset_sweep", "--example", "check_sweep"], cwd=ROOT, check=True)
+                    "offset_sweep", "--example", "check_sweep", "-p", "stereo-synth", "--bin", "stereo-synth"],
+                    cwd=ROOT, check=True)
+    if "--adjustment-only" in sys.argv[1:]:
+        with open(out_path) as f:
+            result = json.load(f)
+        with tempfile.TemporaryDirectory() as tmp:
+            result["windowed_adjustment"] = windowed_adjustment(tmp, quick)
+        write(result, out_path)
+        return
     result = {"sequence": os.path.basename(CLIP), "pair": os.path.basename(PAIR)}
     with tempfile.TemporaryDirectory() as tmp:
         print("analysis: disparity bias at key points (KITTI #70)", file=sys.stderr)
@@ -168,6 +214,11 @@ def main():
         seeds, frames = (2, 12) if quick else (5, 20)
         print(f"analysis: calibration check on rendered sequences ({seeds} seeds, {frames} frames)", file=sys.stderr)
         result["check_sweep"] = example("check_sweep", [seeds, frames], tmp)
+        result["windowed_adjustment"] = windowed_adjustment(tmp, quick)
+    write(result, out_path)
+
+
+def write(result, out_path):
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
     with open(out_path + ".partial", "w") as f:
         json.dump(result, f, indent=1)

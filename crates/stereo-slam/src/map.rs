@@ -33,7 +33,8 @@ pub struct Keyframe {
     pub frame: usize,
     pub t_world_cam: Isometry3<f64>,
     pub points: Vec<usize>,
-    /// Where it saw them (for the windowed adjustment, [`crate::ba`]).
+    /// Where it saw them, for the windowed adjustment ([`crate::ba`]): empty when that is
+    /// off, and emptied when the keyframe leaves its window.
     pub observations: Vec<KeyframeObservation>,
 }
 

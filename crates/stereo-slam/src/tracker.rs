@@ -738,9 +738,14 @@ impl Tracker {
                 inv_sigma2: 1.0 / (f.scale * f.scale),
             }
         };
+        // Observations are kept for the windowed adjustment only, and only while the keyframe
+        // is in its window.
+        let window = self.params.tracking.ba_keyframes;
         for m in inliers {
             matched[m.feature] = true;
-            observations.push(observe(m.point, m.feature));
+            if window > 0 {
+                observations.push(observe(m.point, m.feature));
+            }
             let mp = &mut self.map.points[m.point];
             mp.descriptor = lf.descriptors[m.feature];
             if let Some((ur, pc)) = stereo[m.feature] {
@@ -767,7 +772,9 @@ impl Tracker {
             if matched[i] {
                 continue;
             }
-            observations.push(observe(self.map.points.len(), i));
+            if window > 0 {
+                observations.push(observe(self.map.points.len(), i));
+            }
             ids.push(self.map.points.len());
             self.map.points.push(MapPoint {
                 position_world_mm: pose * pc,
@@ -787,6 +794,9 @@ impl Tracker {
             points: ids,
             observations,
         });
+        if let Some(old) = self.map.keyframes.len().checked_sub(window + 1) {
+            self.map.keyframes[old].observations = Vec::new();
+        }
         self.frames_since_keyframe = 0;
     }
 }

@@ -557,6 +557,20 @@ fn kitti_clip_ate_regression_bound() {
         e.ate_pct_of_path,
         e.path_length_m
     );
+    // The windowed adjustment of the last 3 keyframes (off by default) lowers it (0.76 ->
+    // 0.60 % when it was added); one keyframe pose per window is moved, every frame tracked.
+    let mut with_ba = opts.clone();
+    with_ba.params.tracking.ba_keyframes = 3;
+    let r = run(&with_ba).expect("run");
+    assert!(r.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
+    let est: Vec<_> = r.poses_mm().iter().map(to_metres).collect();
+    let b = evaluate(&est, &gt);
+    assert!(
+        b.ate_pct_of_path < e.ate_pct_of_path - 0.08,
+        "with the adjustment {:.3} %, without {:.3} %",
+        b.ate_pct_of_path,
+        e.ate_pct_of_path
+    );
 }
 
 /// The KITTI clip's second frame moves about 1 m, beyond the guided search of the
