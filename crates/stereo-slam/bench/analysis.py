@@ -20,8 +20,9 @@ tables from:
   calibrations (example `check_sweep`, 5 seeds of 20 frames per kind);
 - `windowed_adjustment`: the tool with `[tracking] ba_keyframes` 0 (off, the default), 3, 5
   and 8 on the clip, and 0, 3 and 5 on three rendered kinds (5 seeds each).
-The `offsets` and `estimate` runs turn the check's correction and the noise-driven depth
-limit off, so that each row's offset and depth limit are the ones it names.
+The `offsets` and `estimate` runs turn the check's correction and the depth limit's rules
+(the measured noise, the checked floor) off, so that each row's offset and depth limit are
+the ones it names.
 
 Usage: python3 crates/stereo-slam/bench/analysis.py [OUT.json] [--quick] [--adjustment-only]
 --quick: 2 seeds of 20 frames in the sweep (a check that the script works, not the table).
@@ -73,8 +74,10 @@ CHECK_RUNS = [
     ("calibration's offset +1 px", {"disparity_offset_px": 1.0}),
     ("calibration's offset +1.25 px", {"disparity_offset_px": 1.25}),
     ("below_zero_correction = false", {"below_zero_correction": False}),
-    ("max_depth_rel_noise = 0 (30 baselines)", {"max_depth_rel_noise": 0.0}),
-    ("both off (the shipped settings before 2026-12-25)", {"below_zero_correction": False, "max_depth_rel_noise": 0.0}),
+    ("max_depth_rel_noise = 0, checked_depth_baselines = 0 (30 baselines)",
+     {"max_depth_rel_noise": 0.0, "checked_depth_baselines": 0.0}),
+    ("both off (the shipped settings before 2026-12-25)",
+     {"below_zero_correction": False, "max_depth_rel_noise": 0.0, "checked_depth_baselines": 0.0}),
 ]
 
 # The windowed adjustment: keyframe windows tried (0: off, the default) on the clip and on
@@ -172,7 +175,7 @@ def main():
         for i, (off, depth, mode) in enumerate(OFFSET_RUNS):
             print(f"analysis: offset {off} px, depth limit {depth}, {mode}", file=sys.stderr)
             keys = {"disparity_offset_px": off, "max_depth_baselines": depth, "far_baselines": depth,
-                    "below_zero_correction": False, "max_depth_rel_noise": 0.0}
+                    "below_zero_correction": False, "max_depth_rel_noise": 0.0, "checked_depth_baselines": 0.0}
             if mode != "sparse":
                 keys["mode"] = mode
             _, ate = slam(tmp, f"offset{i}", keys)
@@ -182,7 +185,7 @@ def main():
         for i, (on, frames) in enumerate(ESTIMATE_RUNS):
             print(f"analysis: offset estimate {'on' if on else 'off'}, frames {frames}", file=sys.stderr)
             keys = {"estimate_disparity_offset": on, "below_zero_correction": False,
-                    "max_depth_rel_noise": 0.0}
+                    "max_depth_rel_noise": 0.0, "checked_depth_baselines": 0.0}
             if frames is not None:
                 keys["offset_frames"] = frames
             summary, ate = slam(tmp, f"estimate{i}", keys)

@@ -7,7 +7,7 @@
 //! whether the check corrected the offset, by how much, the offset used (0 is right), the
 //! measured disparity noise and the depth limit it sets, and the ATE with the shipped
 //! settings, without the check's correction, and with the fixed 30-baseline depth limit
-//! (`max_depth_rel_noise = 0`).
+//! (`max_depth_rel_noise = 0`, `checked_depth_baselines = 0`).
 //!
 //!   cargo run --release -p stereo-slam --example check_sweep [SEEDS [FRAMES [KIND]]]
 //!
@@ -78,6 +78,7 @@ fn run_one(dir: &Path, calib: &Path, correction: bool, noise_limit: bool) -> Res
     params.stereo.below_zero_correction = correction;
     if !noise_limit {
         params.stereo.max_depth_rel_noise = 0.0;
+        params.stereo.checked_depth_baselines = 0.0;
     }
     let opts = RunOptions {
         input: StereoInput::Images {

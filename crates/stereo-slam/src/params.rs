@@ -84,6 +84,13 @@ pub struct StereoParams {
     /// `max_depth_baselines` (and `far_baselines` when that is not below it) when the noise is
     /// measured. 0 keeps `max_depth_baselines`.
     pub max_depth_rel_noise: f64,
+    /// The depth limit's floor, in baselines, when the calibration check saw far points and
+    /// found the offset right (none below zero beyond noise): then far depths carry no offset
+    /// bias that the images show, and points out to this make map points (the noise rule of
+    /// `max_depth_rel_noise` may take it further). When the check found the offset wrong (its
+    /// correction is a lower bound), had no far points to look at, or did not run, the floor
+    /// is `max_depth_baselines`. 0: `max_depth_baselines` always.
+    pub checked_depth_baselines: f64,
     /// A correction added to the calibration's disparity offset, px: depth is
     /// `Z = f B / (d + doffs + disparity_offset_px)` with `doffs = cx_right - cx_left` of the
     /// rectified pair (docs/conventions.md). 0 trusts the calibration.
@@ -122,6 +129,7 @@ impl Default for StereoParams {
             far_baselines: 30.0,
             max_depth_baselines: 30.0,
             max_depth_rel_noise: 0.01,
+            checked_depth_baselines: 60.0,
             disparity_offset_px: 0.0,
             estimate_disparity_offset: false,
             offset_frames: 20,
@@ -302,6 +310,13 @@ impl SlamParams {
         pos("stereo.row_tolerance_px", s.row_tolerance_px)?;
         pos("stereo.far_baselines", s.far_baselines)?;
         pos("stereo.max_depth_baselines", s.max_depth_baselines)?;
+        if !(s.checked_depth_baselines.is_finite() && (0.0..=100.0).contains(&s.checked_depth_baselines)) {
+            return Err(SlamError::param(
+                "stereo.checked_depth_baselines",
+                s.checked_depth_baselines,
+                "must be in 0..=100 (0: max_depth_baselines always)",
+            ));
+        }
         if !(s.max_depth_rel_noise.is_finite() && (0.0..=0.5).contains(&s.max_depth_rel_noise)) {
             return Err(SlamError::param(
                 "stereo.max_depth_rel_noise",

@@ -42,8 +42,11 @@ pub struct Correction {
 pub struct DepthLimit {
     pub max_baselines: f64,
     pub far_baselines: f64,
-    /// The disparity noise it was computed from (px), or `None`: `max_depth_baselines`.
+    /// The disparity noise it was computed from (px), or `None`.
     pub noise_px: Option<f64>,
+    /// Whether the calibration check saw far points and found the offset right (then the
+    /// floor is `checked_depth_baselines`, else `max_depth_baselines`).
+    pub checked: bool,
 }
 
 impl DepthLimit {
@@ -53,21 +56,35 @@ impl DepthLimit {
             max_baselines: s.max_depth_baselines,
             far_baselines: s.far_baselines,
             noise_px: None,
+            checked: false,
         }
     }
 }
 
-/// The limit where the relative depth noise `sigma_d / d` reaches `max_depth_rel_noise`
-/// (`d = f / baselines`), at least `max_depth_baselines` and at most 100 baselines;
-/// `max_depth_baselines` without a noise.
-fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -> DepthLimit {
+/// The depth limit from the calibration check's report: a floor of `checked_depth_baselines`
+/// when the check saw far points and found the offset right, else of `max_depth_baselines`;
+/// beyond it, out to where the relative depth noise `sigma_d / d` reaches
+/// `max_depth_rel_noise` (`d = f / baselines`), at most 100 baselines.
+fn depth_limit(cam: &StereoCamera, check: &CheckReport, params: &SlamParams) -> DepthLimit {
     let s = &params.stereo;
-    let Some(sigma) = noise_px.filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0) else {
-        return DepthLimit::fixed(s);
+    let checked = check.reason.is_none() && !check.offset_suspected;
+    let floor = if checked {
+        s.max_depth_baselines.max(s.checked_depth_baselines)
+    } else {
+        s.max_depth_baselines
     };
-    // Never below the fixed limit: a noisy measurement must not cut the map short (on the
-    // KITTI clip 20-24 baselines is near where tracking fails).
-    let max_baselines = (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(s.max_depth_baselines, 100.0);
+    let noise = check
+        .noise
+        .map(|n| n.sigma_px)
+        .filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0);
+    if noise.is_none() && floor == s.max_depth_baselines {
+        return DepthLimit::fixed(s);
+    }
+    // Never below the floor: a noisy measurement must not cut the map short (on the KITTI
+    // clip 20-24 baselines is near where tracking fails).
+    let max_baselines = noise.map_or(floor, |sigma| {
+        (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(floor, 100.0)
+    });
     let far_baselines = if s.far_baselines >= s.max_depth_baselines {
         max_baselines
     } else {
@@ -76,7 +93,8 @@ fn depth_limit(cam: &StereoCamera, noise_px: Option<f64>, params: &SlamParams) -
     DepthLimit {
         max_baselines,
         far_baselines,
-        noise_px: Some(sigma),
+        noise_px: noise,
+        checked,
     }
 }
 
@@ -107,7 +125,7 @@ fn flush(
         if r.offset_suspected && params.stereo.below_zero_correction {
             trk.set_doffs_px(doffs + r.correction_px);
         }
-        *limit = depth_limit(trk.camera(), r.noise.map(|n| n.sigma_px), params);
+        *limit = depth_limit(trk.camera(), &r, params);
         trk.set_depth_limits(limit.max_baselines, limit.far_baselines);
         *correction = Some(Correction {
             frames: pending.len(),

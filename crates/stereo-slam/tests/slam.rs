@@ -124,7 +124,11 @@ fn rendered_sequence_ate_is_below_half_a_percent_of_the_path() {
     assert!(result.frames.iter().all(|f| f.report.status != FrameStatus::Lost));
     // A closed room has no far points: the calibration check says nothing, no noise is
     // measured, and the depth limit is max_depth_baselines.
-    assert!(result.depth_limit.noise_px.is_none() && result.depth_limit.max_baselines == 30.0);
+    let l = result.depth_limit;
+    assert!(
+        l.noise_px.is_none() && !l.checked && l.max_baselines == 30.0,
+        "{l:?}"
+    );
     let c = result.offset_correction.as_ref().expect("checked");
     assert!(
         !c.applied
@@ -155,6 +159,10 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     let exact = run(&options(tmp.path())).expect("run");
     let c = exact.offset_correction.as_ref().expect("checked");
     assert!(!c.applied && exact.camera.doffs_px == 0.0, "{c:?}");
+    // The far points found the offset right: the depth limit's floor is
+    // checked_depth_baselines (60), not max_depth_baselines (30).
+    let l = exact.depth_limit;
+    assert!(l.checked && l.max_baselines >= 60.0, "{l:?}");
     let rig = SequenceRenderer::new(&scene, 1).expect("renderer").rig;
     let cal = rectified_calibration_right_cx_moved(&rig, -1.0);
     let wrong = tmp.path().join("wrong.toml");
@@ -173,6 +181,10 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     // The far points' noise is measured (the renders: about 0.065 px), and it sets the depth
     // limit: sigma_d / d = 1 % at about 58 baselines for f = 375 px.
     let limit = s.depth_limit;
+    assert!(
+        !limit.checked,
+        "a calibration shown wrong is not trusted for far depth: {limit:?}"
+    );
     let noise = limit.noise_px.expect("noise measured");
     assert!((0.03..0.12).contains(&noise), "{limit:?}");
     assert!(
