@@ -78,12 +78,15 @@ fn depth_limit(cam: &StereoCamera, check: &CheckReport, params: &SlamParams) -> 
         .map(|n| n.sigma_px)
         .filter(|v| *v > 0.0 && s.max_depth_rel_noise > 0.0);
     if noise.is_none() && floor == s.max_depth_baselines {
-        return DepthLimit::fixed(s);
+        return DepthLimit {
+            checked,
+            ..DepthLimit::fixed(s)
+        };
     }
     // Never below the floor: a noisy measurement must not cut the map short (on the KITTI
-    // clip 20-24 baselines is near where tracking fails).
+    // clip 20-24 baselines is near where tracking fails). A floor set beyond 100 stays.
     let max_baselines = noise.map_or(floor, |sigma| {
-        (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(floor, 100.0)
+        (cam.fx_px * s.max_depth_rel_noise / sigma).clamp(floor, floor.max(100.0))
     });
     let far_baselines = if s.far_baselines >= s.max_depth_baselines {
         max_baselines

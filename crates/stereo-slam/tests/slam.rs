@@ -163,6 +163,12 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
     // checked_depth_baselines (60), not max_depth_baselines (30).
     let l = exact.depth_limit;
     assert!(l.checked && l.max_baselines >= 60.0, "{l:?}");
+    // A floor set beyond the rule's 100 baselines is kept (it once was a clamp's panic).
+    let mut far = options(tmp.path());
+    far.params.stereo.max_depth_baselines = 150.0;
+    far.params.stereo.far_baselines = 150.0;
+    let l = run(&far).expect("run").depth_limit;
+    assert!(l.max_baselines == 150.0, "{l:?}");
     let rig = SequenceRenderer::new(&scene, 1).expect("renderer").rig;
     let cal = rectified_calibration_right_cx_moved(&rig, -1.0);
     let wrong = tmp.path().join("wrong.toml");
