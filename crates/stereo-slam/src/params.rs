@@ -416,6 +416,14 @@ impl SlamParams {
                 "must be >= 1",
             ));
         }
+        // The adjustment solves a dense system of 6 unknowns a keyframe at every keyframe.
+        if t.ba_keyframes > 30 || t.ba_keyframes == 1 || t.ba_iterations > 100 {
+            return Err(SlamError::param(
+                "tracking.ba_keyframes/ba_iterations",
+                format!("{}/{}", t.ba_keyframes, t.ba_iterations),
+                "ba_keyframes must be 0 (off) or 2..=30, ba_iterations at most 100",
+            ));
+        }
         Ok(())
     }
 }
@@ -441,5 +449,19 @@ mod tests {
         let p: SlamParams = toml::from_str("[tracking]\nmin_inliers = 3\n").expect("parses");
         let e = p.validate().expect_err("too few").to_string();
         assert!(e.contains("min_inliers"), "{e}");
+        for bad in [
+            "[tracking]\nba_keyframes = 1\n",
+            "[tracking]\nba_keyframes = 31\n",
+            "[stereo]\nchecked_depth_baselines = 101\n",
+        ] {
+            let p: SlamParams = toml::from_str(bad).expect("parses");
+            let e = p.validate().expect_err(bad).to_string();
+            assert!(
+                e.contains("ba_keyframes") || e.contains("checked_depth_baselines"),
+                "{e}"
+            );
+        }
+        let p: SlamParams = toml::from_str("[tracking]\nba_keyframes = 3\n").expect("parses");
+        p.validate().expect("3 keyframes");
     }
 }
