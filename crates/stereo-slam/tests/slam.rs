@@ -536,7 +536,7 @@ fn a_kitti_calibration_for_larger_images_is_refused() {
 }
 
 /// The shared KITTI clip (51 frames, about 52 m): a regression bound on the figure
-/// docs/stereo-slam.md reports (0.75 %; the target is 0.5 %, not met yet).
+/// docs/stereo-slam.md reports (0.76 %; the target is 0.5 %, not met yet).
 #[test]
 fn kitti_clip_ate_regression_bound() {
     let Some(seq) = stereo_cv::testdata::require("sequences/kitti-clip-a") else {
