@@ -777,17 +777,20 @@ def slam_estimate_table(a):
     return "\n".join(rows)
 
 
+def grouped(runs, key):
+    """The runs by `key(run)`, in the order the keys first appear."""
+    out = {}
+    for r in runs:
+        out.setdefault(key(r), []).append(r)
+    return out
+
+
 def slam_sweep_table(a):
     w = a["sweep"]
     rows = [f"{w['seeds']} seeds, {w['frames']} frames each:", "",
             "| scene | injected px | used | median / worst abs(estimate) px | median / worst ATE on % | worst (on - off) % |",
             "|---|---|---|---|---|---|"]
-    keys = []
-    for r in w["runs"]:
-        if (r["scene"], r["injected_px"]) not in keys:
-            keys.append((r["scene"], r["injected_px"]))
-    for scene, px in keys:
-        sel = [r for r in w["runs"] if r["scene"] == scene and r["injected_px"] == px]
+    for (scene, px), sel in grouped(w["runs"], lambda r: (r["scene"], r["injected_px"])).items():
         used = sum(1 for r in sel if r["used"])
         est = [abs(r["estimate_px"]) for r in sel if r["estimate_px"] is not None]
         em = "- / -" if not est else "{:.3f} / {:.3f}".format(*median_worst(est))
@@ -821,14 +824,10 @@ def slam_adjustment_table(a):
     head = " | ".join("off (default)" if k == 0 else f"{k} keyframes" for k in windows)
     rows = [f"| sequence | {head} |", "|---|" + "---|" * len(windows),
             "| KITTI clip | " + " | ".join(f"{kitti[k]['pct_of_path']:.3f}" for k in windows) + " |"]
-    scenes = []
-    for r in w["renders"]:
-        if r["scene"] not in scenes:
-            scenes.append(r["scene"])
-    for scene in scenes:
+    for scene, sel in grouped(w["renders"], lambda r: r["scene"]).items():
         cells = []
         for k in windows:
-            v = [r["pct_of_path"] for r in w["renders"] if r["scene"] == scene and r["ba_keyframes"] == k]
+            v = [r["pct_of_path"] for r in sel if r["ba_keyframes"] == k]
             cells.append(f"{statistics.median(v):.3f} / {max(v):.3f}" if v else "-")
         rows.append(f"| {scene}, seeds 1-{w['seeds']}: median / worst | " + " | ".join(cells) + " |")
     return "\n".join(rows)
@@ -839,12 +838,7 @@ def slam_check_sweep_table(a):
     rows = [f"{w['seeds']} seeds, {w['frames']} frames each (true offset 0):", "",
             "| scene | calibration's offset | corrected | offset used: median / worst px | noise px (median) | depth limit, baselines (median) | ATE, shipped settings: median / worst % | without the correction | at 30 baselines |",
             "|---|---|---|---|---|---|---|---|---|"]
-    keys = []
-    for r in w["runs"]:
-        if (r["scene"], r["injected_px"]) not in keys:
-            keys.append((r["scene"], r["injected_px"]))
-    for scene, px in keys:
-        sel = [r for r in w["runs"] if r["scene"] == scene and r["injected_px"] == px]
+    for (scene, px), sel in grouped(w["runs"], lambda r: (r["scene"], r["injected_px"])).items():
         corrected = sum(1 for r in sel if r["applied"])
         used = [r["doffs_used_px"] for r in sel]
         used_s = f"{statistics.median(used):+.2f} / {max(used, key=abs):+.2f}"

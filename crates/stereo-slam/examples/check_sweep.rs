@@ -19,13 +19,12 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use stereo_cv::source::StereoInput;
-use stereo_slam::metrics::evaluate;
-use stereo_slam::output::{read_trajectory, to_metres};
-use stereo_slam::pipeline::{run, RunOptions, RunResult};
+use stereo_slam::pipeline::RunResult;
 use stereo_slam::SlamParams;
-use stereo_synth::rig::rectified_calibration_right_cx_moved;
 use stereo_synth::sequence::{write_sequence, SequenceRenderer, SequenceScene};
+
+mod common;
+use common::{run_scored, write_calibration};
 
 /// Offsets added to the calibration's right principal point, px.
 const INJECTED_PX: [f64; 4] = [0.0, -0.5, -1.0, 1.0];
@@ -65,14 +64,6 @@ fn kinds(frames: usize) -> Vec<(&'static str, SequenceScene)> {
     ]
 }
 
-/// Write the sequence's calibration with the right principal point moved by `px`.
-fn write_calibration(dir: &Path, renderer: &SequenceRenderer, px: f64) -> Result<std::path::PathBuf> {
-    let cal = rectified_calibration_right_cx_moved(&renderer.rig, px);
-    let path = dir.join(format!("calib_{px:+.1}.toml"));
-    std::fs::write(&path, cal.to_toml_string())?;
-    Ok(path)
-}
-
 fn run_one(dir: &Path, calib: &Path, correction: bool, noise_limit: bool) -> Result<(f64, RunResult)> {
     let mut params = SlamParams::default();
     params.stereo.below_zero_correction = correction;
@@ -80,24 +71,7 @@ fn run_one(dir: &Path, calib: &Path, correction: bool, noise_limit: bool) -> Res
         params.stereo.max_depth_rel_noise = 0.0;
         params.stereo.checked_depth_baselines = 0.0;
     }
-    let opts = RunOptions {
-        input: StereoInput::Images {
-            left: dir.join("image_l/*.png").display().to_string(),
-            right: dir.join("image_r/*.png").display().to_string(),
-        },
-        calib: vec![calib.to_path_buf()],
-        fps: Some(10.0),
-        params,
-        max_frames: None,
-        progress: false,
-    };
-    let result = run(&opts)?;
-    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
-    let gt: Vec<_> = read_trajectory(&dir.join("poses.txt"))?
-        .iter()
-        .map(|p| p.t_world_cam_m)
-        .collect();
-    Ok((evaluate(&est, &gt).ate_pct_of_path, result))
+    run_scored(dir, calib, params)
 }
 
 fn main() -> Result<()> {

@@ -15,13 +15,11 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use stereo_cv::source::StereoInput;
-use stereo_slam::metrics::evaluate;
-use stereo_slam::output::{read_trajectory, to_metres};
-use stereo_slam::pipeline::{run, RunOptions};
 use stereo_slam::SlamParams;
-use stereo_synth::rig::rectified_calibration_right_cx_moved;
 use stereo_synth::sequence::{write_sequence, SequenceRenderer, SequenceScene};
+
+mod common;
+use common::{run_scored, write_calibration};
 
 /// Offsets added to the calibration's right principal point, px.
 const INJECTED_PX: [f64; 3] = [0.0, 1.0, -1.0];
@@ -57,14 +55,6 @@ fn kinds(frames: usize) -> Vec<(&'static str, SequenceScene)> {
     ]
 }
 
-/// Write the sequence's calibration with the right principal point moved by `px`.
-fn write_calibration(dir: &Path, renderer: &SequenceRenderer, px: f64) -> Result<std::path::PathBuf> {
-    let cal = rectified_calibration_right_cx_moved(&renderer.rig, px);
-    let path = dir.join(format!("calib_{px:+.1}.toml"));
-    std::fs::write(&path, cal.to_toml_string())?;
-    Ok(path)
-}
-
 struct Row {
     estimate_px: Option<f64>,
     sigma_px: Option<f64>,
@@ -80,24 +70,8 @@ fn ate_pct(
 ) -> Result<(f64, Option<stereo_slam::offset::OffsetEstimate>)> {
     let mut params = SlamParams::default();
     params.stereo.estimate_disparity_offset = estimate;
-    let opts = RunOptions {
-        input: StereoInput::Images {
-            left: dir.join("image_l/*.png").display().to_string(),
-            right: dir.join("image_r/*.png").display().to_string(),
-        },
-        calib: vec![calib.to_path_buf()],
-        fps: Some(10.0),
-        params,
-        max_frames: None,
-        progress: false,
-    };
-    let result = run(&opts)?;
-    let est: Vec<_> = result.poses_mm().iter().map(to_metres).collect();
-    let gt: Vec<_> = read_trajectory(&dir.join("poses.txt"))?
-        .iter()
-        .map(|p| p.t_world_cam_m)
-        .collect();
-    Ok((evaluate(&est, &gt).ate_pct_of_path, result.offset_estimate))
+    let (ate, result) = run_scored(dir, calib, params)?;
+    Ok((ate, result.offset_estimate))
 }
 
 fn median_and_worst(mut v: Vec<f64>) -> (f64, f64) {

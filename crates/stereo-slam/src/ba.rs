@@ -59,13 +59,13 @@ pub fn adjust_window(cam: &StereoCamera, map: &mut Map, window: usize, iteration
             }
         }
     }
-    seen.retain(|_, obs| obs.len() >= 2);
-    if seen.is_empty() {
+    let mut shared: Vec<(usize, Vec<(usize, KeyframeObservation)>)> =
+        seen.into_iter().filter(|(_, o)| o.len() >= 2).collect();
+    if shared.is_empty() {
         return Adjusted::default();
     }
-    let mut ids: Vec<usize> = seen.keys().copied().collect();
-    ids.sort_unstable();
-    let obs: Vec<&Vec<(usize, KeyframeObservation)>> = ids.iter().map(|id| &seen[id]).collect();
+    shared.sort_unstable_by_key(|(id, _)| *id);
+    let (ids, obs): (Vec<usize>, Vec<Vec<(usize, KeyframeObservation)>>) = shared.into_iter().unzip();
     let mut poses: Vec<Isometry3<f64>> = map.keyframes[first..]
         .iter()
         .map(|k| k.t_world_cam.inverse())

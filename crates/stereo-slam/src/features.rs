@@ -37,6 +37,13 @@ pub struct Feature {
     pub response: f32,
 }
 
+impl Feature {
+    /// `1 / scale^2`: the weight of its position's error, measured in level pixels.
+    pub fn inv_sigma2(&self) -> f64 {
+        1.0 / (self.scale * self.scale)
+    }
+}
+
 /// The features of one image with a grid index for radius searches.
 #[derive(Debug, Clone, Default)]
 pub struct Features {

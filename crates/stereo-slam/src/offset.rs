@@ -224,7 +224,7 @@ fn observations(
                 // The measured right column; the refinement predicts it with the offset of
                 // the camera it is given, the one used here.
                 u_right_px: second.disparities_px[b].map(|d| fb.u_px - d),
-                inv_sigma2: 1.0 / (fb.scale * fb.scale),
+                inv_sigma2: fb.inv_sigma2(),
                 rotation_only: false,
             })
         })

@@ -101,60 +101,75 @@ fn depth_limit(cam: &StereoCamera, check: &CheckReport, params: &SlamParams) -> 
     }
 }
 
-/// Correct the disparity offset from the pending frames by the calibration check, estimate
-/// it from their motion when asked, use what is well determined, then track them.
-fn flush(
-    trk: &mut Tracker,
-    pending: &mut Vec<Pending>,
-    frames: &mut Vec<FrameRecord>,
-    estimate: &mut Option<OffsetEstimate>,
-    correction: &mut Option<Correction>,
-    limit: &mut DepthLimit,
-    params: &SlamParams,
-) -> Result<(), SlamError> {
-    if pending.is_empty() {
-        return Ok(());
-    }
-    let t0 = Instant::now();
-    // The calibration check's correction first, then the motion estimate from there.
-    if trk.check.is_some() {
-        let doffs = trk.camera().doffs_px;
-        let search = params.stereo.below_zero_search_px;
-        let mut c = DisparityCheck::new(search);
-        for p in pending.iter() {
-            c.add_frame(&p.measured.features, &p.measured.check_px, doffs);
+/// The first frames, measured and kept until the disparity offset is checked (and
+/// estimated), and what that found.
+struct FirstFrames {
+    pending: Vec<Pending>,
+    estimate: Option<OffsetEstimate>,
+    correction: Option<Correction>,
+    limit: DepthLimit,
+}
+
+impl FirstFrames {
+    /// Correct the disparity offset from the pending frames by the calibration check,
+    /// estimate it from their motion when asked, use what is well determined, then track
+    /// them.
+    fn flush(
+        &mut self,
+        trk: &mut Tracker,
+        frames: &mut Vec<FrameRecord>,
+        params: &SlamParams,
+    ) -> Result<(), SlamError> {
+        let Self {
+            pending,
+            estimate,
+            correction,
+            limit,
+        } = self;
+        if pending.is_empty() {
+            return Ok(());
         }
-        let r = c.report();
-        if r.offset_suspected && params.stereo.below_zero_correction {
-            trk.set_doffs_px(doffs + r.correction_px);
+        let t0 = Instant::now();
+        // The calibration check's correction first, then the motion estimate from there.
+        if trk.check.is_some() {
+            let doffs = trk.camera().doffs_px;
+            let search = params.stereo.below_zero_search_px;
+            let mut c = DisparityCheck::new(search);
+            for p in pending.iter() {
+                c.add_frame(&p.measured.features, &p.measured.check_px, doffs);
+            }
+            let r = c.report();
+            if r.offset_suspected && params.stereo.below_zero_correction {
+                trk.set_doffs_px(doffs + r.correction_px);
+            }
+            *limit = depth_limit(trk.camera(), &r, params);
+            trk.set_depth_limits(limit.max_baselines, limit.far_baselines);
+            *correction = Some(Correction {
+                frames: pending.len(),
+                applied: r.offset_suspected && params.stereo.below_zero_correction,
+                report: r,
+            });
         }
-        *limit = depth_limit(trk.camera(), &r, params);
-        trk.set_depth_limits(limit.max_baselines, limit.far_baselines);
-        *correction = Some(Correction {
-            frames: pending.len(),
-            applied: r.offset_suspected && params.stereo.below_zero_correction,
-            report: r,
-        });
-    }
-    if params.stereo.estimate_disparity_offset {
-        let measured: Vec<Measured> = pending.iter().map(|p| p.measured.clone()).collect();
-        let e = estimate_disparity_offset(trk.camera(), &measured, params)?;
-        if let (true, Some(doffs)) = (e.used, e.estimate_px) {
-            trk.set_doffs_px(doffs);
+        if params.stereo.estimate_disparity_offset {
+            let measured: Vec<Measured> = pending.iter().map(|p| p.measured.clone()).collect();
+            let e = estimate_disparity_offset(trk.camera(), &measured, params)?;
+            if let (true, Some(doffs)) = (e.used, e.estimate_px) {
+                trk.set_doffs_px(doffs);
+            }
+            *estimate = Some(e);
         }
-        *estimate = Some(e);
+        trk.times.offset_ms += t0.elapsed().as_secs_f64() * 1000.0;
+        for p in pending.drain(..) {
+            let report = trk.process_measured(p.index, &p.measured)?;
+            verbose_frame(&p.name, &report);
+            frames.push(FrameRecord {
+                name: p.name,
+                timestamp_s: p.timestamp_s,
+                report,
+            });
+        }
+        Ok(())
     }
-    trk.times.offset_ms += t0.elapsed().as_secs_f64() * 1000.0;
-    for p in pending.drain(..) {
-        let report = trk.process_measured(p.index, &p.measured)?;
-        verbose_frame(&p.name, &report);
-        frames.push(FrameRecord {
-            name: p.name,
-            timestamp_s: p.timestamp_s,
-            report,
-        });
-    }
-    Ok(())
 }
 
 /// `-v`: one line per frame as it is tracked.
@@ -285,10 +300,12 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     let st = &opts.params.stereo;
     let mut estimating = st.estimate_disparity_offset
         || (st.calibration_check() && (st.below_zero_correction || st.max_depth_rel_noise > 0.0));
-    let mut offset_correction: Option<Correction> = None;
-    let mut depth_limit_used = DepthLimit::fixed(st);
-    let mut pending: Vec<Pending> = Vec::new();
-    let mut offset_estimate: Option<OffsetEstimate> = None;
+    let mut first = FirstFrames {
+        pending: Vec::new(),
+        estimate: None,
+        correction: None,
+        limit: DepthLimit::fixed(st),
+    };
     loop {
         let next = source.next_frame();
         let frame = match next {
@@ -358,22 +375,14 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
         };
         let measured = trk.measure(&left, &right)?;
         if estimating {
-            pending.push(Pending {
+            first.pending.push(Pending {
                 index: frame.index,
                 name: frame.name.clone(),
                 timestamp_s,
                 measured,
             });
-            if pending.len() >= opts.params.stereo.offset_frames {
-                flush(
-                    trk,
-                    &mut pending,
-                    &mut frames,
-                    &mut offset_estimate,
-                    &mut offset_correction,
-                    &mut depth_limit_used,
-                    &opts.params,
-                )?;
+            if first.pending.len() >= opts.params.stereo.offset_frames {
+                first.flush(trk, &mut frames, &opts.params)?;
                 estimating = false;
             }
         } else {
@@ -392,15 +401,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
         t_read = Instant::now();
     }
     if let Some(trk) = tracker.as_mut() {
-        flush(
-            trk,
-            &mut pending,
-            &mut frames,
-            &mut offset_estimate,
-            &mut offset_correction,
-            &mut depth_limit_used,
-            &opts.params,
-        )?;
+        first.flush(trk, &mut frames, &opts.params)?;
     }
     bar.finish_and_clear();
     let (Some(tracker), Some(rect)) = (tracker, rectifier) else {
@@ -408,9 +409,9 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, SlamError> {
     };
     let camera = *tracker.camera();
     Ok(RunResult {
-        offset_estimate,
-        offset_correction,
-        depth_limit: depth_limit_used,
+        offset_estimate: first.estimate,
+        offset_correction: first.correction,
+        depth_limit: first.limit,
         frames,
         tracker,
         camera,

@@ -577,7 +577,7 @@ impl Tracker {
                     u_px: f.u_px,
                     v_px: f.v_px,
                     u_right_px: stereo[m.feature].and_then(|(ur, _)| ur),
-                    inv_sigma2: 1.0 / (f.scale * f.scale),
+                    inv_sigma2: f.inv_sigma2(),
                     rotation_only: self.map.points[m.point].far,
                 }
             })
@@ -735,7 +735,7 @@ impl Tracker {
                 u_px: f.u_px,
                 v_px: f.v_px,
                 u_right_px: stereo[feature].and_then(|(ur, _)| ur),
-                inv_sigma2: 1.0 / (f.scale * f.scale),
+                inv_sigma2: f.inv_sigma2(),
             }
         };
         // Observations are kept for the windowed adjustment only, and only while the keyframe

@@ -221,25 +221,25 @@ fn issue_11_the_check_keeps_an_exact_calibration_and_corrects_a_wrong_one() {
 #[test]
 fn a_rectified_calibration_with_a_disparity_offset_is_tracked_as_one_without() {
     let rig = SequenceRenderer::new(&scene(), SEED).expect("renderer").rig;
-    for (mode, shift) in [
-        (DepthMode::Sparse, 20i32),
-        (DepthMode::Sparse, -20),
-        (DepthMode::Sgbm, 20),
-    ] {
-        let opts = |dir: &Path| {
-            let mut o = options(dir);
-            o.params.stereo.mode = mode;
-            o
-        };
-        let base = evaluate(
-            &run(&opts(sequence()))
-                .expect("run")
-                .poses_mm()
-                .iter()
-                .map(to_metres)
-                .collect::<Vec<_>>(),
+    let opts = |dir: &Path, mode: DepthMode| {
+        let mut o = options(dir);
+        o.params.stereo.mode = mode;
+        o
+    };
+    // The unshifted run of each depth source, once.
+    let base = |mode| {
+        let r = run(&opts(sequence(), mode)).expect("run");
+        evaluate(
+            &r.poses_mm().iter().map(to_metres).collect::<Vec<_>>(),
             &truth(sequence()),
-        );
+        )
+    };
+    let (sparse, sgbm) = (base(DepthMode::Sparse), base(DepthMode::Sgbm));
+    for (mode, shift, base) in [
+        (DepthMode::Sparse, 20i32, &sparse),
+        (DepthMode::Sparse, -20, &sparse),
+        (DepthMode::Sgbm, 20, &sgbm),
+    ] {
         let tmp = tempfile::tempdir().expect("temp dir");
         copy_dir(sequence(), tmp.path());
         for e in std::fs::read_dir(tmp.path().join("image_r")).expect("read_dir") {
@@ -261,7 +261,7 @@ fn a_rectified_calibration_with_a_disparity_offset_is_tracked_as_one_without() {
         }
         let cal = rectified_calibration_right_cx_moved(&rig, f64::from(shift));
         std::fs::write(tmp.path().join("calib.toml"), cal.to_toml_string()).expect("write");
-        let result = run(&opts(tmp.path())).expect("run");
+        let result = run(&opts(tmp.path(), mode)).expect("run");
         assert_eq!(result.camera.doffs_px, f64::from(shift));
         let lost = result
             .frames
